@@ -1,0 +1,288 @@
+//! Per-particle free-flight kernels (MODEL.md 1.1, 1.2) and the loop driver that runs them
+//! serially or over fixed-size chunks with rayon (the result is the same either way: every
+//! particle's update depends on that particle alone).
+
+use crate::flow::Field;
+use crate::state::{Particles, wrap};
+
+/// Particle chunk per rayon task; fixed so that the work split never depends on threads.
+const CHUNK: usize = 4096;
+/// Below this many particles the loop runs on the calling thread (rayon's fork-join costs
+/// microseconds, a whole step of 500 particles costs less).
+const PAR_MIN: usize = 32 * 1024;
+
+/// Step coefficients of the exponential schemes for z = h/tau (MODEL.md 1.1 and 1.2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Coefficients {
+    /// Step h.
+    pub h: f64,
+    /// e = exp(-z).
+    pub e: f64,
+    /// f = tau (1 - e), evaluated as -tau expm1(-z).
+    pub f: f64,
+    /// h - f, the weight of the frozen fluid velocity in the EXP1 position update.
+    pub hmf: f64,
+    /// c_v = 1 - phi1(z): ETD2's velocity correction weight.
+    pub cv: f64,
+    /// c_x = h (1/2 - phi2(z)): ETD2's position correction weight.
+    pub cx: f64,
+}
+
+impl Coefficients {
+    /// Coefficients for step `h` and response time `tau` (0 < tau < inf).
+    pub fn new(h: f64, tau: f64) -> Self {
+        let z = h / tau;
+        let em1 = (-z).exp_m1(); // e - 1, accurate for small z
+        let e = 1.0 + em1;
+        let f = -tau * em1;
+        // h - f = tau (z - 1 + e) = tau (z + expm1(-z)): no cancellation through expm1.
+        let zpe = z + em1;
+        let (cv, half_minus_phi2) = if z < 1e-2 {
+            // Series: 1 - phi1 = z/2 - z^2/6 + z^3/24 - ...,
+            // 1/2 - phi2 = z/6 - z^2/24 + z^3/120 - ...; truncation below z^7/5040 < 2e-18.
+            let cv = z * (0.5 - z * (1.0 / 6.0 - z * (1.0 / 24.0 - z * (1.0 / 120.0
+                - z * (1.0 / 720.0 - z / 5040.0)))));
+            let hp = z * (1.0 / 6.0 - z * (1.0 / 24.0 - z * (1.0 / 120.0 - z * (1.0 / 720.0
+                - z * (1.0 / 5040.0 - z / 40320.0)))));
+            (cv, hp)
+        } else {
+            let phi1 = -em1 / z;
+            let phi2 = zpe / (z * z);
+            (1.0 - phi1, 0.5 - phi2)
+        };
+        let hmf = if z < 1e-2 {
+            // tau (z + expm1(-z)) = h (z/2 - z^2/6 + ...), reusing the c_v series.
+            h * cv
+        } else {
+            tau * zpe
+        };
+        Coefficients { h, e, f, hmf, cv, cx: h * half_minus_phi2 }
+    }
+}
+
+/// Runs `f(x, y, vx, vy)` on every particle.
+#[inline(always)]
+fn each4(p: &mut Particles, f: impl Fn(&mut f64, &mut f64, &mut f64, &mut f64) + Sync + Send) {
+    let run = |x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64]| {
+        for (((x, y), vx), vy) in x.iter_mut().zip(y.iter_mut()).zip(vx.iter_mut()).zip(vy.iter_mut())
+        {
+            f(x, y, vx, vy);
+        }
+    };
+    #[cfg(feature = "parallel")]
+    if p.len() >= PAR_MIN {
+        use rayon::prelude::*;
+        p.x.par_chunks_mut(CHUNK)
+            .zip(p.y.par_chunks_mut(CHUNK))
+            .zip(p.vx.par_chunks_mut(CHUNK))
+            .zip(p.vy.par_chunks_mut(CHUNK))
+            .for_each(|(((x, y), vx), vy)| run(x, y, vx, vy));
+        return;
+    }
+    run(&mut p.x, &mut p.y, &mut p.vx, &mut p.vy);
+}
+
+/// Runs `f(x, y)` on every particle (tracers and ballistic flight).
+#[inline(always)]
+fn each2(p: &mut Particles, f: impl Fn(&mut f64, &mut f64) + Sync + Send) {
+    let run = |x: &mut [f64], y: &mut [f64]| {
+        for (x, y) in x.iter_mut().zip(y.iter_mut()) {
+            f(x, y);
+        }
+    };
+    #[cfg(feature = "parallel")]
+    if p.len() >= PAR_MIN {
+        use rayon::prelude::*;
+        p.x.par_chunks_mut(CHUNK).zip(p.y.par_chunks_mut(CHUNK)).for_each(|(x, y)| run(x, y));
+        return;
+    }
+    run(&mut p.x, &mut p.y);
+}
+
+/// No drag: x += h v.
+pub(super) fn ballistic(p: &mut Particles, h: f64, l: f64, inv: f64) {
+    each4(p, |x, y, vx, vy| {
+        *x = wrap(*x + h * *vx, l, inv);
+        *y = wrap(*y + h * *vy, l, inv);
+    });
+}
+
+/// Tracers, EXP1 limit: x += h u(x, t_n) (forward Euler).
+pub(super) fn tracer_euler<F: Field>(p: &mut Particles, f0: &F, h: f64, l: f64, inv: f64) {
+    each2(p, |x, y| {
+        let u = f0.velocity(*x, *y);
+        *x = wrap(*x + h * u[0], l, inv);
+        *y = wrap(*y + h * u[1], l, inv);
+    });
+}
+
+/// Tracers, ETD2 limit (c_v = 1, c_x = h/2): Heun's method.
+pub(super) fn tracer_heun<F: Field>(p: &mut Particles, f0: &F, f1: &F, h: f64, l: f64, inv: f64) {
+    each2(p, |x, y| {
+        let u0 = f0.velocity(*x, *y);
+        let u1 = f1.velocity(*x + h * u0[0], *y + h * u0[1]);
+        *x = wrap(*x + 0.5 * h * (u0[0] + u1[0]), l, inv);
+        *y = wrap(*y + 0.5 * h * (u0[1] + u1[1]), l, inv);
+    });
+}
+
+/// Tracers, classical RK4 on dx/dt = u(x, t).
+pub(super) fn tracer_rk4<F: Field>(
+    p: &mut Particles,
+    f0: &F,
+    fm: &F,
+    f1: &F,
+    h: f64,
+    l: f64,
+    inv: f64,
+) {
+    each2(p, |x, y| {
+        let (x0, y0) = (*x, *y);
+        let k1 = f0.velocity(x0, y0);
+        let k2 = fm.velocity(x0 + 0.5 * h * k1[0], y0 + 0.5 * h * k1[1]);
+        let k3 = fm.velocity(x0 + 0.5 * h * k2[0], y0 + 0.5 * h * k2[1]);
+        let k4 = f1.velocity(x0 + h * k3[0], y0 + h * k3[1]);
+        *x = wrap(x0 + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), l, inv);
+        *y = wrap(y0 + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]), l, inv);
+    });
+}
+
+/// Explicit Euler on the inertial system.
+pub(super) fn euler<F: Field>(p: &mut Particles, f0: &F, h: f64, tau: f64, l: f64, inv: f64) {
+    let k = h / tau;
+    each4(p, |x, y, vx, vy| {
+        let u = f0.velocity(*x, *y);
+        let (nx, ny) = (*x + h * *vx, *y + h * *vy);
+        *vx += k * (u[0] - *vx);
+        *vy += k * (u[1] - *vy);
+        *x = wrap(nx, l, inv);
+        *y = wrap(ny, l, inv);
+    });
+}
+
+/// The exact frozen-flow step, one particle: returns (x, y, vx, vy) unwrapped.
+#[inline(always)]
+pub fn exp1_one<F: Field>(f0: &F, c: &Coefficients, x: f64, y: f64, vx: f64, vy: f64) -> [f64; 4] {
+    let u = f0.velocity(x, y);
+    [
+        x + u[0] * c.hmf + vx * c.f,
+        y + u[1] * c.hmf + vy * c.f,
+        u[0] + (vx - u[0]) * c.e,
+        u[1] + (vy - u[1]) * c.e,
+    ]
+}
+
+/// EXP1: v = u0 + (v - u0) e, x += u0 h + (v - u0) f, with u0 = u(x_n, t_n).
+pub(super) fn exp1<F: Field>(p: &mut Particles, f0: &F, c: &Coefficients, l: f64, inv: f64) {
+    each4(p, |x, y, vx, vy| {
+        let [nx, ny, nvx, nvy] = exp1_one(f0, c, *x, *y, *vx, *vy);
+        *x = wrap(nx, l, inv);
+        *y = wrap(ny, l, inv);
+        *vx = nvx;
+        *vy = nvy;
+    });
+}
+
+/// ETD2, one particle: EXP1 predictor, then the correction with u1 = u(x~, t_n + h).
+#[inline(always)]
+pub fn etd2_one<F: Field>(
+    f0: &F,
+    f1: &F,
+    c: &Coefficients,
+    x: f64,
+    y: f64,
+    vx: f64,
+    vy: f64,
+) -> [f64; 4] {
+    let u0 = f0.velocity(x, y);
+    let px = x + u0[0] * c.hmf + vx * c.f;
+    let py = y + u0[1] * c.hmf + vy * c.f;
+    let pvx = u0[0] + (vx - u0[0]) * c.e;
+    let pvy = u0[1] + (vy - u0[1]) * c.e;
+    let u1 = f1.velocity(px, py);
+    let (dx, dy) = (u1[0] - u0[0], u1[1] - u0[1]);
+    [px + dx * c.cx, py + dy * c.cx, pvx + dx * c.cv, pvy + dy * c.cv]
+}
+
+/// ETD2 over all particles.
+pub(super) fn etd2<F: Field>(
+    p: &mut Particles,
+    f0: &F,
+    f1: &F,
+    c: &Coefficients,
+    l: f64,
+    inv: f64,
+) {
+    each4(p, |x, y, vx, vy| {
+        let [nx, ny, nvx, nvy] = etd2_one(f0, f1, c, *x, *y, *vx, *vy);
+        *x = wrap(nx, l, inv);
+        *y = wrap(ny, l, inv);
+        *vx = nvx;
+        *vy = nvy;
+    });
+}
+
+/// Classical RK4 on y = (x, v), f(y, t) = (v, (u(x, t) - v)/tau).
+pub(super) fn rk4<F: Field>(
+    p: &mut Particles,
+    f0: &F,
+    fm: &F,
+    f1: &F,
+    h: f64,
+    tau: f64,
+    l: f64,
+    inv: f64,
+) {
+    let it = 1.0 / tau;
+    each4(p, |x, y, vx, vy| {
+        let (x0, y0, a0, b0) = (*x, *y, *vx, *vy);
+        let acc = |f: &F, x: f64, y: f64, a: f64, b: f64| {
+            let u = f.velocity(x, y);
+            [(u[0] - a) * it, (u[1] - b) * it]
+        };
+        let k1v = acc(f0, x0, y0, a0, b0);
+        let k1x = [a0, b0];
+        let (x2, y2) = (x0 + 0.5 * h * k1x[0], y0 + 0.5 * h * k1x[1]);
+        let k2x = [a0 + 0.5 * h * k1v[0], b0 + 0.5 * h * k1v[1]];
+        let k2v = acc(fm, x2, y2, k2x[0], k2x[1]);
+        let (x3, y3) = (x0 + 0.5 * h * k2x[0], y0 + 0.5 * h * k2x[1]);
+        let k3x = [a0 + 0.5 * h * k2v[0], b0 + 0.5 * h * k2v[1]];
+        let k3v = acc(fm, x3, y3, k3x[0], k3x[1]);
+        let (x4, y4) = (x0 + h * k3x[0], y0 + h * k3x[1]);
+        let k4x = [a0 + h * k3v[0], b0 + h * k3v[1]];
+        let k4v = acc(f1, x4, y4, k4x[0], k4x[1]);
+        let w = h / 6.0;
+        *x = wrap(x0 + w * (k1x[0] + 2.0 * k2x[0] + 2.0 * k3x[0] + k4x[0]), l, inv);
+        *y = wrap(y0 + w * (k1x[1] + 2.0 * k2x[1] + 2.0 * k3x[1] + k4x[1]), l, inv);
+        *vx = a0 + w * (k1v[0] + 2.0 * k2v[0] + 2.0 * k3v[0] + k4v[0]);
+        *vy = b0 + w * (k1v[1] + 2.0 * k2v[1] + 2.0 * k3v[1] + k4v[1]);
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Coefficients;
+
+    #[test]
+    fn coefficients_are_continuous_across_the_series_switch() {
+        // Series and closed forms agree at z = 1e-2 to well below the closed form's own
+        // cancellation error (about 1e-16 / z^2 relative = 1e-12).
+        let tau = 1.0;
+        let below = Coefficients::new(1e-2 * (1.0 - 1e-12), tau);
+        let above = Coefficients::new(1e-2 * (1.0 + 1e-12), tau);
+        for (a, b) in [(below.cv, above.cv), (below.cx, above.cx), (below.hmf, above.hmf)] {
+            assert!((a - b).abs() <= 1e-10 * a.abs(), "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn tracer_and_slow_limits() {
+        // z -> inf: e -> 0, f -> tau, c_v -> 1, c_x -> h/2 (MODEL.md 1.2).
+        let c = Coefficients::new(1.0, 1e-9);
+        assert!(c.e == 0.0 && (c.cv - 1.0).abs() < 1e-8 && (c.cx - 0.5).abs() < 1e-8);
+        // h << tau: c_v ~ h/(2 tau), c_x ~ h^2/(6 tau).
+        let c = Coefficients::new(1e-4, 10.0);
+        assert!((c.cv / (1e-4 / 20.0) - 1.0).abs() < 1e-5);
+        assert!((c.cx / (1e-8 / 60.0) - 1.0).abs() < 1e-5);
+    }
+}

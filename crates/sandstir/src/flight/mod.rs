@@ -1,0 +1,125 @@
+//! Free flight: dx/dt = v, dv/dt = -(v - u(x, t))/tau between collision steps (MODEL.md 1).
+//!
+//! Exponential schemes solve the drag exactly with the fluid velocity frozen ([`Scheme::Exp1`],
+//! first order) or corrected by a second stage ([`Scheme::Etd2`], Cox–Matthews ETDRK2, second
+//! order, the default). Both are L-stable with correct tracer limits, so h/tau may be anything.
+//! Explicit Euler and RK4 are kept as reference schemes (stable only for h/tau < 2 and 2.785).
+//! Tracers (tau = 0) have their own path without velocity state, and so do particles without
+//! drag (tau = inf), which fly ballistically whatever the flow.
+//!
+//! Steps never straddle a discontinuity of the flow: [`advance`] splits a step at every switch
+//! it contains (MODEL.md 1.3); the free flight is an ODE, so composing sub-steps is exact.
+
+mod kernels;
+
+pub use kernels::Coefficients;
+
+use crate::flow::Flow;
+use crate::state::Particles;
+use serde::{Deserialize, Serialize};
+
+/// Free-flight integrator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Scheme {
+    /// Explicit Euler (reference only; first order, unstable for h/tau > 2).
+    Euler,
+    /// Classical Runge–Kutta 4 (reference only; unstable for h/tau > 2.785).
+    Rk4,
+    /// Exact step with the fluid velocity frozen at the start (exponential Euler, first order).
+    Exp1,
+    /// Second-order exponential Runge–Kutta (ETDRK2), the default.
+    #[default]
+    Etd2,
+}
+
+/// How particles couple to the fluid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Drag {
+    /// tau = 0: particles move with the fluid; no velocity state.
+    Tracer,
+    /// Stokes drag with response time tau > 0.
+    Stokes(f64),
+    /// tau = inf: no coupling to the fluid; ballistic flight.
+    Free,
+}
+
+impl Drag {
+    /// From a response time tau in [0, inf].
+    pub fn from_tau(tau: f64) -> Drag {
+        if tau == 0.0 {
+            Drag::Tracer
+        } else if tau.is_infinite() {
+            Drag::Free
+        } else {
+            Drag::Stokes(tau)
+        }
+    }
+}
+
+/// Advances every particle over [t0, t0 + h], splitting the interval at flow switches when
+/// `split_at_switches` is set (always, in the engine; the option exists to show the order loss
+/// of straddling steps in a test, MODEL.md T1.4).
+pub fn advance<F: Flow>(
+    p: &mut Particles,
+    flow: &F,
+    t0: f64,
+    h: f64,
+    drag: Drag,
+    scheme: Scheme,
+    split_at_switches: bool,
+) {
+    let end = t0 + h;
+    let mut t = t0;
+    if split_at_switches {
+        loop {
+            let s = flow.next_switch(t);
+            // A sub-step shorter than 1e-9 h is rounding noise of a step that ends on a switch.
+            if s < end - 1e-9 * h {
+                substep(p, flow, t, s - t, drag, scheme);
+                t = s;
+            } else {
+                break;
+            }
+        }
+    }
+    substep(p, flow, t, end - t, drag, scheme);
+}
+
+/// One sub-step that does not contain a switch. The phase comes from its midpoint.
+fn substep<F: Flow>(p: &mut Particles, flow: &F, t: f64, h: f64, drag: Drag, scheme: Scheme) {
+    if h <= 0.0 || p.is_empty() {
+        return;
+    }
+    let mid = t + 0.5 * h;
+    let (l, inv) = (p.length, 1.0 / p.length);
+    match drag {
+        Drag::Free => kernels::ballistic(p, h, l, inv),
+        Drag::Tracer => {
+            let f0 = flow.field(t, mid);
+            match scheme {
+                Scheme::Euler | Scheme::Exp1 => kernels::tracer_euler(p, &f0, h, l, inv),
+                Scheme::Etd2 => kernels::tracer_heun(p, &f0, &flow.field(t + h, mid), h, l, inv),
+                Scheme::Rk4 => {
+                    let fm = flow.field(mid, mid);
+                    kernels::tracer_rk4(p, &f0, &fm, &flow.field(t + h, mid), h, l, inv)
+                }
+            }
+        }
+        Drag::Stokes(tau) => {
+            let f0 = flow.field(t, mid);
+            match scheme {
+                Scheme::Euler => kernels::euler(p, &f0, h, tau, l, inv),
+                Scheme::Exp1 => kernels::exp1(p, &f0, &Coefficients::new(h, tau), l, inv),
+                Scheme::Etd2 => {
+                    let f1 = flow.field(t + h, mid);
+                    kernels::etd2(p, &f0, &f1, &Coefficients::new(h, tau), l, inv)
+                }
+                Scheme::Rk4 => {
+                    let fm = flow.field(mid, mid);
+                    kernels::rk4(p, &f0, &fm, &flow.field(t + h, mid), h, tau, l, inv)
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,35 @@
+//! Prescribed fluid velocity fields u(x, t) on the periodic box (MODEL.md 1.3, 1.6, 2).
+//!
+//! A [`Flow`] hands out, for one time step, a frozen [`Field`]: the velocity at a fixed time
+//! and flow phase. Piecewise-in-time flows (the sine flow) take their phase from the *interval*
+//! of the step, never from an instant at its end (MODEL.md 1.3, item 2), so every stage of a
+//! multi-stage scheme sees the same phase.
+
+mod cellular;
+mod sine;
+mod simple;
+
+pub use cellular::Cellular;
+pub use simple::{Still, Uniform};
+pub use sine::{Amplitude, Sine, SineField};
+
+/// A velocity field frozen at one time and phase.
+pub trait Field: Copy + Send + Sync {
+    /// Fluid velocity at (x, y).
+    fn velocity(&self, x: f64, y: f64) -> [f64; 2];
+    /// Velocity gradient `g[i][j] = d u_i / d x_j` at (x, y).
+    fn gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2];
+}
+
+/// A time-dependent velocity field.
+pub trait Flow: Send + Sync {
+    /// The frozen field type, monomorphised into the flight kernels.
+    type Field: Field;
+    /// Field at time `t`; `phase_time` is a time strictly inside the current step's interval
+    /// (its midpoint) and decides the phase of flows that switch discontinuously.
+    fn field(&self, t: f64, phase_time: f64) -> Self::Field;
+    /// The first discontinuity of the flow strictly after `t` (`f64::INFINITY` if smooth).
+    fn next_switch(&self, t: f64) -> f64;
+    /// Largest fluid speed anywhere, at any time.
+    fn max_speed(&self) -> f64;
+}

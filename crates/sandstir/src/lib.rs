@@ -1,0 +1,27 @@
+//! # sandstir
+//!
+//! Heavy grains in a two-dimensional periodic box, dragged by a prescribed chaotic flow and
+//! colliding inelastically, simulated by Direct Simulation Monte Carlo: a free-flight step of
+//! the Stokes-drag equations, then a collision step (Lie splitting). The model is that of
+//! López & Puglisi, "Sand stirred by chaotic advection"; `MODEL.md` (shipped with the project)
+//! fixes every equation and open choice, and the module docs cite its sections.
+//!
+//! Layout, following the physics:
+//! - [`flow`]: prescribed fluid velocities (sine flow, cellular flow, still, uniform);
+//! - [`flight`]: free-flight integrators (EXP1, ETD2, tracer and ballistic paths, references);
+//! - [`cells`]: the counting-sort cell grid that collisions search;
+//! - [`collide`]: the binary collision rule and the three collision models;
+//! - [`analysis`]: box counting P(m), the index of dispersion, Lyapunov exponents;
+//! - [`scene`]: the serde scene description, its defaults and validation;
+//! - [`sim`]: the engine that ties one time step together.
+#![warn(missing_docs)]
+
+pub mod analysis;
+pub mod error;
+pub mod fastmath;
+pub mod flight;
+pub mod flow;
+pub mod rng;
+pub mod state;
+
+pub use error::{Error, Result};
