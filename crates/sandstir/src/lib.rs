@@ -17,11 +17,15 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod cells;
+pub mod collide;
 pub mod error;
 pub mod fastmath;
 pub mod flight;
 pub mod flow;
 pub mod rng;
+pub mod scene;
+pub mod sim;
 pub mod state;
 
 pub use error::{Error, Result};

@@ -81,16 +81,12 @@ impl Stream {
             }
         }
     }
-    /// Standard normal deviate (Marsaglia's polar method).
+    /// Standard normal deviate (rand_distr's ziggurat; its exact bit pattern is pinned by the
+    /// lock file).
+    #[inline]
     pub fn normal(&mut self) -> f64 {
-        loop {
-            let u = self.symmetric();
-            let v = self.symmetric();
-            let s = u * u + v * v;
-            if s > 0.0 && s < 1.0 {
-                return u * (-2.0 * s.ln() / s).sqrt();
-            }
-        }
+        use rand::RngExt;
+        self.0.sample(rand_distr::StandardNormal)
     }
     /// Number of failures before the first success of a Bernoulli(p) sequence, `0 < p <= 1`.
     /// Used to jump straight from one collision initiator to the next.

@@ -1,0 +1,251 @@
+//! The cell grid that collision models search: a stable counting sort of the particles by
+//! cell, which physically reorders the state so that each cell is one contiguous slot range.
+//!
+//! Cells are numbered row-major (`cy * n + cx`), so the cells `cx - 1 ..= cx + 1` of one row
+//! are adjacent in memory unless the row wraps. The sort is stable, hence its result is unique
+//! and does not depend on how the counting is split over threads.
+
+use crate::state::Particles;
+
+/// Below this many particles the sort runs on the calling thread.
+#[cfg(feature = "parallel")]
+const PAR_MIN: usize = 32 * 1024;
+
+/// An n x n grid of square cells over the box, with the slot range of every cell.
+#[derive(Clone, Debug)]
+pub struct CellGrid {
+    n: usize,
+    length: f64,
+    cells_per_length: f64,
+    /// start[c]..start[c + 1] are the slots of cell c after [`CellGrid::sort`].
+    start: Vec<u32>,
+    /// Per-chunk counts, then per-chunk write cursors (chunks x cells).
+    counts: Vec<u32>,
+}
+
+impl CellGrid {
+    /// Grid of `n` x `n` cells (`n >= 1`) over a box of side `length`.
+    pub fn new(n: usize, length: f64) -> Self {
+        let n = n.max(1);
+        CellGrid {
+            n,
+            length,
+            cells_per_length: n as f64 / length,
+            start: vec![0; n * n + 1],
+            counts: Vec::new(),
+        }
+    }
+    /// Cells per side.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+    /// Cell side.
+    pub fn side(&self) -> f64 {
+        self.length / self.n as f64
+    }
+    /// Number of cells.
+    pub fn cells(&self) -> usize {
+        self.n * self.n
+    }
+    /// Column and row of the cell holding (x, y), for x, y in [0, L).
+    #[inline(always)]
+    pub fn coords(&self, x: f64, y: f64) -> (usize, usize) {
+        let cx = ((x * self.cells_per_length) as usize).min(self.n - 1);
+        let cy = ((y * self.cells_per_length) as usize).min(self.n - 1);
+        (cx, cy)
+    }
+    /// Index of the cell holding (x, y).
+    #[inline(always)]
+    pub fn cell_of(&self, x: f64, y: f64) -> usize {
+        let (cx, cy) = self.coords(x, y);
+        cy * self.n + cx
+    }
+    /// First slot of cell `c`; `start(cells())` is N.
+    #[inline(always)]
+    pub fn start(&self, c: usize) -> usize {
+        self.start[c] as usize
+    }
+    /// Number of particles in cell `c`.
+    #[inline(always)]
+    pub fn count(&self, c: usize) -> usize {
+        (self.start[c + 1] - self.start[c]) as usize
+    }
+    /// Memory held by the grid, in bytes.
+    pub fn bytes(&self) -> usize {
+        4 * (self.start.capacity() + self.counts.capacity())
+    }
+
+    /// Sorts the particles by cell (stable), permuting every per-particle column.
+    /// `perm` and `scratch` are work buffers, resized as needed; on return `perm[k]` is the
+    /// old slot of the particle now in slot k.
+    pub fn sort(&mut self, p: &mut Particles, perm: &mut Vec<u32>, scratch: &mut Vec<f64>) {
+        let np = p.len();
+        let cells = self.cells();
+        perm.resize(np, 0);
+        #[cfg(feature = "parallel")]
+        let chunks = if np >= PAR_MIN { rayon::current_num_threads().max(1) } else { 1 };
+        #[cfg(not(feature = "parallel"))]
+        let chunks = 1;
+        let chunk_len = np.div_ceil(chunks).max(1);
+        let mut counts = std::mem::take(&mut self.counts);
+        counts.clear();
+        counts.resize(chunks * cells, 0);
+
+        // 1. Per-chunk histograms.
+        {
+            let grid = &*self;
+            let count_chunk = |q: usize, hist: &mut [u32]| {
+                let lo = (q * chunk_len).min(np);
+                let hi = ((q + 1) * chunk_len).min(np);
+                for i in lo..hi {
+                    hist[grid.cell_of(p.x[i], p.y[i])] += 1;
+                }
+            };
+            run_chunks(&mut counts, cells, count_chunk);
+        }
+        // 2. Exclusive prefix over (cell, chunk): the cursor of chunk q in cell c.
+        let mut running = 0u32;
+        for c in 0..cells {
+            self.start[c] = running;
+            for q in 0..chunks {
+                let k = q * cells + c;
+                let m = counts[k];
+                counts[k] = running;
+                running += m;
+            }
+        }
+        self.start[cells] = running;
+        // 3. Scatter old slot numbers to their new slots. Chunks write disjoint slots: each
+        //    (cell, chunk) pair owns the slot range its cursor walks through.
+        {
+            let grid = &*self;
+            let dst = SharedMut(perm.as_mut_ptr());
+            let scatter_chunk = |q: usize, cursor: &mut [u32]| {
+                let lo = (q * chunk_len).min(np);
+                let hi = ((q + 1) * chunk_len).min(np);
+                for i in lo..hi {
+                    let c = grid.cell_of(p.x[i], p.y[i]);
+                    let k = cursor[c] as usize;
+                    cursor[c] += 1;
+                    // SAFETY: k < np and no other chunk writes slot k (see above).
+                    unsafe { *dst.get().add(k) = i as u32 };
+                }
+            };
+            run_chunks(&mut counts, cells, scatter_chunk);
+        }
+        self.counts = counts;
+        // 4. Gather every column through the permutation.
+        let perm: &[u32] = perm;
+        gather(&mut p.x, perm, scratch);
+        gather(&mut p.y, perm, scratch);
+        gather(&mut p.vx, perm, scratch);
+        gather(&mut p.vy, perm, scratch);
+        gather(&mut p.last_collision, perm, scratch);
+        gather_u32(&mut p.id, perm);
+    }
+}
+
+/// Runs `f(q, row_q)` for every chunk q, where row_q is the q-th `cells`-long row of `rows`.
+fn run_chunks(rows: &mut [u32], cells: usize, f: impl Fn(usize, &mut [u32]) + Sync + Send) {
+    #[cfg(feature = "parallel")]
+    if rows.len() > cells {
+        use rayon::prelude::*;
+        rows.par_chunks_mut(cells).enumerate().for_each(|(q, row)| f(q, row));
+        return;
+    }
+    for (q, row) in rows.chunks_mut(cells.max(1)).enumerate() {
+        f(q, row);
+    }
+}
+
+/// col <- col[perm], through `scratch` (which receives the old column).
+fn gather(col: &mut Vec<f64>, perm: &[u32], scratch: &mut Vec<f64>) {
+    if col.is_empty() {
+        return;
+    }
+    scratch.resize(col.len(), 0.0);
+    {
+        let src: &[f64] = col;
+        let fill = |out: &mut [f64], base: usize| {
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = src[perm[base + k] as usize];
+            }
+        };
+        #[cfg(feature = "parallel")]
+        if src.len() >= PAR_MIN {
+            use rayon::prelude::*;
+            const C: usize = 16 * 1024;
+            scratch.par_chunks_mut(C).enumerate().for_each(|(q, out)| fill(out, q * C));
+        } else {
+            fill(scratch, 0);
+        }
+        #[cfg(not(feature = "parallel"))]
+        fill(scratch, 0);
+    }
+    std::mem::swap(col, scratch);
+}
+
+fn gather_u32(col: &mut Vec<u32>, perm: &[u32]) {
+    if col.is_empty() {
+        return;
+    }
+    let new: Vec<u32> = perm.iter().map(|&k| col[k as usize]).collect();
+    *col = new;
+}
+
+/// A raw pointer that may be shared between rayon tasks which write provably disjoint
+/// elements. Every use states why the writes are disjoint.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SharedMut<T>(pub(crate) *mut T);
+// SAFETY: the pointer is only dereferenced at indices that one task owns exclusively.
+unsafe impl<T> Send for SharedMut<T> {}
+// SAFETY: as above.
+unsafe impl<T> Sync for SharedMut<T> {}
+impl<T> SharedMut<T> {
+    /// The raw pointer (a method, so closures capture the Sync wrapper, not the field).
+    #[inline(always)]
+    pub(crate) fn get(self) -> *mut T {
+        self.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{Purpose, stream};
+
+    fn random_particles(n: usize, seed: u64) -> Particles {
+        let mut r = stream(seed, Purpose::Analysis, 0, 0);
+        let mut p = Particles { length: 2.0, ..Default::default() };
+        for i in 0..n {
+            p.x.push(2.0 * r.uniform());
+            p.y.push(2.0 * r.uniform());
+            p.vx.push(r.normal());
+            p.vy.push(r.normal());
+            p.id.push(i as u32);
+        }
+        p
+    }
+
+    #[test]
+    fn sort_groups_cells_and_is_a_stable_permutation() {
+        for &(n, cells) in &[(0usize, 3usize), (1, 1), (1000, 7), (50_000, 40)] {
+            let mut p = random_particles(n, 7);
+            let before = p.clone();
+            let mut g = CellGrid::new(cells, 2.0);
+            let (mut perm, mut scratch) = (Vec::new(), Vec::new());
+            g.sort(&mut p, &mut perm, &mut scratch);
+            assert_eq!(g.start(g.cells()), n);
+            for c in 0..g.cells() {
+                let r = g.start(c)..g.start(c + 1);
+                for k in r.clone() {
+                    assert_eq!(g.cell_of(p.x[k], p.y[k]), c);
+                    let old = p.id[k] as usize;
+                    assert_eq!((p.x[k], p.vy[k]), (before.x[old], before.vy[old]));
+                }
+                // Stable: ids ascend within a cell because they started in slot order.
+                assert!(p.id[r.clone()].windows(2).all(|w| w[0] < w[1]));
+            }
+        }
+    }
+}

@@ -1,0 +1,358 @@
+//! The scene: everything a run needs, as one serde structure (the schema of scene TOML
+//! files, Python dicts and `--set key=value` overrides).
+//!
+//! Every field has a default from MODEL.md's Decisions, so a scene file says only what
+//! differs. Unknown keys are errors. Units: box side L (default 1), particle mass 1, time in
+//! the same unit as the flow period.
+
+mod overrides;
+mod plan;
+mod validate;
+
+pub use overrides::{apply_override, parse_toml};
+pub use plan::{Plan, TimeScales};
+
+use crate::collide::Normal;
+use crate::flight::Scheme;
+use crate::flow::Amplitude;
+use serde::{Deserialize, Serialize};
+
+/// The keyword `"auto"`, for fields the engine can derive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AutoKeyword {
+    /// Let the engine choose.
+    Auto,
+}
+
+/// A value, or `"auto"`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Auto<T> {
+    /// Engine-derived.
+    Auto(AutoKeyword),
+    /// Given by the user.
+    Value(T),
+}
+
+impl<T> Default for Auto<T> {
+    fn default() -> Self {
+        Auto::Auto(AutoKeyword::Auto)
+    }
+}
+
+impl<T: Copy> Auto<T> {
+    /// The user's value, if any.
+    pub fn value(&self) -> Option<T> {
+        match self {
+            Auto::Auto(_) => None,
+            Auto::Value(v) => Some(*v),
+        }
+    }
+}
+
+/// A complete scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    /// Free text shown by tools (e.g. which paper figure this is).
+    pub description: String,
+    /// The periodic box.
+    #[serde(rename = "box")]
+    pub domain: BoxSpec,
+    /// Number and initial state of the particles.
+    pub particles: ParticlesSpec,
+    /// The prescribed fluid flow.
+    pub flow: FlowSpec,
+    /// Coupling of the particles to the fluid.
+    pub drag: DragSpec,
+    /// Collision model.
+    pub collisions: CollisionSpec,
+    /// Run length, time step and seed.
+    pub run: RunSpec,
+    /// What is recorded.
+    pub output: OutputSpec,
+    /// Box-counting settings.
+    pub analysis: AnalysisSpec,
+}
+
+/// `[box]`: the periodic square [0, L)^2.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoxSpec {
+    /// Side L (length unit). Default 1.
+    pub length: f64,
+}
+impl Default for BoxSpec {
+    fn default() -> Self {
+        BoxSpec { length: 1.0 }
+    }
+}
+
+/// Initial velocities (MODEL.md Decisions 5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Init {
+    /// Each particle starts with the fluid velocity at its position (default).
+    #[default]
+    Fluid,
+    /// At rest.
+    Rest,
+    /// Gaussian with temperature `particles.temperature` per component, zero mean.
+    Maxwell,
+}
+
+/// `[particles]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ParticlesSpec {
+    /// Number of particles N. Default 500.
+    pub count: usize,
+    /// Initial velocities: "fluid" (default), "rest" or "maxwell".
+    pub init: Init,
+    /// Temperature of the "maxwell" initial state (velocity variance per component). Default 1.
+    pub temperature: f64,
+}
+impl Default for ParticlesSpec {
+    fn default() -> Self {
+        ParticlesSpec { count: 500, init: Init::Fluid, temperature: 1.0 }
+    }
+}
+
+/// `[flow]`, chosen by `kind`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum FlowSpec {
+    /// The paper's alternating sine flow (MODEL.md Decisions 1).
+    Sine {
+        /// Shear strength alpha (dimensionless). Default 10.
+        #[serde(default = "ten")]
+        alpha: f64,
+        /// Period T (time). Default 10.
+        #[serde(default = "ten")]
+        period: f64,
+        /// "paper" (U = 2 pi alpha L/T, default) or "displacement" (U = 2 alpha L/T).
+        #[serde(default)]
+        amplitude: Amplitude,
+    },
+    /// Solomon–Gollub cellular flow (MODEL.md 1.6).
+    Cellular {
+        /// Largest fluid speed U (length/time). Default 1.
+        #[serde(default = "one")]
+        speed: f64,
+        /// Cells n per side; must be even for a periodic box. Default 2.
+        #[serde(default = "two")]
+        cells: u32,
+        /// Lateral oscillation b of the cells (length). Default 0.1.
+        #[serde(default = "tenth")]
+        oscillation: f64,
+        /// Angular frequency omega of the oscillation (1/time). Default 2.
+        #[serde(default = "two_f")]
+        omega: f64,
+    },
+    /// Fluid at rest.
+    Still {},
+    /// Spatially uniform flow (tests).
+    Uniform {
+        /// Fluid velocity (length/time). Default (0, 0).
+        #[serde(default)]
+        velocity: [f64; 2],
+    },
+}
+fn ten() -> f64 {
+    10.0
+}
+fn one() -> f64 {
+    1.0
+}
+fn two() -> u32 {
+    2
+}
+fn two_f() -> f64 {
+    2.0
+}
+fn tenth() -> f64 {
+    0.1
+}
+impl Default for FlowSpec {
+    fn default() -> Self {
+        FlowSpec::Sine { alpha: 10.0, period: 10.0, amplitude: Amplitude::Paper }
+    }
+}
+
+/// `[drag]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DragSpec {
+    /// Stokes time tau (time): 0 gives tracers, `inf` no drag. Default 0.1.
+    pub tau: f64,
+    /// Free-flight scheme: "etd2" (default), "exp1", "rk4", "euler".
+    pub scheme: Scheme,
+}
+impl Default for DragSpec {
+    fn default() -> Self {
+        DragSpec { tau: 0.1, scheme: Scheme::Etd2 }
+    }
+}
+
+/// `[collisions]`, chosen by `model`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(tag = "model", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum CollisionSpec {
+    /// No collisions (default): the collision step costs nothing.
+    #[default]
+    None,
+    /// The paper's fixed-rate neighbourhood scheme (MODEL.md 3.4).
+    Paper {
+        /// Mean time between two collisions of one particle (time).
+        tau_c: f64,
+        /// Coefficient of restitution r in [0, 1]. Default 1.
+        #[serde(default = "one")]
+        restitution: f64,
+        /// Neighbourhood radius R (length), or "auto" = L / sqrt(pi N) (Decisions 3).
+        #[serde(default)]
+        radius: Auto<f64>,
+        /// "hard-disk" (default) or "isotropic".
+        #[serde(default)]
+        normal: Normal,
+        /// TC-model time (MODEL.md 8.3): collisions within this time of a particle's last one
+        /// are elastic. Default: off.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        tc: Option<f64>,
+        /// What to do on a collapse diagnostic: "continue" (default, reported) or "stop".
+        #[serde(default)]
+        on_collapse: OnCollapse,
+    },
+    /// Bird's NTC scheme for hard disks (MODEL.md 3.5).
+    HardDisk {
+        /// Mean free time at the reference temperature (time); or give `diameter`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        tau_c: Option<f64>,
+        /// Disk diameter sigma (length); or give `tau_c`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        diameter: Option<f64>,
+        /// Temperature at which tau_c = 1/nu holds. Default: the initial temperature.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        reference_temperature: Option<f64>,
+        /// Coefficient of restitution r in [0, 1]. Default 1.
+        #[serde(default = "one")]
+        restitution: f64,
+        /// "hard-disk" (default) or "isotropic".
+        #[serde(default)]
+        normal: Normal,
+        /// Cells per side, or "auto" (side <= mean free path / 3 and <= L/50).
+        #[serde(default)]
+        cells: Auto<usize>,
+        /// TC-model time; default off.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        tc: Option<f64>,
+        /// "continue" (default) or "stop" on a collapse diagnostic.
+        #[serde(default)]
+        on_collapse: OnCollapse,
+    },
+    /// Inelastic Maxwell molecules (MODEL.md 3.6): rate independent of |g|.
+    Maxwell {
+        /// Mean time between two collisions of one particle, 1/nu (time).
+        tau_c: f64,
+        /// Coefficient of restitution r in [0, 1]. Default 1.
+        #[serde(default = "one")]
+        restitution: f64,
+        /// "hard-disk" (default) or "isotropic" (the standard inelastic Maxwell model).
+        #[serde(default)]
+        normal: Normal,
+        /// Cells per side, or "auto".
+        #[serde(default)]
+        cells: Auto<usize>,
+        /// TC-model time; default off.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        tc: Option<f64>,
+        /// "continue" (default) or "stop" on a collapse diagnostic.
+        #[serde(default)]
+        on_collapse: OnCollapse,
+    },
+}
+
+/// Policy on a collapse diagnostic (MODEL.md 8.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum OnCollapse {
+    /// Record the diagnostic and keep going (skips are counted; nothing divides by zero).
+    #[default]
+    Continue,
+    /// Stop the run with an error that carries the diagnostic.
+    Stop,
+}
+
+/// `[run]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSpec {
+    /// Simulated time to reach. Default 500 (the paper's runs).
+    pub t_end: f64,
+    /// Time step, or "auto" (see [`Plan`] for the rule).
+    pub dt: Auto<f64>,
+    /// Random seed. Default 1.
+    pub seed: u64,
+}
+impl Default for RunSpec {
+    fn default() -> Self {
+        RunSpec { t_end: 500.0, dt: Auto::default(), seed: 1 }
+    }
+}
+
+/// `[output]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// Time between two records of the time series (E, D, collisions), or "auto"
+    /// (t_end / 500, on the step grid).
+    pub every: Auto<f64>,
+    /// Time between two position snapshots, or "auto" (t_end / 10).
+    pub snapshot_every: Auto<f64>,
+    /// Whether snapshots hold positions. Default true.
+    pub positions: bool,
+    /// Whether snapshots hold velocities. Default false.
+    pub velocities: bool,
+}
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec { every: Auto::default(), snapshot_every: Auto::default(), positions: true, velocities: false }
+    }
+}
+
+/// `[analysis]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AnalysisSpec {
+    /// Mean particles per box N/M for box counting (MODEL.md Decisions 8). Default 5.
+    pub per_box: f64,
+}
+impl Default for AnalysisSpec {
+    fn default() -> Self {
+        AnalysisSpec { per_box: 5.0 }
+    }
+}
+
+impl Scene {
+    /// Parses a scene from TOML text (unknown keys and wrong types are errors) and validates it.
+    pub fn from_toml(text: &str) -> crate::Result<Scene> {
+        let table = parse_toml(text)?;
+        Scene::from_table(table)
+    }
+    /// Builds a scene from a TOML table (after overrides) and validates it.
+    pub fn from_table(table: toml::Table) -> crate::Result<Scene> {
+        let scene: Scene = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| crate::Error::Scene(overrides::suggest(e.message().trim())))?;
+        scene.validate()?;
+        Ok(scene)
+    }
+    /// The scene as TOML text, with every default written out.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# scene could not be serialised: {e}\n"))
+    }
+    /// Whether the scene has collisions.
+    pub fn has_collisions(&self) -> bool {
+        !matches!(self.collisions, CollisionSpec::None)
+    }
+}

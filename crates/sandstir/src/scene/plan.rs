@@ -1,0 +1,324 @@
+//! What the engine derives from a scene before running it: the time step (the `auto` rule and
+//! the hard limits on a user's dt), the collision model's derived constants, the record
+//! cadence, and the time scales that decide the physical regime.
+//!
+//! **The `auto` time step** is the smallest of
+//! - 0.05 / max|grad u|: the fluid strains a particle's neighbourhood by at most 5 % per step;
+//! - T/40 for the sine flow and 2 pi/(40 omega) for the cellular flow;
+//! - tau/2 for inertial particles when they collide (the Lie splitting of drag and collisions
+//!   then resolves velocity relaxation), and for the explicit reference schemes (stability);
+//! - tau_c/20 for the paper's scheme (collision probability dt/(2 tau_c) = 0.025 per step);
+//!   0.02 tau_c for NTC and Maxwell (nu dt = 0.02, MODEL.md 3.5);
+//! - t_end/100;
+//!
+//! then shortened so that T/2 is a whole number of steps for the sine flow (steps never
+//! straddle a switch) or t_end is, otherwise.
+
+use super::{CollisionSpec, FlowSpec, Scene};
+use crate::error::{Error, Result};
+use crate::flight::Scheme;
+use std::f64::consts::PI;
+
+/// The physical time scales of a scene (MODEL.md 8; the paper's tau, tau_c, T and tau_f).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimeScales {
+    /// Stokes time tau (0 = tracers, inf = no drag).
+    pub tau: f64,
+    /// Mean time between collisions of one particle (at the reference temperature for NTC).
+    pub tau_c: Option<f64>,
+    /// Flow period (sine: T; cellular: 2 pi/omega).
+    pub period: Option<f64>,
+    /// Lyapunov exponent of the flow from the paper's fit lambda T = 1.96 ln(3.35 alpha'), with
+    /// alpha' = alpha (displacement convention) or pi alpha (paper convention), MODEL.md 2.
+    /// Only for the sine flow with 3.35 alpha' > 1.
+    pub lyapunov: Option<f64>,
+    /// Largest fluid speed.
+    pub max_speed: f64,
+    /// Largest velocity-gradient entry of the flow.
+    pub max_gradient: f64,
+    /// Initial granular temperature T0 = <|v - <v>|^2>/2.
+    pub initial_temperature: f64,
+}
+
+impl TimeScales {
+    /// tau_f = 1/lambda.
+    pub fn tau_f(&self) -> Option<f64> {
+        self.lyapunov.map(|l| 1.0 / l)
+    }
+    /// Stokes number tau/tau_f.
+    pub fn stokes(&self) -> Option<f64> {
+        self.tau_f().map(|tf| self.tau / tf)
+    }
+    /// tau/tau_c.
+    pub fn tau_over_tau_c(&self) -> Option<f64> {
+        self.tau_c.map(|tc| self.tau / tc)
+    }
+}
+
+/// Derived run parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// Time step.
+    pub dt: f64,
+    /// Which limit chose dt (or "given by run.dt").
+    pub dt_reason: String,
+    /// Steps to reach t_end (the run ends at steps * dt >= t_end).
+    pub steps: u64,
+    /// Steps between time-series records.
+    pub record_every: u64,
+    /// Steps between snapshots.
+    pub snapshot_every: u64,
+    /// Fixed-rate scheme: neighbourhood radius R.
+    pub radius: Option<f64>,
+    /// NTC / Maxwell: cells per side.
+    pub cells: Option<usize>,
+    /// Hard disks: diameter sigma.
+    pub diameter: Option<f64>,
+    /// Maxwell model: pair rate constant K.
+    pub maxwell_k: Option<f64>,
+    /// Temperature at which tau_c holds (hard disks).
+    pub reference_temperature: Option<f64>,
+    /// Collision probability per step: dt/(2 tau_c) (paper) or nu dt (NTC, Maxwell).
+    pub collision_probability: Option<f64>,
+    /// Time scales.
+    pub timescales: TimeScales,
+    /// Accuracy warnings (not errors).
+    pub warnings: Vec<String>,
+}
+
+impl Plan {
+    /// Derives the plan; `t0` is the initial temperature of the actual initial state.
+    pub fn new(scene: &Scene, t0: f64) -> Result<Plan> {
+        let l = scene.domain.length;
+        let n = scene.particles.count as f64;
+        let partner_density = (n - 1.0).max(1.0) / (l * l);
+        let tau = scene.drag.tau;
+        let (max_speed, max_gradient, period, lyapunov) = match &scene.flow {
+            FlowSpec::Sine { alpha, period, amplitude } => {
+                let u = amplitude.speed(*alpha, *period, l);
+                let a_eff = match amplitude {
+                    crate::flow::Amplitude::Displacement => *alpha,
+                    crate::flow::Amplitude::Paper => PI * alpha,
+                };
+                let lam = (3.35 * a_eff.abs() > 1.0).then(|| 1.96 * (3.35 * a_eff.abs()).ln() / period);
+                (u.abs(), u.abs() * 2.0 * PI / l, Some(*period), lam)
+            }
+            FlowSpec::Cellular { speed, cells, omega, .. } => {
+                let k = *cells as f64 * PI / l;
+                let per = (*omega > 0.0).then(|| 2.0 * PI / omega);
+                (speed.abs(), speed.abs() * k, per, None)
+            }
+            FlowSpec::Still {} => (0.0, 0.0, None, None),
+            FlowSpec::Uniform { velocity } => (velocity[0].hypot(velocity[1]), 0.0, None, None),
+        };
+        let mut warnings = Vec::new();
+        // Temperature scale for collision rates when the initial state is cold.
+        let t_scale = if t0 > 0.0 { t0 } else { 0.25 * max_speed * max_speed };
+
+        let mut radius = None;
+        let mut cells = None;
+        let mut diameter = None;
+        let mut maxwell_k = None;
+        let mut reference_temperature = None;
+        let mut tau_c = None;
+        let mut limits: Vec<(f64, String)> = Vec::new();
+        let auto_cells = |mfp: Option<f64>| -> usize {
+            let by_mfp = mfp.map(|m| (3.0 * l / m).ceil()).unwrap_or(50.0);
+            by_mfp.max(50.0).min(4096.0) as usize
+        };
+        match &scene.collisions {
+            CollisionSpec::None => {}
+            CollisionSpec::Paper { tau_c: tc, radius: r, .. } => {
+                tau_c = Some(*tc);
+                let rr = r.value().unwrap_or(l / (PI * n).sqrt());
+                radius = Some(rr);
+                limits.push((tc / 20.0, "collision probability dt/(2 tau_c) = 0.025 (tau_c/20)".into()));
+                let mfp = (PI * t_scale / 2.0).sqrt() * tc;
+                if t_scale > 0.0 && rr > mfp {
+                    warnings.push(format!(
+                        "neighbourhood radius R = {rr:.4} exceeds the mean free path estimate {mfp:.4} \
+                         (mean speed at T = {t_scale:.4} times tau_c); the paper asks for R below it"
+                    ));
+                }
+            }
+            CollisionSpec::HardDisk { tau_c: tc, diameter: d, reference_temperature: tr, cells: c, .. } => {
+                let sigma = match (tc, d) {
+                    (Some(tc), _) => {
+                        let tref = match tr {
+                            Some(t) => *t,
+                            None if t0 > 0.0 => t0,
+                            None => {
+                                return Err(Error::Inconsistent(
+                                    "collisions: the hard-disk rate scales as sqrt(T), so tau_c needs \
+                                     a reference temperature, but the initial temperature is 0; give \
+                                     collisions.reference_temperature or collisions.diameter"
+                                        .into(),
+                                ));
+                            }
+                        };
+                        reference_temperature = Some(tref);
+                        1.0 / (2.0 * partner_density * tc * (PI * tref).sqrt())
+                    }
+                    (None, Some(d)) => *d,
+                    (None, None) => unreachable!("validated: one of tau_c and diameter"),
+                };
+                diameter = Some(sigma);
+                // nu = 2 n' sigma sqrt(pi T) (MODEL.md 3.3) at the temperature scale.
+                let nu = 2.0 * partner_density * sigma * (PI * t_scale).sqrt();
+                let tc_eff = if nu > 0.0 { 1.0 / nu } else { f64::INFINITY };
+                tau_c = Some(tc.unwrap_or(tc_eff));
+                if nu > 0.0 {
+                    limits.push((0.02 / nu, "nu dt = 0.02 (MODEL.md 3.5)".into()));
+                }
+                let mfp = 1.0 / (2.0 * 2f64.sqrt() * partner_density * sigma);
+                cells = Some(c.value().unwrap_or_else(|| auto_cells(Some(mfp))));
+            }
+            CollisionSpec::Maxwell { tau_c: tc, cells: c, .. } => {
+                tau_c = Some(*tc);
+                maxwell_k = Some(1.0 / (tc * partner_density));
+                limits.push((0.02 * tc, "nu dt = 0.02 (MODEL.md 3.5)".into()));
+                let mfp = (t_scale > 0.0).then(|| (PI * t_scale / 2.0).sqrt() * tc);
+                cells = Some(c.value().unwrap_or_else(|| auto_cells(mfp)));
+            }
+        }
+
+        if max_gradient > 0.0 {
+            limits.push((0.05 / max_gradient, "fluid strain per step 0.05 (0.05/max|grad u|)".into()));
+        }
+        if let Some(p) = period {
+            limits.push((p / 40.0, "20 steps per half period of the flow (T/40)".into()));
+        }
+        let explicit = matches!(scene.drag.scheme, Scheme::Euler | Scheme::Rk4);
+        if tau > 0.0 && tau.is_finite() && (scene.has_collisions() || explicit) {
+            limits.push((tau / 2.0, "drag relaxation resolved (tau/2)".into()));
+        }
+        let t_end = scene.run.t_end;
+        limits.push((t_end / 100.0, "at least 100 steps (t_end/100)".into()));
+
+        let half = match &scene.flow {
+            FlowSpec::Sine { period, .. } => Some(0.5 * period),
+            _ => None,
+        };
+        let (dt, dt_reason) = match scene.run.dt.value() {
+            Some(dt) => (dt, "given by run.dt".to_owned()),
+            None => {
+                let (raw, why) = limits
+                    .iter()
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
+                    .cloned()
+                    .unwrap_or((t_end / 100.0, "t_end/100".into()));
+                let grid = half.unwrap_or(t_end);
+                let k = (grid / raw * (1.0 - 1e-12)).ceil().max(1.0);
+                (grid / k, format!("auto: {why}, on the grid {} / {k}", if half.is_some() { "T/2" } else { "t_end" }))
+            }
+        };
+
+        // Hard limits on the time step.
+        let mut collision_probability = None;
+        match &scene.collisions {
+            CollisionSpec::None => {}
+            CollisionSpec::Paper { tau_c: tc, .. } => {
+                let p = dt / (2.0 * tc);
+                collision_probability = Some(p);
+                if p > 1.0 {
+                    return Err(Error::TimeStep {
+                        dt,
+                        limit: format!(
+                            "the collision probability per step dt/(2 tau_c) = {p:.4} exceeds 1 by {:.4}; \
+                             use dt <= 2 tau_c = {} (tau_c/20 = {} is accurate)",
+                            p - 1.0,
+                            2.0 * tc,
+                            tc / 20.0
+                        ),
+                    });
+                }
+                if p > 0.05 {
+                    warnings.push(format!(
+                        "collision probability per step {p:.3} > 0.05: the splitting error is O(p); \
+                         dt <= tau_c/20 keeps it near 1 %"
+                    ));
+                }
+            }
+            CollisionSpec::HardDisk { .. } | CollisionSpec::Maxwell { .. } => {
+                let nu = 1.0 / tau_c.unwrap_or(f64::INFINITY);
+                let p = nu * dt;
+                collision_probability = Some(p);
+                if p > 1.0 {
+                    return Err(Error::TimeStep {
+                        dt,
+                        limit: format!(
+                            "nu dt = {p:.4} exceeds 1 by {:.4}: particles would collide more than once per \
+                             step on average; use dt <= 0.02/nu = {}",
+                            p - 1.0,
+                            0.02 / nu
+                        ),
+                    });
+                }
+                if p > 0.05 {
+                    warnings.push(format!("nu dt = {p:.3} > 0.05: the DSMC time-step bias is O(nu dt)"));
+                }
+            }
+        }
+        if tau > 0.0 && tau.is_finite() && explicit {
+            let (bound, name) = if scene.drag.scheme == Scheme::Euler { (2.0, "explicit Euler") } else { (2.785, "RK4") };
+            if dt / tau >= bound {
+                return Err(Error::TimeStep {
+                    dt,
+                    limit: format!(
+                        "{name} is unstable for dt/tau >= {bound}, and dt/tau = {:.4}; use dt < {} or \
+                         drag.scheme = \"etd2\" (stable for any dt/tau)",
+                        dt / tau,
+                        bound * tau
+                    ),
+                });
+            }
+        }
+        if let Some(h) = half {
+            if dt > h * (1.0 + 1e-12) {
+                return Err(Error::TimeStep {
+                    dt,
+                    limit: format!("a step may not be longer than the half period T/2 = {h} of the sine flow"),
+                });
+            }
+            let k = h / dt;
+            if (k - k.round()).abs() > 1e-9 * k {
+                warnings.push(format!(
+                    "dt does not divide T/2 = {h}: free flight is split exactly at each flow switch, \
+                     but collisions still happen once per step"
+                ));
+            }
+        }
+
+        let steps = ((t_end / dt) * (1.0 - 1e-12)).ceil().max(1.0) as u64;
+        let every = |spec: Option<f64>, default: f64| -> u64 {
+            let e = spec.unwrap_or(default);
+            ((e / dt).round() as u64).clamp(1, steps)
+        };
+        let record_every = every(scene.output.every.value(), t_end / 500.0);
+        let snapshot_every = every(scene.output.snapshot_every.value(), t_end / 10.0);
+
+        Ok(Plan {
+            dt,
+            dt_reason,
+            steps,
+            record_every,
+            snapshot_every,
+            radius,
+            cells,
+            diameter,
+            maxwell_k,
+            reference_temperature,
+            collision_probability,
+            timescales: TimeScales {
+                tau,
+                tau_c,
+                period,
+                lyapunov,
+                max_speed,
+                max_gradient,
+                initial_temperature: t0,
+            },
+            warnings,
+        })
+    }
+}

@@ -1,0 +1,138 @@
+//! Range checks for every scene field. Each error names the dotted key, the value and the
+//! valid range, so that the CLI and Python can show it unchanged.
+
+use super::{CollisionSpec, FlowSpec, Init, Scene};
+use crate::error::{Error, Result};
+
+fn positive(field: &str, v: f64) -> Result<()> {
+    if v > 0.0 && v.is_finite() { Ok(()) } else { Err(Error::param(field, v, "must be a finite number > 0")) }
+}
+fn non_negative(field: &str, v: f64) -> Result<()> {
+    if v >= 0.0 && v.is_finite() { Ok(()) } else { Err(Error::param(field, v, "must be a finite number >= 0")) }
+}
+fn finite(field: &str, v: f64) -> Result<()> {
+    if v.is_finite() { Ok(()) } else { Err(Error::param(field, v, "must be finite")) }
+}
+fn unit(field: &str, v: f64) -> Result<()> {
+    if (0.0..=1.0).contains(&v) { Ok(()) } else { Err(Error::param(field, v, "must lie in [0, 1]")) }
+}
+
+/// Largest particle count: slots and ids are 32-bit.
+pub const MAX_PARTICLES: usize = (u32::MAX - 1) as usize;
+
+impl Scene {
+    /// Checks every field's range and the consistency between sections.
+    pub fn validate(&self) -> Result<()> {
+        positive("box.length", self.domain.length)?;
+        let n = self.particles.count;
+        if n == 0 || n > MAX_PARTICLES {
+            return Err(Error::param("particles.count", n, format!("must lie in [1, {MAX_PARTICLES}]")));
+        }
+        if self.particles.init == Init::Maxwell {
+            non_negative("particles.temperature", self.particles.temperature)?;
+        }
+        match &self.flow {
+            FlowSpec::Sine { alpha, period, .. } => {
+                finite("flow.alpha", *alpha)?;
+                positive("flow.period", *period)?;
+            }
+            FlowSpec::Cellular { speed, cells, oscillation, omega } => {
+                finite("flow.speed", *speed)?;
+                if *cells == 0 || cells % 2 == 1 || *cells > 1 << 20 {
+                    return Err(Error::param(
+                        "flow.cells",
+                        cells,
+                        "must be even and >= 2: for odd n, sin(n pi (x + L)/L) = -sin(n pi x/L), so \
+                         the cellular flow is anti-periodic and does not fit a periodic box",
+                    ));
+                }
+                finite("flow.oscillation", *oscillation)?;
+                non_negative("flow.omega", *omega)?;
+            }
+            FlowSpec::Still {} => {}
+            FlowSpec::Uniform { velocity } => {
+                finite("flow.velocity[0]", velocity[0])?;
+                finite("flow.velocity[1]", velocity[1])?;
+            }
+        }
+        let tau = self.drag.tau;
+        if tau.is_nan() || tau < 0.0 {
+            return Err(Error::param("drag.tau", tau, "must be >= 0 (0 = tracers, inf = no drag)"));
+        }
+        self.validate_collisions()?;
+        positive("run.t_end", self.run.t_end)?;
+        if let Some(dt) = self.run.dt.value() {
+            positive("run.dt", dt)?;
+            if dt > self.run.t_end {
+                return Err(Error::param("run.dt", dt, format!("must not exceed run.t_end = {}", self.run.t_end)));
+            }
+        }
+        if let Some(e) = self.output.every.value() {
+            positive("output.every", e)?;
+        }
+        if let Some(e) = self.output.snapshot_every.value() {
+            positive("output.snapshot_every", e)?;
+        }
+        let pb = self.analysis.per_box;
+        if !(pb > 0.0 && pb <= n as f64) {
+            return Err(Error::param("analysis.per_box", pb, format!("must lie in (0, particles.count = {n}]")));
+        }
+        Ok(())
+    }
+
+    fn validate_collisions(&self) -> Result<()> {
+        let (restitution, tc, cells) = match &self.collisions {
+            CollisionSpec::None => return Ok(()),
+            CollisionSpec::Paper { tau_c, restitution, radius, tc, .. } => {
+                positive("collisions.tau_c", *tau_c)?;
+                if let Some(r) = radius.value() {
+                    positive("collisions.radius", r)?;
+                }
+                (*restitution, *tc, None)
+            }
+            CollisionSpec::HardDisk { tau_c, diameter, reference_temperature, restitution, cells, tc, .. } => {
+                match (tau_c, diameter) {
+                    (Some(t), None) => positive("collisions.tau_c", *t)?,
+                    (None, Some(d)) => positive("collisions.diameter", *d)?,
+                    _ => {
+                        return Err(Error::Inconsistent(
+                            "collisions: the hard-disk model needs exactly one of `tau_c` (mean free \
+                             time at the reference temperature) and `diameter`"
+                                .into(),
+                        ));
+                    }
+                }
+                if let Some(t) = reference_temperature {
+                    positive("collisions.reference_temperature", *t)?;
+                    if diameter.is_some() {
+                        return Err(Error::Inconsistent(
+                            "collisions.reference_temperature only applies together with tau_c".into(),
+                        ));
+                    }
+                }
+                (*restitution, *tc, cells.value())
+            }
+            CollisionSpec::Maxwell { tau_c, restitution, cells, tc, .. } => {
+                positive("collisions.tau_c", *tau_c)?;
+                (*restitution, *tc, cells.value())
+            }
+        };
+        unit("collisions.restitution", restitution)?;
+        if let Some(tc) = tc {
+            non_negative("collisions.tc", tc)?;
+        }
+        if let Some(c) = cells {
+            if c == 0 || c > 65_536 {
+                return Err(Error::param("collisions.cells", c, "must lie in [1, 65536]"));
+            }
+        }
+        if self.drag.tau == 0.0 {
+            return Err(Error::Inconsistent(
+                "collisions need particles with a velocity of their own, but drag.tau = 0 makes them \
+                 tracers that always move with the fluid; use tau > 0 or collisions.model = \"none\""
+                    .into(),
+            ));
+        }
+        Ok(())
+    }
+}

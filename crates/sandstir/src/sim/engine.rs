@@ -1,0 +1,151 @@
+//! The monomorphised step: `Engine<F>` for each flow type, behind one object-safe trait so
+//! that [`super::Simulation`] holds any of them.
+
+use crate::collide::fixed_rate::{FixedRate, FixedRateParams};
+use crate::collide::ntc::{Kernel, Ntc, NtcParams};
+use crate::collide::{CollisionStats, Restitution};
+use crate::error::Result;
+use crate::flight::{self, Drag, Scheme};
+use crate::flow::{Cellular, Field, Flow, Sine, Still, Uniform};
+use crate::scene::{CollisionSpec, FlowSpec, Plan, Scene};
+use crate::state::Particles;
+
+/// One engine step, whatever the flow.
+pub(crate) trait Stepper: Send + Sync + std::fmt::Debug {
+    /// Free flight over [t0, t0 + dt], then the collision step.
+    fn step(&mut self, p: &mut Particles, t0: f64, dt: f64, step: u64, seed: u64) -> CollisionStats;
+    /// Fluid velocity at (x, y) and time t.
+    fn fluid_velocity(&self, x: f64, y: f64, t: f64) -> [f64; 2];
+    /// Whether the collision model resolves neighbourhoods finer than the box (for the
+    /// crowding diagnostic).
+    fn resolves_neighbourhoods(&self) -> bool;
+    /// Work-buffer memory, in bytes.
+    fn bytes(&self) -> usize;
+    /// A deep copy.
+    fn clone_box(&self) -> Box<dyn Stepper>;
+}
+
+#[derive(Clone, Debug)]
+enum Collider {
+    None,
+    FixedRate(Box<FixedRate>),
+    Ntc(Box<Ntc>),
+}
+
+#[derive(Clone, Debug)]
+struct Engine<F: Flow + Clone + std::fmt::Debug> {
+    flow: F,
+    drag: Drag,
+    scheme: Scheme,
+    collider: Collider,
+}
+
+impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
+    fn step(&mut self, p: &mut Particles, t0: f64, dt: f64, step: u64, seed: u64) -> CollisionStats {
+        flight::advance(p, &self.flow, t0, dt, self.drag, self.scheme, true);
+        let t1 = t0 + dt;
+        match &mut self.collider {
+            Collider::None => CollisionStats::default(),
+            Collider::FixedRate(c) => c.step(p, dt, t1, step, seed),
+            Collider::Ntc(c) => c.step(p, dt, t1, step, seed),
+        }
+    }
+    fn fluid_velocity(&self, x: f64, y: f64, t: f64) -> [f64; 2] {
+        self.flow.field(t, t).velocity(x, y)
+    }
+    fn resolves_neighbourhoods(&self) -> bool {
+        match &self.collider {
+            Collider::None => false,
+            Collider::FixedRate(c) => c.grid().n() >= 3,
+            Collider::Ntc(c) => c.grid().n() > 1,
+        }
+    }
+    fn bytes(&self) -> usize {
+        match &self.collider {
+            Collider::None => 0,
+            Collider::FixedRate(c) => c.bytes(),
+            Collider::Ntc(c) => c.bytes(),
+        }
+    }
+    fn clone_box(&self) -> Box<dyn Stepper> {
+        Box::new(self.clone())
+    }
+}
+
+fn make_flow(scene: &Scene) -> AnyFlow {
+    let l = scene.domain.length;
+    match &scene.flow {
+        FlowSpec::Sine { alpha, period, amplitude } => AnyFlow::Sine(Sine::new(*alpha, *period, l, *amplitude)),
+        FlowSpec::Cellular { speed, cells, oscillation, omega } => AnyFlow::Cellular(Cellular {
+            speed: *speed,
+            cells: *cells,
+            oscillation: *oscillation,
+            omega: *omega,
+            length: l,
+        }),
+        FlowSpec::Still {} => AnyFlow::Still(Still),
+        FlowSpec::Uniform { velocity } => AnyFlow::Uniform(Uniform { velocity: *velocity }),
+    }
+}
+
+enum AnyFlow {
+    Sine(Sine),
+    Cellular(Cellular),
+    Still(Still),
+    Uniform(Uniform),
+}
+
+/// The fluid velocity at t = 0, for initial states.
+pub(crate) fn fluid_velocity_fn(scene: &Scene) -> Box<dyn Fn(f64, f64) -> [f64; 2]> {
+    match make_flow(scene) {
+        AnyFlow::Sine(f) => Box::new(move |x, y| f.field(0.0, 0.0).velocity(x, y)),
+        AnyFlow::Cellular(f) => Box::new(move |x, y| f.field(0.0, 0.0).velocity(x, y)),
+        AnyFlow::Still(_) => Box::new(|_, _| [0.0, 0.0]),
+        AnyFlow::Uniform(f) => Box::new(move |_, _| f.velocity),
+    }
+}
+
+/// Builds the engine for a validated scene and its plan.
+pub(crate) fn build(scene: &Scene, plan: &Plan) -> Result<Box<dyn Stepper>> {
+    let l = scene.domain.length;
+    let n = scene.particles.count;
+    let collider = match &scene.collisions {
+        CollisionSpec::None => Collider::None,
+        CollisionSpec::Paper { tau_c, restitution, normal, tc, .. } => {
+            let params = FixedRateParams {
+                tau_c: *tau_c,
+                radius: plan.radius.unwrap_or(l / (std::f64::consts::PI * n as f64).sqrt()),
+                restitution: Restitution { r: *restitution, tc: *tc },
+                normal: *normal,
+            };
+            Collider::FixedRate(Box::new(FixedRate::new(params, l, n)))
+        }
+        CollisionSpec::HardDisk { restitution, normal, tc, .. } => {
+            let params = NtcParams {
+                kernel: Kernel::HardDisk { diameter: plan.diameter.unwrap_or(0.0) },
+                restitution: Restitution { r: *restitution, tc: *tc },
+                normal: *normal,
+                cells: plan.cells.unwrap_or(1),
+            };
+            Collider::Ntc(Box::new(Ntc::new(params, l)))
+        }
+        CollisionSpec::Maxwell { restitution, normal, tc, .. } => {
+            let params = NtcParams {
+                kernel: Kernel::Maxwell { k: plan.maxwell_k.unwrap_or(0.0) },
+                restitution: Restitution { r: *restitution, tc: *tc },
+                normal: *normal,
+                cells: plan.cells.unwrap_or(1),
+            };
+            Collider::Ntc(Box::new(Ntc::new(params, l)))
+        }
+    };
+    let drag = Drag::from_tau(scene.drag.tau);
+    let scheme = scene.drag.scheme;
+    Ok(match make_flow(scene) {
+        AnyFlow::Sine(flow) => Box::new(Engine { flow, drag, scheme, collider }),
+        AnyFlow::Cellular(flow) => Box::new(Engine { flow, drag, scheme, collider }),
+        AnyFlow::Still(flow) => Box::new(Engine { flow, drag, scheme, collider }),
+        AnyFlow::Uniform(flow) => Box::new(Engine { flow, drag, scheme, collider }),
+    })
+}
+

@@ -1,0 +1,374 @@
+//! The engine: one time step is free flight over [t_n, t_n + dt] (split at flow switches),
+//! then one collision step (Lie splitting, MODEL.md Decisions 7). The engine is generic over
+//! the flow, and picks the drag regime, the scheme and the collision model once per step, so
+//! the inner loops are monomorphised and a scene without collisions never sorts or draws a
+//! random number after the initial state.
+
+mod engine;
+mod record;
+
+pub use record::{Diagnostic, DiagnosticKind, Event, Series, Totals};
+
+use crate::analysis::boxcount::{BoxGrid, Dispersion};
+use crate::collide::CollisionStats;
+use crate::error::{Error, Result};
+use crate::rng::{Purpose, stream};
+use crate::scene::{CollisionSpec, Init, OnCollapse, Plan, Scene};
+use crate::state::Particles;
+use engine::Stepper;
+use std::ops::ControlFlow;
+
+/// How a call to [`Simulation::run`] ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunEnd {
+    /// The requested number of steps was done.
+    Completed,
+    /// The observer asked to stop (e.g. Ctrl-C); the state is consistent at a step boundary.
+    Stopped,
+}
+
+/// A running simulation of one scene.
+#[derive(Debug)]
+pub struct Simulation {
+    scene: Scene,
+    plan: Plan,
+    particles: Particles,
+    stepper: Box<dyn Stepper>,
+    step: u64,
+    totals: Totals,
+    series: Series,
+    diagnostics: Vec<Diagnostic>,
+    boxes: BoxGrid,
+    velocity_scale: f64,
+}
+
+impl Clone for Simulation {
+    fn clone(&self) -> Self {
+        Simulation {
+            scene: self.scene.clone(),
+            plan: self.plan.clone(),
+            particles: self.particles.clone(),
+            stepper: self.stepper.clone_box(),
+            step: self.step,
+            totals: self.totals,
+            series: self.series.clone(),
+            diagnostics: self.diagnostics.clone(),
+            boxes: self.boxes,
+            velocity_scale: self.velocity_scale,
+        }
+    }
+}
+
+/// Particles in each initialisation stream (fixed: the initial state never depends on threads).
+const INIT_CHUNK: usize = 4096;
+
+impl Simulation {
+    /// Validates the scene, draws the initial state and derives the plan.
+    pub fn new(scene: Scene) -> Result<Simulation> {
+        scene.validate()?;
+        let particles = initial_state(&scene)?;
+        Simulation::with_state(scene, particles, 0)
+    }
+
+    /// A simulation of `scene` starting from `particles` at step `step` (resume, set_state).
+    /// The plan is derived from the scene and the temperature of `particles` at step 0, or of
+    /// the scene's own initial state otherwise.
+    pub fn with_state(scene: Scene, mut particles: Particles, step: u64) -> Result<Simulation> {
+        scene.validate()?;
+        particles.length = scene.domain.length;
+        particles.validate()?;
+        let tracer = scene.drag.tau == 0.0;
+        if tracer != particles.vx.is_empty() {
+            return Err(Error::State(if tracer {
+                "tracers (drag.tau = 0) carry no velocities, but velocities were given".into()
+            } else {
+                "particles with inertia need velocities".into()
+            }));
+        }
+        if particles.len() != scene.particles.count {
+            return Err(Error::State(format!(
+                "the state holds {} particles but particles.count = {}",
+                particles.len(),
+                scene.particles.count
+            )));
+        }
+        let t0 = if step == 0 { particles.temperature() } else { initial_state(&scene)?.temperature() };
+        let plan = Plan::new(&scene, t0)?;
+        let tc = match &scene.collisions {
+            CollisionSpec::Paper { tc, .. }
+            | CollisionSpec::HardDisk { tc, .. }
+            | CollisionSpec::Maxwell { tc, .. } => *tc,
+            CollisionSpec::None => None,
+        };
+        if tc.is_some() && particles.last_collision.len() != particles.len() {
+            particles.last_collision = vec![f64::NEG_INFINITY; particles.len()];
+        } else if tc.is_none() {
+            particles.last_collision = Vec::new();
+        }
+        let stepper = engine::build(&scene, &plan)?;
+        let boxes = BoxGrid::for_particles(particles.len(), scene.analysis.per_box)?;
+        let velocity_scale = plan.timescales.max_speed.max((2.0 * t0).sqrt()).max(f64::MIN_POSITIVE);
+        let mut sim = Simulation {
+            scene,
+            plan,
+            particles,
+            stepper,
+            step,
+            totals: Totals::default(),
+            series: Series::default(),
+            diagnostics: Vec::new(),
+            boxes,
+            velocity_scale,
+        };
+        if step == 0 {
+            sim.record();
+        }
+        Ok(sim)
+    }
+
+    /// The scene as given (with defaults filled in).
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    /// Derived run parameters (dt, steps, collision constants, time scales).
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+    /// The particle state. Slots are reordered by cell in collision scenes; see `id`.
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+    /// Steps done so far.
+    pub fn step_index(&self) -> u64 {
+        self.step
+    }
+    /// Simulated time t = step * dt.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.plan.dt
+    }
+    /// Collision counters since the start (or the last resume).
+    pub fn totals(&self) -> &Totals {
+        &self.totals
+    }
+    /// The recorded time series.
+    pub fn series(&self) -> &Series {
+        &self.series
+    }
+    /// Collapse and crowding diagnostics raised so far.
+    pub fn diagnostics(&self) -> &[Diagnostic] {
+        &self.diagnostics
+    }
+    /// The box-counting grid (MODEL.md Decisions 8).
+    pub fn box_grid(&self) -> &BoxGrid {
+        &self.boxes
+    }
+    /// E = <|v|^2>, the paper's energy (for tracers, the fluid's at the particles).
+    pub fn energy(&self) -> f64 {
+        if self.particles.has_velocity() {
+            self.particles.mean_square_speed()
+        } else {
+            let t = self.time();
+            let n = self.particles.len().max(1) as f64;
+            (0..self.particles.len())
+                .map(|i| {
+                    let u = self.stepper.fluid_velocity(self.particles.x[i], self.particles.y[i], t);
+                    u[0] * u[0] + u[1] * u[1]
+                })
+                .sum::<f64>()
+                / n
+        }
+    }
+    /// The index of dispersion of the current positions (MODEL.md 7).
+    pub fn dispersion(&self) -> Result<Dispersion> {
+        self.boxes.dispersion(&self.boxes.counts(&self.particles.x, &self.particles.y, self.particles.length))
+    }
+    /// Memory held by the engine (state and work buffers), in bytes.
+    pub fn bytes(&self) -> usize {
+        self.particles.bytes() + self.stepper.bytes()
+    }
+
+    /// Replaces positions (and velocities, for particles with inertia) at the current time.
+    pub fn set_state(&mut self, x: Vec<f64>, y: Vec<f64>, vx: Vec<f64>, vy: Vec<f64>) -> Result<()> {
+        let n = x.len();
+        let mut p = Particles {
+            length: self.particles.length,
+            x,
+            y,
+            vx,
+            vy,
+            id: (0..n as u32).collect(),
+            last_collision: if self.particles.last_collision.is_empty() {
+                Vec::new()
+            } else {
+                vec![f64::NEG_INFINITY; n]
+            },
+        };
+        if n != self.particles.len() {
+            return Err(Error::State(format!("expected {} particles, got {n}", self.particles.len())));
+        }
+        p.validate()?;
+        if self.particles.vx.is_empty() != p.vx.is_empty() {
+            return Err(Error::State(if p.vx.is_empty() {
+                "particles with inertia need velocities".into()
+            } else {
+                "tracers (drag.tau = 0) carry no velocities".into()
+            }));
+        }
+        std::mem::swap(&mut self.particles, &mut p);
+        Ok(())
+    }
+
+    /// One time step. Returns the collision counters of the step.
+    pub fn step(&mut self) -> Result<CollisionStats> {
+        let dt = self.plan.dt;
+        let t0 = self.time();
+        let stats = self.stepper.step(&mut self.particles, t0, dt, self.step, self.scene.run.seed);
+        self.step += 1;
+        self.totals.add(&stats);
+        self.check_collapse(&stats)?;
+        Ok(stats)
+    }
+
+    /// Runs `steps` more steps, recording the time series every `plan.record_every` steps and
+    /// calling `observer` after each record and snapshot time. Stops early when the observer
+    /// returns `Break`.
+    pub fn run_steps(
+        &mut self,
+        steps: u64,
+        observer: &mut dyn FnMut(&Simulation, Event) -> ControlFlow<()>,
+    ) -> Result<RunEnd> {
+        let end = self.step.saturating_add(steps);
+        while self.step < end {
+            self.step()?;
+            let rec = self.step % self.plan.record_every == 0 || self.step == end;
+            if rec {
+                self.record();
+                if !self.series.energy.last().is_some_and(|e| e.is_finite()) {
+                    return Err(Error::State(format!(
+                        "the energy became non-finite at t = {}; this is a bug, please report the scene",
+                        self.time()
+                    )));
+                }
+                if observer(self, Event::Record).is_break() {
+                    return Ok(RunEnd::Stopped);
+                }
+            }
+            if self.step % self.plan.snapshot_every == 0 && observer(self, Event::Snapshot).is_break() {
+                return Ok(RunEnd::Stopped);
+            }
+        }
+        Ok(RunEnd::Completed)
+    }
+
+    /// Runs to the scene's `t_end` (plan.steps steps in all).
+    pub fn run(&mut self, observer: &mut dyn FnMut(&Simulation, Event) -> ControlFlow<()>) -> Result<RunEnd> {
+        let left = self.plan.steps.saturating_sub(self.step);
+        self.run_steps(left, observer)
+    }
+
+    fn record(&mut self) {
+        let d = self.dispersion().map(|d| d.d).unwrap_or(f64::NAN);
+        let e = self.energy();
+        let t = self.time();
+        let temp = self.particles.temperature();
+        self.series.push(t, e, temp, d, &self.totals);
+    }
+
+    fn check_collapse(&mut self, s: &CollisionStats) -> Result<()> {
+        if s.initiations == 0 && s.candidates == 0 {
+            return Ok(());
+        }
+        let n = self.particles.len();
+        let mut fired = Vec::new();
+        let resolved = self.stepper.resolves_neighbourhoods();
+        if resolved && n >= 20 && s.max_crowd as f64 >= 0.5 * n as f64 {
+            fired.push((
+                DiagnosticKind::Crowding,
+                format!(
+                    "{} of {n} particles share one collision neighbourhood; collisions stay O(1) per \
+                     initiation, but the state is a single dense cluster",
+                    s.max_crowd
+                ),
+            ));
+        }
+        if s.initiations > 0 && s.max_g < 1e-12 * self.velocity_scale {
+            fired.push((
+                DiagnosticKind::VelocityCollapse,
+                format!(
+                    "the largest relative speed of colliding pairs fell to {:.3e}, below 1e-12 of the \
+                     velocity scale {:.3e}; collisions are being skipped ({} so far)",
+                    s.max_g,
+                    self.velocity_scale,
+                    self.totals.still
+                ),
+            ));
+        }
+        let stop = match &self.scene.collisions {
+            CollisionSpec::Paper { on_collapse, .. }
+            | CollisionSpec::HardDisk { on_collapse, .. }
+            | CollisionSpec::Maxwell { on_collapse, .. } => *on_collapse == OnCollapse::Stop,
+            CollisionSpec::None => false,
+        };
+        let t = self.time();
+        for (kind, detail) in fired {
+            if !self.diagnostics.iter().any(|d| d.kind == kind) {
+                self.diagnostics.push(Diagnostic { t, step: self.step, kind, detail: detail.clone() });
+            }
+            if stop {
+                return Err(Error::Collapse {
+                    t,
+                    detail: format!(
+                        "{detail}. Set collisions.on_collapse = \"continue\" to go on, or use the TC \
+                         model (collisions.tc) or a larger restitution"
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Draws the scene's initial state (MODEL.md Decisions 5): uniform positions, velocities from
+/// `particles.init`. Stream (seed, Init, 0, chunk) serves particles chunk*4096 .. +4096.
+pub fn initial_state(scene: &Scene) -> Result<Particles> {
+    let n = scene.particles.count;
+    let l = scene.domain.length;
+    let tracer = scene.drag.tau == 0.0;
+    let flow_u = engine::fluid_velocity_fn(scene);
+    let mut p = Particles {
+        length: l,
+        x: Vec::new(),
+        y: Vec::new(),
+        vx: Vec::new(),
+        vy: Vec::new(),
+        id: (0..n as u32).collect(),
+        last_collision: Vec::new(),
+    };
+    let bytes = n.saturating_mul(if tracer { 16 } else { 32 });
+    p.x.try_reserve_exact(n).map_err(|_| Error::param("particles.count", n, format!("needs {bytes} bytes of state, more than can be allocated")))?;
+    p.y.try_reserve_exact(n).map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
+    if !tracer {
+        p.vx.try_reserve_exact(n).map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
+        p.vy.try_reserve_exact(n).map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
+    }
+    let sd = scene.particles.temperature.sqrt();
+    for chunk in 0..n.div_ceil(INIT_CHUNK) {
+        let mut r = stream(scene.run.seed, Purpose::Init, 0, chunk as u64);
+        for _ in chunk * INIT_CHUNK..((chunk + 1) * INIT_CHUNK).min(n) {
+            let x = l * r.uniform();
+            let y = l * r.uniform();
+            p.x.push(if x < l { x } else { 0.0 });
+            p.y.push(if y < l { y } else { 0.0 });
+            if !tracer {
+                let v = match scene.particles.init {
+                    Init::Fluid => flow_u(x, y),
+                    Init::Rest => [0.0, 0.0],
+                    Init::Maxwell => [sd * r.normal(), sd * r.normal()],
+                };
+                p.vx.push(v[0]);
+                p.vy.push(v[1]);
+            }
+        }
+    }
+    Ok(p)
+}

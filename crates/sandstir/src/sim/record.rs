@@ -1,0 +1,98 @@
+//! What a run records: cumulative counters, the time series and diagnostics.
+
+use crate::collide::CollisionStats;
+
+/// Why the observer is called.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Event {
+    /// A time-series record was just taken.
+    Record,
+    /// A snapshot time was reached (positions are worth saving).
+    Snapshot,
+}
+
+/// Cumulative collision counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Totals {
+    /// Collisions performed.
+    pub collisions: u64,
+    /// Fixed-rate initiations (attempts).
+    pub initiations: u64,
+    /// Initiators without an admissible neighbour.
+    pub lonely: u64,
+    /// Initiators whose neighbours all shared their velocity.
+    pub still: u64,
+    /// Collisions made elastic by the TC guard.
+    pub tc_elastic: u64,
+    /// Kinetic energy dissipated by collisions, sum over particles (not per particle).
+    pub dissipated: f64,
+}
+
+impl Totals {
+    pub(crate) fn add(&mut self, s: &CollisionStats) {
+        self.collisions += s.collisions;
+        self.initiations += s.initiations;
+        self.lonely += s.lonely;
+        self.still += s.still;
+        self.tc_elastic += s.tc_elastic;
+        self.dissipated += s.dissipated;
+    }
+}
+
+/// Time series, one entry per record (column-wise).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Series {
+    /// Time.
+    pub t: Vec<f64>,
+    /// E = <|v|^2>.
+    pub energy: Vec<f64>,
+    /// Granular temperature <|v - <v>|^2>/2.
+    pub temperature: Vec<f64>,
+    /// Index of dispersion D of the positions.
+    pub dispersion: Vec<f64>,
+    /// Cumulative collisions.
+    pub collisions: Vec<u64>,
+    /// Cumulative kinetic energy dissipated by collisions (total, not per particle).
+    pub dissipated: Vec<f64>,
+}
+
+impl Series {
+    pub(crate) fn push(&mut self, t: f64, e: f64, temp: f64, d: f64, totals: &Totals) {
+        self.t.push(t);
+        self.energy.push(e);
+        self.temperature.push(temp);
+        self.dispersion.push(d);
+        self.collisions.push(totals.collisions);
+        self.dissipated.push(totals.dissipated);
+    }
+    /// Number of records.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+    /// Whether nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+}
+
+/// Kinds of diagnostic (MODEL.md 8.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DiagnosticKind {
+    /// At least half of the particles share one collision neighbourhood.
+    Crowding,
+    /// Relative speeds of colliding pairs collapsed below 1e-12 of the velocity scale.
+    VelocityCollapse,
+}
+
+/// A diagnostic raised during a run (each kind is recorded once, when it first fires).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Diagnostic {
+    /// Time.
+    pub t: f64,
+    /// Step.
+    pub step: u64,
+    /// Kind.
+    pub kind: DiagnosticKind,
+    /// What was seen and what to change.
+    pub detail: String,
+}
