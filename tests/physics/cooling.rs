@@ -161,7 +161,7 @@ fn elastic_relaxation_to_the_maxwellian() {
         };
         let mut model = ntc(kernel, 1.0, normal, 1);
         let e0 = kinetic(&p);
-        let m0 = p.momentum();
+        let m0 = momentum_exact(&p);
         let dt = 0.01;
         for s in 0..1200u64 {
             model.step(&mut p, dt, s as f64 * dt, s, 2);
@@ -178,7 +178,7 @@ fn elastic_relaxation_to_the_maxwellian() {
         }
         assert!((kinetic(&p) / e0 - 1.0).abs() < 1e-12);
         let vmax = p.vx.iter().chain(&p.vy).fold(0.0f64, |m, v| m.max(v.abs()));
-        let m1 = p.momentum();
+        let m1 = momentum_exact(&p);
         assert!((m1[0] - m0[0]).abs() < 1e-12 * n as f64 * vmax);
         assert!((m1[1] - m0[1]).abs() < 1e-12 * n as f64 * vmax);
         if !maxwell {

@@ -1,30 +1,215 @@
+//! The engine end to end: scenes, determinism across thread counts, bookkeeping, and the
+//! closed-form driven test of MODEL.md 6.2.
+
 #[path = "common/mod.rs"]
 mod common;
+
 use common::*;
-use sandstir::collide::ntc::Kernel;
-use sandstir::collide::Normal;
+use sandstir::collide::fixed_rate::{FixedRate, FixedRateParams};
+use sandstir::collide::{Normal, Restitution};
 use sandstir::flight::{Drag, Scheme, advance};
-use sandstir::flow::Still;
-#[test]
-fn probe() {
-    let n = 100_000;
-    let (r, tau) = (0.6f64, 2.0f64);
-    for seed in 0..6u64 {
-        let mut p = maxwellian(n, 1.0, 5 + seed);
-        let t0 = p.temperature();
-        let mut model = ntc(Kernel::Maxwell { k: 1.0 / (n as f64 - 1.0) }, r, Normal::Isotropic, 1);
-        let dt = 0.01;
-        let mut no_drag = p.clone();
-        let mut m2 = ntc(Kernel::Maxwell { k: 1.0 / (n as f64 - 1.0) }, r, Normal::Isotropic, 1);
-        let t0b = no_drag.temperature();
-        for s in 0..600u64 {
-            let t = s as f64 * dt;
-            advance(&mut p, &Still, t, dt, Drag::Stokes(tau), Scheme::Exp1, true);
-            model.step(&mut p, dt, t + dt, s, 31 + seed);
-            m2.step(&mut no_drag, dt, t + dt, s, 31 + seed);
-        }
-        let th = (-(2.0 / tau + (1.0 - r * r) / 4.0) * 6.0f64).exp();
-        let th2 = (-((1.0 - r * r) / 4.0) * 6.0f64).exp();
-        eprintln!("seed {seed}: drag {:.5}  nodrag {:.5}", p.temperature() / t0 / th, no_drag.temperature() / t0b / th2);
+use sandstir::flow::{Amplitude, Sine};
+use sandstir::scene::{Scene, apply_override, parse_toml};
+use sandstir::sim::Simulation;
+use sandstir::{Error, Result};
+use std::ops::ControlFlow;
+
+fn scene(text: &str, overrides: &[(&str, &str)]) -> Result<Scene> {
+    let mut t = parse_toml(text)?;
+    for (k, v) in overrides {
+        apply_override(&mut t, k, v)?;
     }
+    Scene::from_table(t)
+}
+
+const PAPER_1C: &str = r#"
+description = "Figure 1c: r = 0.6, tau_c << tau_f"
+[particles]
+count = 500
+[flow]
+kind = "sine"
+alpha = 10.0
+period = 10.0
+[drag]
+tau = 0.1
+[collisions]
+model = "paper"
+tau_c = 0.01
+restitution = 0.6
+[run]
+t_end = 1.0
+"#;
+
+fn run_in_pool(threads: usize, sc: &Scene, steps: u64) -> Simulation {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    pool.install(|| {
+        let mut sim = Simulation::new(sc.clone()).expect("valid scene");
+        sim.run_steps(steps, &mut |_, _| ControlFlow::Continue(())).expect("run");
+        sim
+    })
+}
+
+/// Same scene and seed: bit-identical state for 1, 2 and 4 threads. N = 40000 is above every
+/// parallel threshold, so flight, sort, collisions and box counting all run on the pool.
+#[test]
+fn bit_identical_for_any_thread_count() {
+    let cases = [
+        (PAPER_1C, vec![("particles.count", "40000")]),
+        (PAPER_1C, vec![("particles.count", "40000"), ("collisions.model", "hard-disk"), ("collisions.restitution", "0.8")]),
+        (PAPER_1C, vec![("particles.count", "40000"), ("collisions.model", "maxwell")]),
+        (PAPER_1C, vec![("particles.count", "40000"), ("flow.kind", "cellular"), ("flow.alpha", "")]),
+        (PAPER_1C, vec![("particles.count", "40000"), ("drag.tau", "0"), ("collisions.model", "none"), ("collisions.tau_c", ""), ("collisions.restitution", "")]),
+    ];
+    for (text, ov) in cases {
+        let mut t = parse_toml(text).expect("toml");
+        for (k, v) in &ov {
+            if v.is_empty() {
+                // Remove a key that the overridden variant does not have.
+                let (sec, key) = k.split_once('.').expect("dotted");
+                t[sec].as_table_mut().expect("table").remove(key);
+            } else {
+                apply_override(&mut t, k, v).expect("override");
+            }
+        }
+        if ov.iter().any(|(k, v)| *k == "collisions.model" && *v == "hard-disk") {
+            t["collisions"].as_table_mut().expect("table").insert("reference_temperature".into(), toml::Value::Float(1.0));
+        }
+        if ov.iter().any(|(k, _)| *k == "flow.kind") {
+            t["flow"].as_table_mut().expect("table").remove("period");
+        }
+        let sc = Scene::from_table(t).expect("scene");
+        let reference = run_in_pool(1, &sc, 30);
+        for threads in [2, 4] {
+            let other = run_in_pool(threads, &sc, 30);
+            assert_eq!(reference.particles(), other.particles(), "{ov:?}: {threads} threads differ");
+            assert_eq!(reference.totals(), other.totals());
+            assert_eq!(reference.series(), other.series());
+        }
+        // A different seed gives a different state (the comparison above can fail).
+        let mut t2 = Scene::clone(&sc);
+        t2.run.seed += 1;
+        assert_ne!(reference.particles(), run_in_pool(2, &t2, 30).particles());
+    }
+}
+
+/// MODEL.md 6.1 bookkeeping: the kinetic energy removed by each collision step equals the
+/// sum of (1 - r^2)/4 (g.n)^2 over its collisions, to round-off (relative 1e-12 of the total
+/// kinetic energy, which is what the subtraction of two sums of N terms can resolve).
+#[test]
+fn collision_energy_bookkeeping_closes() {
+    let n = 5000;
+    let mut p = maxwellian(n, 1.0, 3);
+    let flow = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
+    let params = FixedRateParams { tau_c: 0.01, radius: 0.02, restitution: Restitution { r: 0.6, tc: None }, normal: Normal::HardDisk };
+    let mut fr = FixedRate::new(params, 1.0, n);
+    let dt = 5e-4;
+    let mut total = 0.0;
+    for s in 0..400u64 {
+        let t = s as f64 * dt;
+        advance(&mut p, &flow, t, dt, Drag::Stokes(0.1), Scheme::Etd2, true);
+        let before = kinetic(&p);
+        let m0 = momentum_exact(&p);
+        let st = fr.step(&mut p, dt, t + dt, s, 8);
+        let after = kinetic(&p);
+        assert!((before - after - st.dissipated).abs() < 1e-12 * before, "step {s}");
+        // Each collision rounds v_i - k n and v_j + k n once: about 2e-16 |v| of momentum per
+        // collision, some 1e-14 over a step's hundred collisions; 1e-12 leaves room.
+        let m1 = momentum_exact(&p);
+        assert!((m1[0] - m0[0]).abs() < 1e-12 && (m1[1] - m0[1]).abs() < 1e-12, "{m0:?} -> {m1:?}");
+        total += st.dissipated;
+    }
+    assert!(total > 0.0, "collisions happened and dissipated energy");
+}
+
+/// MODEL.md 6.2: in a uniform flow U0 the mean velocity relaxes as U0 + (<v>(0) - U0) e^{-t/tau}
+/// exactly, collisions or not (they conserve momentum; EXP1/ETD2 are exact for uniform u).
+#[test]
+fn uniform_flow_momentum_law() {
+    let sc = scene(
+        "[flow]\nkind = \"uniform\"\nvelocity = [0.3, -0.7]\n[drag]\ntau = 0.5\n[particles]\ncount = 3000\ninit = \"maxwell\"\n\
+         [collisions]\nmodel = \"paper\"\ntau_c = 0.05\nrestitution = 0.5\n[run]\nt_end = 2.0\n",
+        &[],
+    )
+    .expect("scene");
+    let mut sim = Simulation::new(sc).expect("sim");
+    let n = sim.particles().len() as f64;
+    let m0 = sim.particles().momentum();
+    let v0 = [m0[0] / n, m0[1] / n];
+    sim.run(&mut |_, _| ControlFlow::Continue(())).expect("run");
+    let t = sim.time();
+    let m = sim.particles().momentum();
+    let decay = (-t / 0.5).exp();
+    for (k, u0) in [0.3, -0.7].into_iter().enumerate() {
+        let expected = u0 + (v0[k] - u0) * decay;
+        // N = 3000 velocities of O(1): summing them costs about N * 1e-16 of rounding.
+        assert!((m[k] / n - expected).abs() < 1e-12, "component {k}: {} vs {expected}", m[k] / n);
+    }
+    assert!(sim.totals().collisions > 1000);
+}
+
+#[test]
+fn no_collision_scenes_never_reorder_and_tracers_store_no_velocity() {
+    let sc = scene(PAPER_1C, &[("collisions.model", "none")]);
+    // The paper variant's keys are not valid for model = "none": that is an error...
+    let err = sc.expect_err("tau_c does not belong to model none");
+    assert!(err.to_string().contains("unknown field"), "{err}");
+    // ...so build the scene without them.
+    let sc = scene("[drag]\ntau = 0\n[run]\nt_end = 1.0\n", &[]).expect("scene");
+    let mut sim = Simulation::new(sc).expect("sim");
+    sim.run(&mut |_, _| ControlFlow::Continue(())).expect("run");
+    assert!(sim.particles().vx.is_empty(), "tracers carry no velocity state");
+    assert!(sim.particles().id.iter().enumerate().all(|(k, &id)| k as u32 == id));
+    assert!(sim.energy() > 0.0);
+}
+
+#[test]
+fn bad_scenes_give_errors_that_name_field_value_and_range() {
+    let cases: [(&[(&str, &str)], &str); 7] = [
+        (&[("collisions.restitution", "1.3")], "collisions.restitution = 1.3 is invalid: must lie in [0, 1]"),
+        (&[("collisions.restitutoin", "0.3")], "did you mean `restitution`?"),
+        (&[("particles.count", "0")], "particles.count = 0 is invalid"),
+        (&[("drag.tau", "-1")], "drag.tau = -1 is invalid"),
+        (&[("run.dt", "0.05")], "collision probability per step dt/(2 tau_c) = 2.5000 exceeds 1 by 1.5000"),
+        (&[("drag.tau", "0")], "tracers"),
+        (&[("flow.alpha", "\"ten\"")], "invalid type"),
+    ];
+    for (ov, expected) in cases {
+        let err = scene(PAPER_1C, ov).and_then(Simulation::new).expect_err("must fail");
+        assert!(err.to_string().contains(expected), "{ov:?}: {err}");
+    }
+    let odd = scene("[flow]\nkind = \"cellular\"\ncells = 3\n", &[]).expect_err("odd n");
+    assert!(odd.to_string().contains("anti-periodic"), "{odd}");
+    let cold = scene(
+        "[particles]\ninit = \"rest\"\n[flow]\nkind = \"still\"\n[collisions]\nmodel = \"hard-disk\"\ntau_c = 0.1\n",
+        &[],
+    )
+    .and_then(Simulation::new)
+    .expect_err("no reference temperature");
+    assert!(matches!(cold, Error::Inconsistent(_)) && cold.to_string().contains("reference_temperature"), "{cold}");
+}
+
+#[test]
+fn auto_time_step_respects_every_limit_and_the_switch_grid() {
+    let sim = Simulation::new(scene(PAPER_1C, &[]).expect("scene")).expect("sim");
+    let plan = sim.plan();
+    let half = 5.0;
+    let k = half / plan.dt;
+    assert!((k - k.round()).abs() < 1e-9, "dt = {} does not divide T/2", plan.dt);
+    assert!(plan.dt <= 0.01 / 20.0 * (1.0 + 1e-12), "tau_c/20 limit");
+    assert!(plan.collision_probability.expect("p") <= 0.025 + 1e-12);
+    // Default radius L/sqrt(pi N) (MODEL.md Decisions 3).
+    assert!((plan.radius.expect("R") - 1.0 / (std::f64::consts::PI * 500.0).sqrt()).abs() < 1e-15);
+    // Paper-convention fit: lambda T = 1.96 ln(3.35 pi alpha).
+    let lam = plan.timescales.lyapunov.expect("lambda");
+    assert!((lam * 10.0 - 1.96 * (3.35 * std::f64::consts::PI * 10.0f64).ln()).abs() < 1e-12);
+}
+
+#[test]
+fn scene_round_trips_through_toml_with_defaults_written_out() {
+    let sc = scene(PAPER_1C, &[]).expect("scene");
+    let text = sc.to_toml();
+    for key in ["amplitude = \"paper\"", "normal = \"hard-disk\"", "radius = \"auto\"", "scheme = \"etd2\"", "per_box = 5.0"] {
+        assert!(text.contains(key), "missing `{key}` in\n{text}");
+    }
+    assert_eq!(Scene::from_toml(&text).expect("reparse"), sc);
 }

@@ -88,3 +88,18 @@ pub fn fit_line(x: &[f64], y: &[f64]) -> (f64, f64) {
     let sxx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
     (sxy / sxx, my - sxy / sxx * mx)
 }
+
+/// Total momentum by Neumaier-compensated summation: its rounding error is about 1e-16 of
+/// the result plus N * 1e-32 of sum |v|, so it does not depend on the order of the slots.
+pub fn momentum_exact(p: &Particles) -> [f64; 2] {
+    let sum = |col: &[f64]| {
+        let (mut s, mut c) = (0.0f64, 0.0f64);
+        for &v in col {
+            let t = s + v;
+            c += if s.abs() >= v.abs() { (s - t) + v } else { (v - t) + s };
+            s = t;
+        }
+        s + c
+    };
+    [sum(&p.vx), sum(&p.vy)]
+}

@@ -196,12 +196,11 @@ impl Default for DragSpec {
 }
 
 /// `[collisions]`, chosen by `model`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "model", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum CollisionSpec {
     /// No collisions (default): the collision step costs nothing.
-    #[default]
-    None,
+    None {},
     /// The paper's fixed-rate neighbourhood scheme (MODEL.md 3.4).
     Paper {
         /// Mean time between two collisions of one particle (time).
@@ -270,6 +269,12 @@ pub enum CollisionSpec {
         #[serde(default)]
         on_collapse: OnCollapse,
     },
+}
+
+impl Default for CollisionSpec {
+    fn default() -> Self {
+        CollisionSpec::None {}
+    }
 }
 
 /// Policy on a collapse diagnostic (MODEL.md 8.3).
@@ -353,6 +358,6 @@ impl Scene {
     }
     /// Whether the scene has collisions.
     pub fn has_collisions(&self) -> bool {
-        !matches!(self.collisions, CollisionSpec::None)
+        !matches!(self.collisions, CollisionSpec::None {})
     }
 }

@@ -51,7 +51,7 @@ pub(super) fn suggest(message: &str) -> String {
     };
     let Some(end) = rest.find('`') else { return message.to_owned() };
     let bad = &rest[..end];
-    let candidates: Vec<&str> = rest[end..].split('`').skip(1).step_by(2).collect();
+    let candidates: Vec<&str> = rest[end..].split('`').skip(2).step_by(2).collect();
     let best = candidates.iter().min_by_key(|c| edit_distance(bad, c));
     match best {
         Some(b) if edit_distance(bad, b) <= (bad.len().max(2) / 2).max(2) => {

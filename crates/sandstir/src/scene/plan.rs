@@ -127,7 +127,7 @@ impl Plan {
             by_mfp.max(50.0).min(4096.0) as usize
         };
         match &scene.collisions {
-            CollisionSpec::None => {}
+            CollisionSpec::None {} => {}
             CollisionSpec::Paper { tau_c: tc, radius: r, .. } => {
                 tau_c = Some(*tc);
                 let rr = r.value().unwrap_or(l / (PI * n).sqrt());
@@ -216,7 +216,7 @@ impl Plan {
         // Hard limits on the time step.
         let mut collision_probability = None;
         match &scene.collisions {
-            CollisionSpec::None => {}
+            CollisionSpec::None {} => {}
             CollisionSpec::Paper { tau_c: tc, .. } => {
                 let p = dt / (2.0 * tc);
                 collision_probability = Some(p);

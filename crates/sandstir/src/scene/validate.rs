@@ -82,7 +82,7 @@ impl Scene {
 
     fn validate_collisions(&self) -> Result<()> {
         let (restitution, tc, cells) = match &self.collisions {
-            CollisionSpec::None => return Ok(()),
+            CollisionSpec::None {} => return Ok(()),
             CollisionSpec::Paper { tau_c, restitution, radius, tc, .. } => {
                 positive("collisions.tau_c", *tau_c)?;
                 if let Some(r) = radius.value() {

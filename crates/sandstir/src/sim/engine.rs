@@ -110,7 +110,7 @@ pub(crate) fn build(scene: &Scene, plan: &Plan) -> Result<Box<dyn Stepper>> {
     let l = scene.domain.length;
     let n = scene.particles.count;
     let collider = match &scene.collisions {
-        CollisionSpec::None => Collider::None,
+        CollisionSpec::None {} => Collider::None,
         CollisionSpec::Paper { tau_c, restitution, normal, tc, .. } => {
             let params = FixedRateParams {
                 tau_c: *tau_c,

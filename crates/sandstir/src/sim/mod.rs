@@ -98,7 +98,7 @@ impl Simulation {
             CollisionSpec::Paper { tc, .. }
             | CollisionSpec::HardDisk { tc, .. }
             | CollisionSpec::Maxwell { tc, .. } => *tc,
-            CollisionSpec::None => None,
+            CollisionSpec::None {} => None,
         };
         if tc.is_some() && particles.last_collision.len() != particles.len() {
             particles.last_collision = vec![f64::NEG_INFINITY; particles.len()];
@@ -307,7 +307,7 @@ impl Simulation {
             CollisionSpec::Paper { on_collapse, .. }
             | CollisionSpec::HardDisk { on_collapse, .. }
             | CollisionSpec::Maxwell { on_collapse, .. } => *on_collapse == OnCollapse::Stop,
-            CollisionSpec::None => false,
+            CollisionSpec::None {} => false,
         };
         let t = self.time();
         for (kind, detail) in fired {
