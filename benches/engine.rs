@@ -1,2 +1,147 @@
-//! (being written)
-fn main() {}
+//! Throughput of the engine's phases, in particle-steps per second (criterion reports
+//! "elements/s" with `Throughput::Elements(N)` per iteration of one step).
+//!
+//! `cargo bench -p sandstir --bench engine` runs everything; add `-- --quick` for the CI
+//! smoke mode, or a filter such as `-- full_step`.
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use sandstir::analysis::boxcount::BoxGrid;
+use sandstir::cells::CellGrid;
+use sandstir::collide::fixed_rate::{FixedRate, FixedRateParams};
+use sandstir::collide::ntc::{Kernel, Ntc, NtcParams};
+use sandstir::collide::{Normal, Restitution};
+use sandstir::flight::{Drag, Scheme, advance};
+use sandstir::flow::{Amplitude, Sine, Still};
+use sandstir::scene::{Scene, apply_override, parse_toml};
+use sandstir::sim::Simulation;
+use sandstir::state::Particles;
+use std::hint::black_box;
+
+const SIZES: [usize; 3] = [10_000, 100_000, 1_000_000];
+
+/// The paper's scene physics at N particles: sine flow (alpha = 10, T = 10), tau = 0.1, ETD2,
+/// fixed-rate collisions with tau_c = 20 dt, r = 0.6.
+fn paper_scene(n: usize) -> Scene {
+    let mut t = parse_toml(
+        "[flow]\nkind = \"sine\"\nalpha = 10.0\nperiod = 10.0\n[drag]\ntau = 0.1\n\
+         [collisions]\nmodel = \"paper\"\ntau_c = 0.01\nrestitution = 0.6\n[run]\nt_end = 1.0\ndt = 0.0005\n",
+    )
+    .expect("bench scene");
+    apply_override(&mut t, "particles.count", &n.to_string()).expect("override");
+    Scene::from_table(t).expect("valid bench scene")
+}
+
+fn state(n: usize) -> Particles {
+    Simulation::new(paper_scene(n)).expect("sim").particles().clone()
+}
+
+fn free_flight(c: &mut Criterion) {
+    let mut g = c.benchmark_group("free_flight");
+    let flow = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
+    for n in SIZES {
+        g.throughput(Throughput::Elements(n as u64));
+        for scheme in [Scheme::Exp1, Scheme::Etd2] {
+            let mut p = state(n);
+            let mut t = 0.0;
+            g.bench_with_input(BenchmarkId::new(format!("{scheme:?}"), n), &n, |b, _| {
+                b.iter(|| {
+                    advance(&mut p, &flow, t, 5e-4, Drag::Stokes(0.1), scheme, true);
+                    t += 5e-4;
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+fn cell_sort(c: &mut Criterion) {
+    let mut g = c.benchmark_group("cell_sort");
+    for n in SIZES {
+        g.throughput(Throughput::Elements(n as u64));
+        let mut p = state(n);
+        let cells = ((n as f64 / 3.0).sqrt() as usize).max(1);
+        let mut grid = CellGrid::new(cells, 1.0);
+        let (mut perm, mut scratch) = (Vec::new(), Vec::new());
+        grid.sort(&mut p, &mut perm, &mut scratch);
+        let flow = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
+        let mut t = 0.0;
+        // Each iteration: one flight step (so the order is slightly stale, as in a run) and the
+        // sort; the flight cost is measured separately above.
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| {
+                advance(&mut p, &flow, t, 5e-4, Drag::Stokes(0.1), Scheme::Exp1, true);
+                t += 5e-4;
+                grid.sort(&mut p, &mut perm, &mut scratch);
+            })
+        });
+    }
+    g.finish();
+}
+
+fn collision_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("collision_step");
+    for n in SIZES {
+        g.throughput(Throughput::Elements(n as u64));
+        let mut p = state(n);
+        let params = FixedRateParams {
+            tau_c: 0.01,
+            radius: 1.0 / (std::f64::consts::PI * n as f64).sqrt(),
+            restitution: Restitution { r: 0.6, tc: None },
+            normal: Normal::HardDisk,
+        };
+        let mut fr = FixedRate::new(params, 1.0, n);
+        let mut step = 0;
+        g.bench_with_input(BenchmarkId::new("fixed_rate", n), &n, |b, _| {
+            b.iter(|| {
+                step += 1;
+                black_box(fr.step(&mut p, 5e-4, 0.0, step, 1));
+            })
+        });
+        // Bird's NTC, elastic hard disks at rest, ~15 particles per cell, each particle
+        // colliding about once every 10 steps (nu dt = 0.1).
+        let mut p = state(n);
+        let cells = ((n as f64 / 15.0).sqrt() as usize).max(1);
+        let t = p.temperature();
+        let sigma = 1.0 / (2.0 * (n as f64 - 1.0) * (std::f64::consts::PI * t).sqrt());
+        let mut ntc = Ntc::new(
+            NtcParams { kernel: Kernel::HardDisk { diameter: sigma }, restitution: Restitution { r: 1.0, tc: None }, normal: Normal::HardDisk, cells },
+            1.0,
+        );
+        g.bench_with_input(BenchmarkId::new("ntc_hard_disk", n), &n, |b, _| {
+            b.iter(|| {
+                step += 1;
+                advance(&mut p, &Still, 0.0, 0.1, Drag::Free, Scheme::Exp1, true);
+                black_box(ntc.step(&mut p, 0.1, 0.0, step, 1));
+            })
+        });
+    }
+    g.finish();
+}
+
+fn full_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("full_step");
+    for n in SIZES {
+        g.throughput(Throughput::Elements(n as u64));
+        let mut sim = Simulation::new(paper_scene(n)).expect("sim");
+        g.bench_with_input(BenchmarkId::new("paper_scene", n), &n, |b, _| {
+            b.iter(|| black_box(sim.step().expect("step")))
+        });
+    }
+    g.finish();
+}
+
+fn box_counting(c: &mut Criterion) {
+    let mut g = c.benchmark_group("box_counting");
+    for n in SIZES {
+        g.throughput(Throughput::Elements(n as u64));
+        let p = state(n);
+        let grid = BoxGrid::for_particles(n, 5.0).expect("grid");
+        g.bench_with_input(BenchmarkId::new("dispersion", n), &n, |b, _| {
+            b.iter(|| black_box(grid.dispersion(&grid.counts(&p.x, &p.y, 1.0)).expect("D")))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, free_flight, cell_sort, collision_step, full_step, box_counting);
+criterion_main!(benches);
