@@ -12,7 +12,7 @@
 
 mod kernels;
 
-pub use kernels::Coefficients;
+pub use kernels::{Coefficients, etd2_one, exp1_one};
 
 use crate::flow::Flow;
 use crate::state::Particles;
