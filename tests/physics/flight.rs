@@ -1,1 +1,445 @@
-//! (being written)
+//! Free-flight validation, MODEL.md 1.5 (T1.1–T1.6) and the tracer limit of 1.5's last
+//! paragraph: exactness where the schemes are exact, convergence orders where they are not,
+//! stability at h/tau = 100, and the tau -> 0 limit.
+//!
+//! Positions are wrapped into [0, L) after every step, so trajectories are compared through the
+//! minimum image of their difference.
+
+use sandstir::flight::{Drag, Scheme, advance};
+use sandstir::flow::{Cellular, Field, Flow, Sine, Still, Uniform};
+use sandstir::rng::{self, Purpose};
+use sandstir::state::{Particles, min_image};
+
+const SINE: Sine = Sine {
+    speed: 2.0,
+    period: 1.0,
+    length: 1.0,
+};
+const CELLULAR: Cellular = Cellular {
+    speed: 1.0,
+    cells: 2,
+    oscillation: 0.1,
+    omega: 2.0,
+    length: 1.0,
+};
+
+/// `n` particles with uniform positions in the unit box and standard Gaussian velocities (or
+/// none, for tracers), from the analysis stream `seed`.
+fn particles(n: usize, seed: u64, velocities: bool) -> Particles {
+    let mut s = rng::stream(seed, Purpose::Analysis, 0, 0);
+    let mut p = Particles {
+        length: 1.0,
+        id: (0..n as u32).collect(),
+        ..Default::default()
+    };
+    for _ in 0..n {
+        p.x.push(s.uniform());
+        p.y.push(s.uniform());
+        if velocities {
+            p.vx.push(s.normal());
+            p.vy.push(s.normal());
+        }
+    }
+    p
+}
+
+/// `n` steps of `h` from t = 0.
+fn run<F: Flow>(
+    mut p: Particles,
+    flow: &F,
+    h: f64,
+    n: usize,
+    drag: Drag,
+    scheme: Scheme,
+    split: bool,
+) -> Particles {
+    for k in 0..n {
+        advance(&mut p, flow, k as f64 * h, h, drag, scheme, split);
+    }
+    p
+}
+
+/// max over particles of |dx| + |dy| (minimum image), MODEL.md 1.5.
+fn max_error(a: &Particles, b: &Particles) -> f64 {
+    let l = a.length;
+    (0..a.len())
+        .map(|i| {
+            min_image(a.x[i] - b.x[i], l, 1.0 / l).abs()
+                + min_image(a.y[i] - b.y[i], l, 1.0 / l).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Numbers in short scientific notation, for the measured values the tests print.
+fn sci(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.3e}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Least-squares slope of ln(error) against ln(h).
+fn fitted_order(h: &[f64], err: &[f64]) -> f64 {
+    let n = h.len() as f64;
+    let lx: Vec<f64> = h.iter().map(|v| v.ln()).collect();
+    let ly: Vec<f64> = err.iter().map(|v| v.ln()).collect();
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+    sxy / sxx
+}
+
+#[test]
+fn t1_1_uniform_flow_is_solved_exactly() {
+    // For spatially uniform u the frozen-flow step is the exact solution (MODEL.md 1.1):
+    //   v(t) = u + (v0 - u) e^{-t/tau},  x(t) = x0 + u t + (v0 - u) tau (1 - e^{-t/tau}),
+    // and ETD2's correction vanishes (u1 = u0). What remains is rounding: each step rounds
+    // |x| < 3 a few times (about 4e-16 each), independent from step to step, so 1000 steps
+    // accumulate about sqrt(1000) * 4e-16 = 1.3e-14; 1e-13 is 7 times that.
+    let (u, tau, t_end): ([f64; 2], f64, f64) = ([0.3, -0.7], 0.05, 1.0);
+    let flow = Uniform { velocity: u };
+    let p0 = particles(16, 11, true);
+    let e = (-t_end / tau).exp();
+    let f = -tau * (-t_end / tau).exp_m1();
+    for scheme in [Scheme::Exp1, Scheme::Etd2] {
+        for n in [1, 3, 10, 1000] {
+            let p = run(
+                p0.clone(),
+                &flow,
+                t_end / n as f64,
+                n,
+                Drag::Stokes(tau),
+                scheme,
+                true,
+            );
+            let mut worst: f64 = 0.0;
+            for i in 0..p.len() {
+                let ex = p0.x[i] + u[0] * t_end + (p0.vx[i] - u[0]) * f;
+                let ey = p0.y[i] + u[1] * t_end + (p0.vy[i] - u[1]) * f;
+                let evx = u[0] + (p0.vx[i] - u[0]) * e;
+                let evy = u[1] + (p0.vy[i] - u[1]) * e;
+                worst = worst
+                    .max(min_image(p.x[i] - ex, 1.0, 1.0).abs())
+                    .max(min_image(p.y[i] - ey, 1.0, 1.0).abs())
+                    .max((p.vx[i] - evx).abs())
+                    .max((p.vy[i] - evy).abs());
+            }
+            eprintln!("T1.1 {scheme:?}, {n} steps: worst deviation {worst:.2e}");
+            assert!(
+                worst < 1e-13,
+                "{scheme:?}, {n} steps: worst deviation {worst:e}"
+            );
+        }
+    }
+}
+
+#[test]
+fn t1_2_still_fluid_energy_decays_as_exp_minus_two_t_over_tau() {
+    // With u = 0 EXP1 (and ETD2, whose correction vanishes) multiplies v by e = exp(-h/tau)
+    // each step, so E(t)/E(0) = e^{2n}, here e^{-10}. Rounding: e = 1 + expm1(-z) carries
+    // expm1's error, at most 1.1e-16 (1 - e), and that of the sum, at most 5.6e-17 when
+    // e >= 1/2 (exact otherwise, by Sterbenz): a relative error below (1.1e-16 (1 - e) +
+    // 5.6e-17)/e that repeats every step, so e^{2n} is off by 2n times it: 3.2e-14 at n = 1
+    // (e = 0.0067), 2.8e-15 at n = 3, 3.3e-15 at n = 10, 1.3e-14 at n = 100. The products v e
+    // (1.1e-16 each, at random) and libm's exp (1 ulp) add less. 1e-13 leaves a factor 3.
+    let (tau, t_end): (f64, f64) = (0.05, 0.25);
+    let p0 = particles(16, 12, true);
+    let e0 = p0.mean_square_speed();
+    let exact = (-2.0 * t_end / tau).exp();
+    for scheme in [Scheme::Exp1, Scheme::Etd2] {
+        for n in [1, 3, 10, 100] {
+            let p = run(
+                p0.clone(),
+                &Still,
+                t_end / n as f64,
+                n,
+                Drag::Stokes(tau),
+                scheme,
+                true,
+            );
+            let rel = (p.mean_square_speed() / e0 / exact - 1.0).abs();
+            eprintln!("T1.2 {scheme:?}, {n} steps: relative deviation {rel:.2e}");
+            assert!(
+                rel < 1e-13,
+                "{scheme:?}, {n} steps: relative deviation {rel:e}"
+            );
+        }
+    }
+}
+
+/// Errors at t = 2 for the step ladder `hs` against the code's own RK4 at h = 1/16384, which
+/// is stable there (h/tau <= 6e-4) and accurate to about 1e-12 (MODEL.md 1.5).
+fn errors<F: Flow>(flow: &F, tau: f64, scheme: Scheme, hs: &[f64], seed: u64) -> Vec<f64> {
+    let p0 = particles(16, seed, true);
+    let h_ref = 1.0 / 16384.0;
+    let reference = run(
+        p0.clone(),
+        flow,
+        h_ref,
+        32768,
+        Drag::Stokes(tau),
+        Scheme::Rk4,
+        true,
+    );
+    hs.iter()
+        .map(|&h| {
+            let n = (2.0 / h).round() as usize;
+            max_error(
+                &run(p0.clone(), flow, h, n, Drag::Stokes(tau), scheme, true),
+                &reference,
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn t1_3_convergence_orders_in_the_sine_and_cellular_flows() {
+    // Orders fitted over h = 1/128, 1/256, 1/512 (MODEL.md 1.5 table: ETD2 2.00, EXP1 1.0 for
+    // tau = 1 and 0.1). The bands [1.9, 2.1] and [0.85, 1.15] allow for the next term of the
+    // error expansion, which two chaotic periods (an amplification of about 100) make visible.
+    let hs = [1.0 / 128.0, 1.0 / 256.0, 1.0 / 512.0];
+    for tau in [1.0, 0.1] {
+        let e2 = errors(&SINE, tau, Scheme::Etd2, &hs, 13);
+        let p2 = fitted_order(&hs, &e2);
+        eprintln!("sine tau = {tau}: ETD2 errors {} order {p2:.3}", sci(&e2));
+        assert!(
+            (1.9..=2.1).contains(&p2),
+            "sine, tau = {tau}: ETD2 order {p2} (errors {e2:?})"
+        );
+    }
+    let e1 = errors(&SINE, 1.0, Scheme::Exp1, &hs, 13);
+    let p1 = fitted_order(&hs, &e1);
+    eprintln!("sine tau = 1: EXP1 errors {} order {p1:.3}", sci(&e1));
+    assert!(
+        (0.85..=1.15).contains(&p1),
+        "sine, tau = 1: EXP1 order {p1} (errors {e1:?})"
+    );
+    // EXP1 at tau = 0.1 is nearly forward Euler for tracers: on the ladder above its largest
+    // errors are 0.18-0.5, beyond the flow's length scale L/(2 pi) = 0.16, where the error no
+    // longer grows linearly and the fitted order depends on the particles drawn (0.73 for this
+    // sample, 1.10 and 1.13 for two others). Eight times finer steps put every particle's
+    // error below 0.11 and the order is that of the expansion (0.94 here, 1.02-1.04 for the
+    // other samples); the band is the same.
+    let fine = [1.0 / 1024.0, 1.0 / 2048.0, 1.0 / 4096.0];
+    let e1 = errors(&SINE, 0.1, Scheme::Exp1, &fine, 13);
+    let p1 = fitted_order(&fine, &e1);
+    eprintln!(
+        "sine tau = 0.1: EXP1 errors {} order {p1:.3} (h = 1/1024..1/4096)",
+        sci(&e1)
+    );
+    assert!(
+        (0.85..=1.15).contains(&p1),
+        "sine, tau = 0.1: EXP1 order {p1} (errors {e1:?})"
+    );
+    let e2 = errors(&CELLULAR, 1.0, Scheme::Etd2, &hs, 14);
+    let p2 = fitted_order(&hs, &e2);
+    eprintln!("cellular tau = 1: ETD2 errors {} order {p2:.3}", sci(&e2));
+    assert!(
+        (1.9..=2.1).contains(&p2),
+        "cellular: ETD2 order {p2} (errors {e2:?})"
+    );
+}
+
+#[test]
+fn t1_4_steps_straddling_switches_must_be_split() {
+    // Steps h_j = (T/2)/(m_j + 0.3), m_j = 70, 140, 280 (h ~ 1/140.6, 1/280.6, 1/560.6): the
+    // switches at t = 0.5, 1.0, 1.5 fall 0.3, 0.6 and 0.9 of the way through a step at every
+    // level, so the error pattern is the same at each level. Runs go to t_end = (4 m_j + 1) h_j,
+    // just below 2, and are compared with RK4 split at the switches with 32768 steps.
+    let tau = 0.1;
+    let p0 = particles(16, 15, true);
+    let mut hs = Vec::new();
+    let (mut split, mut straddle) = (Vec::new(), Vec::new());
+    for m in [70usize, 140, 280] {
+        let h = 0.5 / (m as f64 + 0.3);
+        let n = 4 * m + 1;
+        let t_end = n as f64 * h;
+        let reference = run(
+            p0.clone(),
+            &SINE,
+            t_end / 32768.0,
+            32768,
+            Drag::Stokes(tau),
+            Scheme::Rk4,
+            true,
+        );
+        hs.push(h);
+        split.push(max_error(
+            &run(
+                p0.clone(),
+                &SINE,
+                h,
+                n,
+                Drag::Stokes(tau),
+                Scheme::Etd2,
+                true,
+            ),
+            &reference,
+        ));
+        straddle.push(max_error(
+            &run(
+                p0.clone(),
+                &SINE,
+                h,
+                n,
+                Drag::Stokes(tau),
+                Scheme::Etd2,
+                false,
+            ),
+            &reference,
+        ));
+    }
+    let (ps, pn) = (fitted_order(&hs, &split), fitted_order(&hs, &straddle));
+    eprintln!(
+        "off-grid switches: split {} order {ps:.3}; unsplit {} order {pn:.3}",
+        sci(&split),
+        sci(&straddle)
+    );
+    // Split: every sub-step lies inside one phase, so ETD2 keeps order 2 (same band as T1.3).
+    assert!(
+        (1.9..=2.1).contains(&ps),
+        "split at switches: order {ps} (errors {split:?})"
+    );
+    // Unsplit: each straddling step runs a fraction of h in the wrong phase, an O(h) velocity
+    // error per switch, so the global order drops to 1 (MODEL.md 1.3); band +-0.2.
+    assert!(
+        (0.8..=1.2).contains(&pn),
+        "straddling steps: order {pn} (errors {straddle:?})"
+    );
+}
+
+/// Largest |v| over all particles and steps of a run, and whether every particle stayed below
+/// max|u| + |v0| (plus 1e-12 of rounding).
+fn speed_bound<F: Flow>(flow: &F, tau: f64, h: f64, n: usize, scheme: Scheme) -> (f64, bool) {
+    let mut p = particles(16, 16, true);
+    let bound: Vec<f64> = (0..p.len())
+        .map(|i| flow.max_speed() + p.vx[i].hypot(p.vy[i]) + 1e-12)
+        .collect();
+    let (mut top, mut ok): (f64, bool) = (0.0, true);
+    for k in 0..n {
+        advance(
+            &mut p,
+            flow,
+            k as f64 * h,
+            h,
+            Drag::Stokes(tau),
+            scheme,
+            true,
+        );
+        for i in 0..p.len() {
+            let s = p.vx[i].hypot(p.vy[i]);
+            top = top.max(s);
+            ok &= s <= bound[i];
+        }
+    }
+    (top, ok)
+}
+
+#[test]
+fn t1_5_exponential_schemes_are_stable_at_h_over_tau_100() {
+    // EXP1's new velocity u0 (1 - e) + v e is a convex combination of u0 and v, and ETD2's,
+    // u0 (1 - e - c_v) + u1 c_v + v e, is one too (1 - e - c_v = phi1 - e >= 0), so |v| can
+    // never exceed max(max|u|, |v0|) <= max|u| + |v0|, at any h/tau.
+    let (h, tau) = (1.0 / 16.0, 1.0 / 1600.0); // h/tau = 100, 32 steps to t = 2
+    for scheme in [Scheme::Exp1, Scheme::Etd2] {
+        let (top, ok) = speed_bound(&SINE, tau, h, 32, scheme);
+        eprintln!("{scheme:?} at h/tau = 100: max |v| = {top:.4}");
+        assert!(ok, "{scheme:?} at h/tau = 100: max |v| = {top}");
+    }
+    // The check can fail: explicit Euler is unstable beyond h/tau = 2 (MODEL.md 1.4; the
+    // amplification of v - u per step is 1 - h/tau = -1.5), 40 steps to t = 1.
+    let (top, ok) = speed_bound(&SINE, 0.01, 0.025, 40, Scheme::Euler);
+    eprintln!("Euler at h/tau = 2.5: max |v| = {top:.3e}");
+    assert!(
+        !ok && top > 1e4,
+        "explicit Euler at h/tau = 2.5 stayed bounded: max |v| = {top}"
+    );
+}
+
+#[test]
+fn t1_6_tracers_reproduce_the_sine_map_for_every_scheme() {
+    // In each half period tracers feel a steady shear whose velocity is constant along their
+    // path (u_x depends on y alone, and y does not move), so Euler, Heun (ETD2's tracer limit)
+    // and RK4 all integrate it exactly: per period x' = x + A sin(2 pi y), y' = y - A sin(2 pi x'),
+    // A = U T / (2 L) = 1 (MODEL.md 1.3). Differences are rounding (the steps add h U sin in
+    // pieces, the engine's sine differs from libm's by < 7e-16), amplified by the map's
+    // Jacobians (|J| ~ 2 pi A per half period): about 1e-15 * 40 < 1e-13 after two periods.
+    let a = SINE.shear();
+    let p0 = particles(16, 17, false);
+    let tau_pi = std::f64::consts::TAU;
+    let mut exact = p0.clone();
+    for _ in 0..2 {
+        for i in 0..exact.len() {
+            let x = exact.x[i] + a * (tau_pi * exact.y[i]).sin();
+            let y = exact.y[i] - a * (tau_pi * x).sin();
+            exact.x[i] = x.rem_euclid(1.0);
+            exact.y[i] = y.rem_euclid(1.0);
+        }
+    }
+    for scheme in [Scheme::Euler, Scheme::Exp1, Scheme::Etd2, Scheme::Rk4] {
+        for k in [2usize, 4, 8] {
+            let p = run(
+                p0.clone(),
+                &SINE,
+                1.0 / k as f64,
+                2 * k,
+                Drag::Tracer,
+                scheme,
+                true,
+            );
+            let err = max_error(&p, &exact);
+            eprintln!("T1.6 {scheme:?}, h = T/{k}: deviation from the map {err:.2e}");
+            assert!(
+                err < 1e-12,
+                "{scheme:?}, h = T/{k}: deviation from the map {err:e}"
+            );
+        }
+    }
+}
+
+#[test]
+fn tracer_limit_is_approached_linearly_in_tau() {
+    // MODEL.md 1.5, last paragraph: starting at the fluid velocity, an inertial particle lags
+    // the tracer by x_tau - x_0 = -tau int Du/Dt dt + O(tau^2), so the median distance at
+    // t = 0.5 in the cellular flow falls tenfold per decade of tau (measured 9.9-10.0). The
+    // O(tau^2) term changes the ratio by about tau |grad u| = 6 % at tau = 1e-2, hence [9, 11].
+    // ETD2 at h = 1e-4 for both paths: its error, O(h^2) = 1e-8, is far below the smallest
+    // signal (about 2.5e-5 at tau = 1e-5), and its tau -> 0 limit is Heun's tracer map.
+    let (h, n) = (1e-4, 5000);
+    let mut tracers = particles(64, 18, false);
+    let start = tracers.clone();
+    tracers = run(tracers, &CELLULAR, h, n, Drag::Tracer, Scheme::Etd2, true);
+    let mut medians = Vec::new();
+    for tau in [1e-2, 1e-3, 1e-4, 1e-5] {
+        let mut p = start.clone();
+        let f0 = CELLULAR.field(0.0, 0.5 * h);
+        for i in 0..p.len() {
+            let u = f0.velocity(p.x[i], p.y[i]);
+            p.vx.push(u[0]);
+            p.vy.push(u[1]);
+        }
+        let p = run(p, &CELLULAR, h, n, Drag::Stokes(tau), Scheme::Etd2, true);
+        let mut d: Vec<f64> = (0..p.len())
+            .map(|i| {
+                min_image(p.x[i] - tracers.x[i], 1.0, 1.0).hypot(min_image(
+                    p.y[i] - tracers.y[i],
+                    1.0,
+                    1.0,
+                ))
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        medians.push(0.5 * (d[31] + d[32]));
+    }
+    eprintln!(
+        "median |x_tau - x_tracer| for tau = 1e-2..1e-5: {}",
+        sci(&medians)
+    );
+    for w in medians.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!(
+            (9.0..=11.0).contains(&ratio),
+            "ratio per decade {ratio} (medians {medians:?})"
+        );
+    }
+}
