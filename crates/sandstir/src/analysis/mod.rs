@@ -4,3 +4,5 @@
 pub mod boxcount;
 pub mod lyapunov;
 pub mod special;
+
+pub use boxcount::{BoxGrid, Dispersion, Histogram};
