@@ -22,14 +22,18 @@ pub const DEFAULT_PER_BOX: f64 = 5.0;
 /// ask for an allocation that aborts the process instead of returning an error.
 pub const MAX_BOXES: usize = 1 << 24;
 
+/// Largest count P(m) is tabulated up to, 2^24 (four vectors of that length take 512 MiB).
+pub const MAX_BINS: usize = 1 << 24;
+
 /// Scene keys named in error messages.
 const KEY_PER_BOX: &str = "analysis.per_box";
 const KEY_KX: &str = "analysis.kx";
 const KEY_KY: &str = "analysis.ky";
 const KEY_BOXES: &str = "analysis.boxes";
 
-/// Below this many particles the counting loop runs on the calling thread: a serial pass over
-/// 1e5 particles costs about as much as sending the work to rayon.
+/// Below this many particles the counting loop runs on the calling thread: a serial pass then
+/// takes well under a millisecond, and the parallel path's group histograms (M counts each)
+/// would cost more to allocate and merge than the threads save.
 #[cfg(feature = "parallel")]
 const PAR_MIN: usize = 1 << 17;
 /// Number of particle groups counted in parallel, each into its own histogram. Fixed, so the
@@ -233,10 +237,19 @@ fn check_positions(x: &[f64], y: &[f64], length: f64) -> Result<()> {
 }
 
 /// Totals shared by the two summaries: (M, N, sum of m^2), the sums exact in integers.
-fn totals(counts: &[u32]) -> (usize, u64, u128) {
+/// At most [`MAX_BOXES`] = 2^24 boxes of at most 2^32 each keeps N < 2^56 and
+/// M sum m^2 < 2^112, so no sum below can overflow.
+fn totals(counts: &[u32]) -> Result<(usize, u64, u128)> {
+    if counts.len() > MAX_BOXES {
+        return Err(Error::param(
+            KEY_BOXES,
+            counts.len(),
+            format!("box counts are summarised for at most {MAX_BOXES} boxes"),
+        ));
+    }
     let n: u64 = counts.iter().map(|&c| c as u64).sum();
     let sum_sq: u128 = counts.iter().map(|&c| (c as u128) * (c as u128)).sum();
-    (counts.len(), n, sum_sq)
+    Ok((counts.len(), n, sum_sq))
 }
 
 /// The index of dispersion of one set of box counts and its null reference (MODEL.md 7).
@@ -249,7 +262,7 @@ pub struct Dispersion {
     pub mean_null: f64,
     /// Null standard deviation of D, sqrt(2 (1 - 1/N) / (M - 1)) exactly (multinomial counts).
     pub sd_null: f64,
-    /// Upper-tail p-value Pr[chi2_{M-1} > (M - 1) D]; 0 once it is below the smallest normal
+    /// Upper-tail p-value Pr(chi2_{M-1} > (M - 1) D); 0 once it is below the smallest normal
     /// double (about 2e-308). The lower tail (D well below 1) is not what it tests.
     pub p_value: f64,
     /// Natural logarithm of the p-value, finite where `p_value` underflows to 0, so strongly
@@ -262,14 +275,14 @@ pub struct Dispersion {
 }
 
 impl Dispersion {
-    /// Index of dispersion of `counts` (one entry per box).
+    /// Index of dispersion of `counts` (one entry per box, at most [`MAX_BOXES`]).
     ///
     /// D is undefined with fewer than 2 boxes (it divides by M - 1) or with no particles
     /// (mbar = 0): both are errors rather than NaN. The numerator is summed exactly as
     /// M sum m^2 - N^2 in integers, so D >= 0 holds exactly and D = 0 exactly when all
     /// counts are equal. With N = 1, D = 1 always and `sd_null` is 0.
     pub fn from_counts(counts: &[u32]) -> Result<Self> {
-        let (m, n, sum_sq) = totals(counts);
+        let (m, n, sum_sq) = totals(counts)?;
         if m < 2 {
             return Err(Error::param(
                 KEY_BOXES,
@@ -331,14 +344,21 @@ pub struct Histogram {
 }
 
 impl Histogram {
-    /// Histogram of `counts` (one entry per box). Needs at least one box; N = 0 is allowed
-    /// (every box empty: P(0) = 1, both references are a point mass at 0, KL = 0).
+    /// Histogram of `counts` (one entry per box, at most [`MAX_BOXES`]). Needs at least one
+    /// box; N = 0 is allowed (every box empty: P(0) = 1, both references are a point mass at
+    /// 0, KL = 0). A box holding more than [`MAX_BINS`] particles is an error, since the
+    /// vectors run up to the largest count.
     pub fn from_counts(counts: &[u32]) -> Result<Self> {
-        let (m, n, _) = totals(counts);
+        let (m, n, _) = totals(counts)?;
         if m == 0 {
             return Err(Error::param(KEY_BOXES, 0, "a histogram needs at least 1 box"));
         }
         let max = counts.iter().copied().max().unwrap_or(0) as usize;
+        if max > MAX_BINS {
+            return Err(Error::State(format!(
+                "a box holds {max} particles: P(m) would need more than {MAX_BINS} bins"
+            )));
+        }
         let mut boxes_with = vec![0u64; max + 1];
         for &c in counts {
             boxes_with[c as usize] += 1;
@@ -488,6 +508,8 @@ mod tests {
         assert_eq!((empty.fraction.clone(), empty.poisson.clone()), (vec![1.0], vec![1.0]));
         assert_eq!((empty.binomial.clone(), empty.kl_poisson), (vec![1.0], 0.0));
         assert!(Histogram::from_counts(&[]).is_err());
+        assert!(Histogram::from_counts(&[u32::MAX, 0]).is_err());
+        assert!(Dispersion::from_counts(&[u32::MAX, u32::MAX]).unwrap().d == 0.0);
         // Everything in one box, far in the Poisson tail: KL finite.
         let mut c = vec![0u32; 100];
         c[3] = 500;

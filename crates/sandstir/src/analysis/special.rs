@@ -251,7 +251,7 @@ pub fn ln_gamma_q(a: f64, x: f64) -> f64 {
 }
 
 /// Survival function of the chi-square distribution with `dof` degrees of freedom,
-/// Pr[X > x] = Q(dof/2, x/2). NaN for dof <= 0; 1 for x <= 0.
+/// Pr(X > x) = Q(dof/2, x/2). NaN for dof <= 0; 1 for x <= 0.
 pub fn chi2_sf(x: f64, dof: f64) -> f64 {
     if x.is_nan() {
         return f64::NAN;
