@@ -137,7 +137,7 @@ fn box_counting(c: &mut Criterion) {
         let p = state(n);
         let grid = BoxGrid::for_particles(n, 5.0).expect("grid");
         g.bench_with_input(BenchmarkId::new("dispersion", n), &n, |b, _| {
-            b.iter(|| black_box(grid.dispersion(&grid.counts(&p.x, &p.y, 1.0)).expect("D")))
+            b.iter(|| black_box(grid.dispersion(&p.x, &p.y, 1.0).expect("D")))
         });
     }
     g.finish();

@@ -4,7 +4,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-echo "== Rust: unit, property and MODEL.md validation tests"
-cargo test --workspace --all-targets 2>&1 | tee /tmp/sandstir-cargo-test.log
-echo "== Rust: benches run once each (smoke mode, keeps them from rotting)"
-cargo test -p sandstir --benches -q
+# --all-targets also runs every criterion bench once in test mode (smoke check, seconds).
+echo "== Rust: unit, property and MODEL.md validation tests, bench smoke run"
+cargo test --workspace --all-targets

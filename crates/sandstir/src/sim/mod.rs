@@ -180,7 +180,7 @@ impl Simulation {
     }
     /// The index of dispersion of the current positions (MODEL.md 7).
     pub fn dispersion(&self) -> Result<Dispersion> {
-        self.boxes.dispersion(&self.boxes.counts(&self.particles.x, &self.particles.y, self.particles.length))
+        self.boxes.dispersion(&self.particles.x, &self.particles.y, self.particles.length)
     }
     /// Memory held by the engine (state and work buffers), in bytes.
     pub fn bytes(&self) -> usize {
