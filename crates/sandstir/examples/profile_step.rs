@@ -13,6 +13,9 @@ fn main() -> sandstir::Result<()> {
     )?;
     apply_override(&mut t, "particles.count", &n.to_string())?;
     let mut sim = Simulation::new(Scene::from_table(t)?)?;
+    for _ in 0..10 {
+        sim.step()?; // warm-up: the first sort starts from the unsorted initial state
+    }
     let start = std::time::Instant::now();
     let mut coll = 0;
     for _ in 0..steps {

@@ -374,6 +374,46 @@ impl Ctx<'_> {
         Ok(last) // rounding left target at the very end: the last positive weight
     }
 
+    /// [`Ctx::scan`] for stencils of at most SCAN_MAX particles, in one pass: the admissible
+    /// neighbours and their weights go to a buffer on the stack, then one is drawn.
+    fn scan_small(&self, i: usize, s: &Stencil, rng: &mut Stream) -> Result<(usize, f64), Skip> {
+        let (xi, yi, vi) = (self.x[i], self.y[i], self.v(i));
+        let mut buf = [(0u32, 0.0f64); SCAN_MAX];
+        let mut m = 0;
+        let mut sum = 0.0;
+        for r in &s.ranges[..s.nranges] {
+            for j in r.clone() {
+                if let Some(g) = self.admissible(i, j, xi, yi, vi) {
+                    let w = (g[0] * g[0] + g[1] * g[1]).sqrt();
+                    buf[m] = (j as u32, w);
+                    m += 1;
+                    sum += w;
+                }
+            }
+        }
+        if m == 0 {
+            return Err(Skip::Lonely);
+        }
+        if sum == 0.0 {
+            return Err(Skip::Still);
+        }
+        // Same draw as the two-pass scan: the first neighbour whose cumulative weight exceeds
+        // U * sum, or the last positive weight if rounding leaves U * sum at the very end.
+        let target = rng.uniform() * sum;
+        let mut acc = 0.0;
+        let mut last = (usize::MAX, 0.0);
+        for &(j, w) in &buf[..m] {
+            if w > 0.0 {
+                acc += w;
+                last = (j as usize, w);
+                if acc > target {
+                    break;
+                }
+            }
+        }
+        Ok(last)
+    }
+
     /// Rejection draw for crowded stencils; falls back to [`Ctx::scan`].
     fn reject(&self, i: usize, s: &Stencil, rng: &mut Stream) -> Result<(usize, f64), Skip> {
         let (xi, yi, vi) = (self.x[i], self.y[i], self.v(i));
@@ -417,7 +457,7 @@ impl Ctx<'_> {
         let (cx, cy) = self.grid.coords(self.x[i], self.y[i]);
         let s = self.stencil(cx, cy);
         st.max_crowd = st.max_crowd.max(s.total as u64);
-        let pick = if s.total <= SCAN_MAX { self.scan(i, &s, rng) } else { self.reject(i, &s, rng) };
+        let pick = if s.total <= SCAN_MAX { self.scan_small(i, &s, rng) } else { self.reject(i, &s, rng) };
         let (j, w) = match pick {
             Ok(pair) => pair,
             Err(Skip::Lonely) => {

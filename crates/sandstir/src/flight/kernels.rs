@@ -5,10 +5,12 @@
 use crate::flow::Field;
 use crate::state::{Particles, wrap};
 
-/// Particle chunk per rayon task; fixed so that the work split never depends on threads.
+/// Particle chunk per rayon task.
+#[cfg(feature = "parallel")]
 const CHUNK: usize = 4096;
 /// Below this many particles the loop runs on the calling thread (rayon's fork-join costs
 /// microseconds, a whole step of 500 particles costs less).
+#[cfg(feature = "parallel")]
 const PAR_MIN: usize = 32 * 1024;
 
 /// Step coefficients of the exponential schemes for z = h/tau (MODEL.md 1.1 and 1.2).
@@ -60,15 +62,105 @@ impl Coefficients {
     }
 }
 
+/// A per-particle update of (x, y, vx, vy). A trait with an always-inlined method rather than
+/// a closure, so that the body is inlined into the AVX2 copy of the loop as well.
+pub(crate) trait Kernel4: Sync + Send {
+    /// Updates one particle in place.
+    fn apply(&self, x: &mut f64, y: &mut f64, vx: &mut f64, vy: &mut f64);
+}
+
+/// A per-particle update of (x, y), for tracers.
+pub(crate) trait Kernel2: Sync + Send {
+    /// Updates one particle in place.
+    fn apply(&self, x: &mut f64, y: &mut f64);
+}
+
+/// Wraps a closure as a kernel (forwarding with `#[inline(always)]`).
+struct K4<C>(C);
+impl<C: Fn(&mut f64, &mut f64, &mut f64, &mut f64) + Sync + Send> Kernel4 for K4<C> {
+    #[inline(always)]
+    fn apply(&self, x: &mut f64, y: &mut f64, vx: &mut f64, vy: &mut f64) {
+        (self.0)(x, y, vx, vy)
+    }
+}
+#[inline(always)]
+fn k4<C: Fn(&mut f64, &mut f64, &mut f64, &mut f64) + Sync + Send>(c: C) -> K4<C> {
+    K4(c)
+}
+
+/// The plain loop over four columns.
+#[inline(always)]
+fn loop4<K: Kernel4>(
+    x: &mut [f64],
+    y: &mut [f64],
+    vx: &mut [f64],
+    vy: &mut [f64],
+    f: &K,
+) {
+    for (((x, y), vx), vy) in x.iter_mut().zip(y.iter_mut()).zip(vx.iter_mut()).zip(vy.iter_mut()) {
+        f.apply(x, y, vx, vy);
+    }
+}
+
+/// The same loop compiled for AVX2: four lanes instead of two. Only the vector width
+/// changes: Rust never contracts `a * b + c` into a fused multiply-add, so every lane computes
+/// the same IEEE operations as the baseline loop and the results are bit-identical
+/// (checked by `avx2_path_is_bit_identical` below).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn loop4_avx2<K: Kernel4>(
+    x: &mut [f64],
+    y: &mut [f64],
+    vx: &mut [f64],
+    vy: &mut [f64],
+    f: &K,
+) {
+    loop4(x, y, vx, vy, f)
+}
+
+#[inline(always)]
+fn dispatch4<K: Kernel4>(
+    x: &mut [f64],
+    y: &mut [f64],
+    vx: &mut [f64],
+    vy: &mut [f64],
+    f: &K,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { loop4_avx2(x, y, vx, vy, f) };
+    }
+    loop4(x, y, vx, vy, f)
+}
+
+#[inline(always)]
+fn loop2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
+    for (x, y) in x.iter_mut().zip(y.iter_mut()) {
+        f.apply(x, y);
+    }
+}
+
+/// AVX2 build of [`loop2`] (see [`loop4_avx2`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn loop2_avx2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
+    loop2(x, y, f)
+}
+
+#[inline(always)]
+fn dispatch2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { loop2_avx2(x, y, f) };
+    }
+    loop2(x, y, f)
+}
+
 /// Runs `f(x, y, vx, vy)` on every particle.
 #[inline(always)]
-fn each4(p: &mut Particles, f: impl Fn(&mut f64, &mut f64, &mut f64, &mut f64) + Sync + Send) {
-    let run = |x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64]| {
-        for (((x, y), vx), vy) in x.iter_mut().zip(y.iter_mut()).zip(vx.iter_mut()).zip(vy.iter_mut())
-        {
-            f(x, y, vx, vy);
-        }
-    };
+fn each4<K: Kernel4>(p: &mut Particles, f: K) {
     #[cfg(feature = "parallel")]
     if p.len() >= PAR_MIN {
         use rayon::prelude::*;
@@ -76,88 +168,111 @@ fn each4(p: &mut Particles, f: impl Fn(&mut f64, &mut f64, &mut f64, &mut f64) +
             .zip(p.y.par_chunks_mut(CHUNK))
             .zip(p.vx.par_chunks_mut(CHUNK))
             .zip(p.vy.par_chunks_mut(CHUNK))
-            .for_each(|(((x, y), vx), vy)| run(x, y, vx, vy));
+            .for_each(|(((x, y), vx), vy)| dispatch4(x, y, vx, vy, &f));
         return;
     }
-    run(&mut p.x, &mut p.y, &mut p.vx, &mut p.vy);
+    dispatch4(&mut p.x, &mut p.y, &mut p.vx, &mut p.vy, &f);
 }
 
 /// Runs `f(x, y)` on every particle (tracers and ballistic flight).
 #[inline(always)]
-fn each2(p: &mut Particles, f: impl Fn(&mut f64, &mut f64) + Sync + Send) {
-    let run = |x: &mut [f64], y: &mut [f64]| {
-        for (x, y) in x.iter_mut().zip(y.iter_mut()) {
-            f(x, y);
-        }
-    };
+fn each2<K: Kernel2>(p: &mut Particles, f: K) {
     #[cfg(feature = "parallel")]
     if p.len() >= PAR_MIN {
         use rayon::prelude::*;
-        p.x.par_chunks_mut(CHUNK).zip(p.y.par_chunks_mut(CHUNK)).for_each(|(x, y)| run(x, y));
+        p.x.par_chunks_mut(CHUNK).zip(p.y.par_chunks_mut(CHUNK)).for_each(|(x, y)| dispatch2(x, y, &f));
         return;
     }
-    run(&mut p.x, &mut p.y);
+    dispatch2(&mut p.x, &mut p.y, &f);
+}
+
+/// Defines a kernel struct with the given fields and an always-inlined per-particle body,
+/// so that the body is compiled into both the baseline and the AVX2 loop.
+macro_rules! kernel4 {
+    ($name:ident<$f:ident> { $($field:ident: $ty:ty),* } |$s:ident, $x:ident, $y:ident, $vx:ident, $vy:ident| $body:block) => {
+        struct $name<'a, $f> { $($field: $ty,)* _f: std::marker::PhantomData<&'a $f> }
+        impl<$f: Field> Kernel4 for $name<'_, $f> {
+            #[inline(always)]
+            fn apply(&self, $x: &mut f64, $y: &mut f64, $vx: &mut f64, $vy: &mut f64) {
+                let $s = self;
+                $body
+            }
+        }
+    };
+}
+macro_rules! kernel2 {
+    ($name:ident<$f:ident> { $($field:ident: $ty:ty),* } |$s:ident, $x:ident, $y:ident| $body:block) => {
+        struct $name<'a, $f> { $($field: $ty,)* _f: std::marker::PhantomData<&'a $f> }
+        impl<$f: Field> Kernel2 for $name<'_, $f> {
+            #[inline(always)]
+            fn apply(&self, $x: &mut f64, $y: &mut f64) {
+                let $s = self;
+                $body
+            }
+        }
+    };
 }
 
 /// No drag: x += h v.
 pub(super) fn ballistic(p: &mut Particles, h: f64, l: f64, inv: f64) {
-    each4(p, |x, y, vx, vy| {
+    each4(p, k4(move |x, y, vx, vy| {
         *x = wrap(*x + h * *vx, l, inv);
         *y = wrap(*y + h * *vy, l, inv);
-    });
+    }));
 }
+
+kernel2!(TracerEuler<F> { f0: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
+    let u = k.f0.velocity(*x, *y);
+    *x = wrap(*x + k.h * u[0], k.l, k.inv);
+    *y = wrap(*y + k.h * u[1], k.l, k.inv);
+});
 
 /// Tracers, EXP1 limit: x += h u(x, t_n) (forward Euler).
 pub(super) fn tracer_euler<F: Field>(p: &mut Particles, f0: &F, h: f64, l: f64, inv: f64) {
-    each2(p, |x, y| {
-        let u = f0.velocity(*x, *y);
-        *x = wrap(*x + h * u[0], l, inv);
-        *y = wrap(*y + h * u[1], l, inv);
-    });
+    each2(p, TracerEuler { f0, h, l, inv, _f: Default::default() });
 }
+
+kernel2!(TracerHeun<F> { f0: &'a F, f1: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
+    let h = k.h;
+    let u0 = k.f0.velocity(*x, *y);
+    let u1 = k.f1.velocity(*x + h * u0[0], *y + h * u0[1]);
+    *x = wrap(*x + 0.5 * h * (u0[0] + u1[0]), k.l, k.inv);
+    *y = wrap(*y + 0.5 * h * (u0[1] + u1[1]), k.l, k.inv);
+});
 
 /// Tracers, ETD2 limit (c_v = 1, c_x = h/2): Heun's method.
 pub(super) fn tracer_heun<F: Field>(p: &mut Particles, f0: &F, f1: &F, h: f64, l: f64, inv: f64) {
-    each2(p, |x, y| {
-        let u0 = f0.velocity(*x, *y);
-        let u1 = f1.velocity(*x + h * u0[0], *y + h * u0[1]);
-        *x = wrap(*x + 0.5 * h * (u0[0] + u1[0]), l, inv);
-        *y = wrap(*y + 0.5 * h * (u0[1] + u1[1]), l, inv);
-    });
+    each2(p, TracerHeun { f0, f1, h, l, inv, _f: Default::default() });
 }
 
+kernel2!(TracerRk4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
+    let h = k.h;
+    let (x0, y0) = (*x, *y);
+    let k1 = k.f0.velocity(x0, y0);
+    let k2 = k.fm.velocity(x0 + 0.5 * h * k1[0], y0 + 0.5 * h * k1[1]);
+    let k3 = k.fm.velocity(x0 + 0.5 * h * k2[0], y0 + 0.5 * h * k2[1]);
+    let k4 = k.f1.velocity(x0 + h * k3[0], y0 + h * k3[1]);
+    *x = wrap(x0 + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), k.l, k.inv);
+    *y = wrap(y0 + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]), k.l, k.inv);
+});
+
 /// Tracers, classical RK4 on dx/dt = u(x, t).
-pub(super) fn tracer_rk4<F: Field>(
-    p: &mut Particles,
-    f0: &F,
-    fm: &F,
-    f1: &F,
-    h: f64,
-    l: f64,
-    inv: f64,
-) {
-    each2(p, |x, y| {
-        let (x0, y0) = (*x, *y);
-        let k1 = f0.velocity(x0, y0);
-        let k2 = fm.velocity(x0 + 0.5 * h * k1[0], y0 + 0.5 * h * k1[1]);
-        let k3 = fm.velocity(x0 + 0.5 * h * k2[0], y0 + 0.5 * h * k2[1]);
-        let k4 = f1.velocity(x0 + h * k3[0], y0 + h * k3[1]);
-        *x = wrap(x0 + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), l, inv);
-        *y = wrap(y0 + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]), l, inv);
-    });
+pub(super) fn tracer_rk4<F: Field>(p: &mut Particles, f0: &F, fm: &F, f1: &F, h: f64, l: f64, inv: f64) {
+    each2(p, TracerRk4 { f0, fm, f1, h, l, inv, _f: Default::default() });
 }
+
+kernel4!(Euler<F> { f0: &'a F, h: f64, k: f64, l: f64, inv: f64 } |s, x, y, vx, vy| {
+    let u = s.f0.velocity(*x, *y);
+    let (nx, ny) = (*x + s.h * *vx, *y + s.h * *vy);
+    *vx += s.k * (u[0] - *vx);
+    *vy += s.k * (u[1] - *vy);
+    *x = wrap(nx, s.l, s.inv);
+    *y = wrap(ny, s.l, s.inv);
+});
 
 /// Explicit Euler on the inertial system.
 pub(super) fn euler<F: Field>(p: &mut Particles, f0: &F, h: f64, tau: f64, l: f64, inv: f64) {
-    let k = h / tau;
-    each4(p, |x, y, vx, vy| {
-        let u = f0.velocity(*x, *y);
-        let (nx, ny) = (*x + h * *vx, *y + h * *vy);
-        *vx += k * (u[0] - *vx);
-        *vy += k * (u[1] - *vy);
-        *x = wrap(nx, l, inv);
-        *y = wrap(ny, l, inv);
-    });
+    each4(p, Euler { f0, h, k: h / tau, l, inv, _f: Default::default() });
 }
 
 /// The exact frozen-flow step, one particle: returns (x, y, vx, vy) unwrapped.
@@ -172,15 +287,17 @@ pub fn exp1_one<F: Field>(f0: &F, c: &Coefficients, x: f64, y: f64, vx: f64, vy:
     ]
 }
 
+kernel4!(Exp1<F> { f0: &'a F, c: Coefficients, l: f64, inv: f64 } |s, x, y, vx, vy| {
+    let [nx, ny, nvx, nvy] = exp1_one(s.f0, &s.c, *x, *y, *vx, *vy);
+    *x = wrap(nx, s.l, s.inv);
+    *y = wrap(ny, s.l, s.inv);
+    *vx = nvx;
+    *vy = nvy;
+});
+
 /// EXP1: v = u0 + (v - u0) e, x += u0 h + (v - u0) f, with u0 = u(x_n, t_n).
 pub(super) fn exp1<F: Field>(p: &mut Particles, f0: &F, c: &Coefficients, l: f64, inv: f64) {
-    each4(p, |x, y, vx, vy| {
-        let [nx, ny, nvx, nvy] = exp1_one(f0, c, *x, *y, *vx, *vy);
-        *x = wrap(nx, l, inv);
-        *y = wrap(ny, l, inv);
-        *vx = nvx;
-        *vy = nvy;
-    });
+    each4(p, Exp1 { f0, c: *c, l, inv, _f: Default::default() });
 }
 
 /// ETD2, one particle: EXP1 predictor, then the correction with u1 = u(x~, t_n + h).
@@ -204,64 +321,73 @@ pub fn etd2_one<F: Field>(
     [px + dx * c.cx, py + dy * c.cx, pvx + dx * c.cv, pvy + dy * c.cv]
 }
 
+kernel4!(Etd2<F> { f0: &'a F, f1: &'a F, c: Coefficients, l: f64, inv: f64 } |s, x, y, vx, vy| {
+    let [nx, ny, nvx, nvy] = etd2_one(s.f0, s.f1, &s.c, *x, *y, *vx, *vy);
+    *x = wrap(nx, s.l, s.inv);
+    *y = wrap(ny, s.l, s.inv);
+    *vx = nvx;
+    *vy = nvy;
+});
+
 /// ETD2 over all particles.
-pub(super) fn etd2<F: Field>(
-    p: &mut Particles,
-    f0: &F,
-    f1: &F,
-    c: &Coefficients,
-    l: f64,
-    inv: f64,
-) {
-    each4(p, |x, y, vx, vy| {
-        let [nx, ny, nvx, nvy] = etd2_one(f0, f1, c, *x, *y, *vx, *vy);
-        *x = wrap(nx, l, inv);
-        *y = wrap(ny, l, inv);
-        *vx = nvx;
-        *vy = nvy;
-    });
+pub(super) fn etd2<F: Field>(p: &mut Particles, f0: &F, f1: &F, c: &Coefficients, l: f64, inv: f64) {
+    each4(p, Etd2 { f0, f1, c: *c, l, inv, _f: Default::default() });
 }
 
+kernel4!(Rk4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, it: f64, l: f64, inv: f64 } |s, x, y, vx, vy| {
+    let (h, it) = (s.h, s.it);
+    let (x0, y0, a0, b0) = (*x, *y, *vx, *vy);
+    let acc = |f: &F, x: f64, y: f64, a: f64, b: f64| {
+        let u = f.velocity(x, y);
+        [(u[0] - a) * it, (u[1] - b) * it]
+    };
+    let k1v = acc(s.f0, x0, y0, a0, b0);
+    let k1x = [a0, b0];
+    let (x2, y2) = (x0 + 0.5 * h * k1x[0], y0 + 0.5 * h * k1x[1]);
+    let k2x = [a0 + 0.5 * h * k1v[0], b0 + 0.5 * h * k1v[1]];
+    let k2v = acc(s.fm, x2, y2, k2x[0], k2x[1]);
+    let (x3, y3) = (x0 + 0.5 * h * k2x[0], y0 + 0.5 * h * k2x[1]);
+    let k3x = [a0 + 0.5 * h * k2v[0], b0 + 0.5 * h * k2v[1]];
+    let k3v = acc(s.fm, x3, y3, k3x[0], k3x[1]);
+    let (x4, y4) = (x0 + h * k3x[0], y0 + h * k3x[1]);
+    let k4x = [a0 + h * k3v[0], b0 + h * k3v[1]];
+    let k4v = acc(s.f1, x4, y4, k4x[0], k4x[1]);
+    let w = h / 6.0;
+    *x = wrap(x0 + w * (k1x[0] + 2.0 * k2x[0] + 2.0 * k3x[0] + k4x[0]), s.l, s.inv);
+    *y = wrap(y0 + w * (k1x[1] + 2.0 * k2x[1] + 2.0 * k3x[1] + k4x[1]), s.l, s.inv);
+    *vx = a0 + w * (k1v[0] + 2.0 * k2v[0] + 2.0 * k3v[0] + k4v[0]);
+    *vy = b0 + w * (k1v[1] + 2.0 * k2v[1] + 2.0 * k3v[1] + k4v[1]);
+});
+
 /// Classical RK4 on y = (x, v), f(y, t) = (v, (u(x, t) - v)/tau).
-pub(super) fn rk4<F: Field>(
-    p: &mut Particles,
-    f0: &F,
-    fm: &F,
-    f1: &F,
-    h: f64,
-    tau: f64,
-    l: f64,
-    inv: f64,
-) {
-    let it = 1.0 / tau;
-    each4(p, |x, y, vx, vy| {
-        let (x0, y0, a0, b0) = (*x, *y, *vx, *vy);
-        let acc = |f: &F, x: f64, y: f64, a: f64, b: f64| {
-            let u = f.velocity(x, y);
-            [(u[0] - a) * it, (u[1] - b) * it]
-        };
-        let k1v = acc(f0, x0, y0, a0, b0);
-        let k1x = [a0, b0];
-        let (x2, y2) = (x0 + 0.5 * h * k1x[0], y0 + 0.5 * h * k1x[1]);
-        let k2x = [a0 + 0.5 * h * k1v[0], b0 + 0.5 * h * k1v[1]];
-        let k2v = acc(fm, x2, y2, k2x[0], k2x[1]);
-        let (x3, y3) = (x0 + 0.5 * h * k2x[0], y0 + 0.5 * h * k2x[1]);
-        let k3x = [a0 + 0.5 * h * k2v[0], b0 + 0.5 * h * k2v[1]];
-        let k3v = acc(fm, x3, y3, k3x[0], k3x[1]);
-        let (x4, y4) = (x0 + h * k3x[0], y0 + h * k3x[1]);
-        let k4x = [a0 + h * k3v[0], b0 + h * k3v[1]];
-        let k4v = acc(f1, x4, y4, k4x[0], k4x[1]);
-        let w = h / 6.0;
-        *x = wrap(x0 + w * (k1x[0] + 2.0 * k2x[0] + 2.0 * k3x[0] + k4x[0]), l, inv);
-        *y = wrap(y0 + w * (k1x[1] + 2.0 * k2x[1] + 2.0 * k3x[1] + k4x[1]), l, inv);
-        *vx = a0 + w * (k1v[0] + 2.0 * k2v[0] + 2.0 * k3v[0] + k4v[0]);
-        *vy = b0 + w * (k1v[1] + 2.0 * k2v[1] + 2.0 * k3v[1] + k4v[1]);
-    });
+pub(super) fn rk4<F: Field>(p: &mut Particles, f0: &F, fm: &F, f1: &F, h: f64, tau: f64, l: f64, inv: f64) {
+    each4(p, Rk4 { f0, fm, f1, h, it: 1.0 / tau, l, inv, _f: Default::default() });
 }
 
 #[cfg(test)]
 mod tests {
-    use super::Coefficients;
+    use super::*;
+    use crate::flow::{Amplitude, Sine};
+    use crate::flow::Flow;
+
+    #[test]
+    fn avx2_path_is_bit_identical() {
+        let flow = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
+        let (f0, f1) = (flow.field(0.0, 0.1), flow.field(0.2, 0.1));
+        let c = Coefficients::new(0.2, 0.1);
+        let n = 1003; // not a multiple of the vector width
+        let mut r = crate::rng::stream(1, crate::rng::Purpose::Analysis, 0, 0);
+        let cols: Vec<Vec<f64>> = (0..4).map(|_| (0..n).map(|_| r.uniform()).collect()).collect();
+        let kernel = Etd2 { f0: &f0, f1: &f1, c, l: 1.0, inv: 1.0, _f: Default::default() };
+        let (mut a, mut b) = (cols.clone(), cols);
+        let [x, y, vx, vy] = &mut a[..] else { unreachable!() };
+        loop4(x, y, vx, vy, &kernel);
+        let [x, y, vx, vy] = &mut b[..] else { unreachable!() };
+        dispatch4(x, y, vx, vy, &kernel);
+        for (ca, cb) in a.iter().zip(&b) {
+            assert!(ca.iter().zip(cb).all(|(p, q)| p.to_bits() == q.to_bits()));
+        }
+    }
 
     #[test]
     fn coefficients_are_continuous_across_the_series_switch() {
