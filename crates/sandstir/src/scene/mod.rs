@@ -5,10 +5,12 @@
 //! differs. Unknown keys are errors. Units: box side L (default 1), particle mass 1, time in
 //! the same unit as the flow period.
 
+mod bundled;
 mod overrides;
 mod plan;
 mod validate;
 
+pub use bundled::{BUNDLED, bundled, bundled_text};
 pub use overrides::{apply_override, parse_toml};
 pub use plan::{Plan, TimeScales};
 
