@@ -4,6 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# The CLI builds HDF5 from source: make sure a recent enough cmake is at hand.
+. scripts/ensure-cmake.sh
+
 # --all-targets also runs every criterion bench once in test mode (smoke check, seconds).
 echo "== Rust: unit, property and MODEL.md validation tests, bench smoke run"
 cargo test --workspace --all-targets

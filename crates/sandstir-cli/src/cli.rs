@@ -1,0 +1,106 @@
+//! Command-line arguments (clap derive).
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Heavy inelastic grains stirred by a chaotic flow (DSMC; López & Puglisi).
+///
+/// A scene (a TOML file, or a bundled name such as `paper/fig1b`) goes in; an HDF5 file with
+/// the time series, snapshots, P(m) and the final state comes out, and `plot` turns it into
+/// pictures.
+#[derive(Debug, Parser)]
+#[command(name = "sandstir", version, max_term_width = 100)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// List the bundled scenes.
+    Scenes,
+    /// Validate a scene and print its time scales, time step, cost and regime.
+    Check(CheckArgs),
+    /// Run a scene and write an HDF5 file (and an XDMF sidecar for ParaView).
+    Run(RunArgs),
+    /// Summarise what an output file holds.
+    Info(InfoArgs),
+    /// Draw PNG pictures from an output file.
+    Plot(PlotArgs),
+}
+
+/// A scene and its overrides.
+#[derive(Debug, Args)]
+pub struct SceneArgs {
+    /// Scene file (TOML) or bundled scene name (see `sandstir scenes`).
+    #[arg(value_name = "SCENE")]
+    pub scene: String,
+    /// Override a scene field, e.g. `--set collisions.restitution=0.8` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Random seed (same as `--set run.seed=N`).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+}
+
+/// `sandstir check`.
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+}
+
+/// `sandstir run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Scene file or bundled name. Not needed with --resume, which reads the scene from the file.
+    #[arg(value_name = "SCENE", required_unless_present = "resume")]
+    pub scene: Option<String>,
+    /// Output file [default: the scene's name with .h5, in the current directory].
+    #[arg(long, short, value_name = "FILE.h5")]
+    pub out: Option<PathBuf>,
+    /// Override a scene field, e.g. `--set collisions.restitution=0.8` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Random seed (same as `--set run.seed=N`).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Worker threads (results do not depend on it) [default: all cores].
+    #[arg(long, short = 'j', value_name = "N")]
+    pub threads: Option<usize>,
+    /// No progress bar and no summary.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+    /// Continue the run stored in FILE.h5 from its final state, bit for bit as if it had never
+    /// stopped. Extend it with `--set run.t_end=...`. Writes into FILE.h5 unless --out is given.
+    #[arg(long, value_name = "FILE.h5", conflicts_with = "scene")]
+    pub resume: Option<PathBuf>,
+}
+
+/// `sandstir info`.
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// An output file of `sandstir run`.
+    #[arg(value_name = "FILE.h5")]
+    pub file: PathBuf,
+}
+
+/// `sandstir plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// An output file of `sandstir run`.
+    #[arg(value_name = "FILE.h5")]
+    pub file: PathBuf,
+    /// Folder for the PNG files [default: FILE without .h5, plus `_plots`].
+    #[arg(long, short, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Times of the position pictures (nearest snapshot each; repeatable or comma-separated)
+    /// [default: the first, middle and last snapshot].
+    #[arg(long, value_name = "T", value_delimiter = ',')]
+    pub times: Vec<f64>,
+}

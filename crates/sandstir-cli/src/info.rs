@@ -1,0 +1,88 @@
+//! `sandstir info FILE.h5`: what a run file holds, in a few lines.
+
+use crate::error::CliResult;
+use crate::output::read::RunFile;
+use crate::output::xdmf;
+use crate::report::{bytes, num};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The summary text.
+pub fn info(path: &Path) -> CliResult<String> {
+    let rf = RunFile::open(path)?;
+    let mut o = String::new();
+    let size = std::fs::metadata(path).map(|m| m.len() as f64).unwrap_or(f64::NAN);
+    let version = rf.str_attr("engine_version").unwrap_or_else(|_| "?".into());
+    let _ = writeln!(o, "file        {} ({}), written by sandstir {version}", path.display(), bytes(size));
+    let name = rf.str_attr("scene_name").unwrap_or_default();
+    let desc = rf.str_attr("description").unwrap_or_default();
+    let _ = writeln!(o, "scene       {}{}", if name.is_empty() { "(unnamed)" } else { &name }, if desc.is_empty() { String::new() } else { format!(": {desc}") });
+    let overrides = rf.str_attr("overrides").unwrap_or_default();
+    if !overrides.is_empty() {
+        let _ = writeln!(o, "overrides   {}", overrides.lines().collect::<Vec<_>>().join(", "));
+    }
+    let n = rf.u64_attr_opt("particles").unwrap_or(0);
+    let _ = writeln!(o, "model       N = {n}; flow {}; collisions {}", rf.str_attr("flow")?, rf.str_attr("collisions")?);
+    let t_end = rf.f64_attr("t_end")?;
+    let t = rf.f64_attr("t_reached").unwrap_or(f64::NAN);
+    let complete = rf.u64_attr_opt("complete").unwrap_or(0) != 0
+        || rf.file().attr("complete").and_then(|a| a.read_scalar::<u8>()).map(|c| c != 0).unwrap_or(false);
+    let seed = rf.u64_attr_opt("seed").unwrap_or(0);
+    let _ = writeln!(
+        o,
+        "run         seed {seed}, dt = {}, t = {} of {} ({})",
+        num(rf.f64_attr("dt")?),
+        num(t),
+        num(t_end),
+        if complete { "complete" } else { "stopped early; `sandstir run --resume` continues it" }
+    );
+    let s = rf.series()?;
+    let last = |v: &[f64]| v.last().copied().map(num).unwrap_or_else(|| "-".into());
+    let _ = writeln!(
+        o,
+        "series      {} records (t, energy, temperature, dispersion, collisions, dissipated); last E = {}, D = {}",
+        s.len(),
+        last(&s.energy),
+        last(&s.dispersion)
+    );
+    let snaps = rf.snapshots()?;
+    match (snaps.first(), snaps.last()) {
+        (Some(a), Some(b)) => {
+            let what = if snaps.iter().any(|s| s.velocities) { "positions and velocities" } else { "positions" };
+            let _ = writeln!(o, "snapshots   {} from t = {} to t = {} ({what})", snaps.len(), num(a.t), num(b.t));
+        }
+        _ => {
+            let _ = writeln!(o, "snapshots   none");
+        }
+    }
+    if let Some(pm) = rf.pm()? {
+        let _ = writeln!(
+            o,
+            "P(m)        at t = {} over {} x {} boxes, index of dispersion D = {} (1 for uniform positions)",
+            num(pm.t),
+            pm.kx,
+            pm.ky,
+            num(pm.dispersion)
+        );
+    }
+    if let Ok(fin) = rf.final_state() {
+        let _ = writeln!(
+            o,
+            "final       {} particles at step {} (t = {}), {} collisions{}",
+            fin.particles.len(),
+            fin.step,
+            num(fin.t),
+            fin.totals.collisions,
+            if fin.complete { "" } else { " so far (a checkpoint to resume from)" }
+        );
+    }
+    let diag = rf.str_attr("diagnostics").unwrap_or_default();
+    for d in diag.lines() {
+        let _ = writeln!(o, "diagnostic  {d}");
+    }
+    let side = xdmf::sidecar(path);
+    if side.exists() {
+        let _ = writeln!(o, "sidecar     {} (open it in ParaView)", side.display());
+    }
+    Ok(o)
+}

@@ -1,0 +1,47 @@
+//! The HDF5 output file (layout in `docs/output.md`) and its XDMF sidecar.
+//!
+//! One file per run. It is written in place and flushed after every snapshot, so a run that is
+//! killed leaves a readable file holding everything up to its last snapshot; the final state is
+//! rewritten at each snapshot too (a checkpoint), so such a file can be resumed.
+
+pub mod read;
+pub mod write;
+pub mod xdmf;
+
+use hdf5::types::VarLenUnicode;
+use hdf5::Location;
+
+/// Version of the file layout, stored as the root attribute `sandstir_format`.
+pub const FORMAT: u32 = 1;
+
+/// Names of the series datasets, in the order `info` lists them.
+pub const SERIES: [&str; 6] = ["t", "energy", "temperature", "dispersion", "collisions", "dissipated"];
+
+/// Name of snapshot group number `i`.
+pub fn snapshot_name(i: usize) -> String {
+    format!("{i:04}")
+}
+
+/// Writes (or overwrites) a scalar attribute.
+pub fn set_attr<T: hdf5::H5Type>(loc: &Location, name: &str, value: &T) -> hdf5::Result<()> {
+    if loc.attr_names()?.iter().any(|n| n == name) {
+        loc.delete_attr(name)?;
+    }
+    loc.new_attr::<T>().create(name)?.write_scalar(value)
+}
+
+/// Writes (or overwrites) a string attribute.
+pub fn set_str(loc: &Location, name: &str, value: &str) -> hdf5::Result<()> {
+    // Interior NUL bytes cannot be stored in an HDF5 string; they never occur in our text.
+    let clean: String = value.chars().filter(|c| *c != '\0').collect();
+    let v: VarLenUnicode = clean.parse().map_err(|e| hdf5::Error::from(format!("{e}")))?;
+    set_attr(loc, name, &v)
+}
+
+/// Writes (or overwrites) a 1-D numeric attribute.
+pub fn set_vec(loc: &Location, name: &str, value: &[f64]) -> hdf5::Result<()> {
+    if loc.attr_names()?.iter().any(|n| n == name) {
+        loc.delete_attr(name)?;
+    }
+    loc.new_attr::<f64>().shape(value.len()).create(name)?.write_raw(value)
+}

@@ -1,0 +1,260 @@
+//! Reading a run file back: for `info`, `plot` and `--resume`.
+
+use super::write::SeriesData;
+use super::{FORMAT, xdmf};
+use crate::error::{CliResult, Fail, input};
+use hdf5::types::VarLenUnicode;
+use hdf5::{File, Location};
+use sandstir::sim::Totals;
+use sandstir::state::Particles;
+use std::path::{Path, PathBuf};
+
+/// One snapshot's place in the file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SnapMeta {
+    /// Group name under `/snapshots`.
+    pub name: String,
+    /// Time.
+    pub t: f64,
+    /// Step.
+    pub step: u64,
+    /// Whether it holds positions.
+    pub positions: bool,
+    /// Whether it holds velocities.
+    pub velocities: bool,
+}
+
+impl SnapMeta {
+    pub(super) fn to_xdmf(&self) -> xdmf::Snap {
+        xdmf::Snap { name: self.name.clone(), t: self.t, positions: self.positions, velocities: self.velocities }
+    }
+}
+
+/// The state stored in `/final`.
+#[derive(Debug)]
+pub struct FinalState {
+    /// Particles in slot order, with ids.
+    pub particles: Particles,
+    /// Steps done.
+    pub step: u64,
+    /// Time reached.
+    pub t: f64,
+    /// Time step used.
+    pub dt: f64,
+    /// Counters since t = 0.
+    pub totals: Totals,
+    /// Whether the run reached t_end.
+    pub complete: bool,
+}
+
+/// P(m) as stored in `/pm`.
+#[derive(Debug)]
+pub struct Pm {
+    /// Empirical P(m), m = 0, 1, ...
+    pub fraction: Vec<f64>,
+    /// Poisson reference.
+    pub poisson: Vec<f64>,
+    /// Binomial reference.
+    pub binomial: Vec<f64>,
+    /// Time of the histogram.
+    pub t: f64,
+    /// Index of dispersion at that time.
+    pub dispersion: f64,
+    /// Boxes per side.
+    pub kx: u64,
+    /// Boxes per side.
+    pub ky: u64,
+}
+
+/// An open run file.
+#[derive(Debug)]
+pub struct RunFile {
+    file: File,
+    path: PathBuf,
+}
+
+impl RunFile {
+    /// Opens `path` read-only; anything but a sandstir output file is an input error.
+    pub fn open(path: &Path) -> CliResult<RunFile> {
+        if !path.exists() {
+            return Err(input(format!("`{}`: no such file", path.display())));
+        }
+        if path.is_dir() {
+            return Err(input(format!("`{}` is a directory, not an HDF5 file", path.display())));
+        }
+        let file = File::open(path)
+            .map_err(|_| input(format!("`{}` is not a readable HDF5 file", path.display())))?;
+        let rf = RunFile { file, path: path.to_owned() };
+        match rf.u64_attr_opt("sandstir_format") {
+            Some(v) if v == u64::from(FORMAT) => Ok(rf),
+            Some(v) => Err(input(format!(
+                "`{}` has file layout {v}, but this sandstir reads layout {FORMAT}",
+                path.display()
+            ))),
+            None => Err(input(format!("`{}` is an HDF5 file but not a sandstir output file", path.display()))),
+        }
+    }
+
+    /// The path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The underlying file.
+    pub fn file(&self) -> &File {
+        &self.file
+    }
+
+    fn missing(&self, what: &str) -> Fail {
+        input(format!("`{}` has no {what} (the file is damaged or was not written by sandstir)", self.path.display()))
+    }
+
+    /// A string attribute of the root.
+    pub fn str_attr(&self, name: &str) -> CliResult<String> {
+        str_attr(&self.file, name).ok_or_else(|| self.missing(&format!("attribute `{name}`")))
+    }
+    /// A float attribute of the root.
+    pub fn f64_attr(&self, name: &str) -> CliResult<f64> {
+        num_attr(&self.file, name).ok_or_else(|| self.missing(&format!("attribute `{name}`")))
+    }
+    /// An unsigned attribute of the root, if present.
+    pub fn u64_attr_opt(&self, name: &str) -> Option<u64> {
+        let a = self.file.attr(name).ok()?;
+        a.read_scalar::<u64>().ok().or_else(|| a.read_scalar::<u32>().ok().map(u64::from))
+    }
+
+    /// `/series`.
+    pub fn series(&self) -> CliResult<SeriesData> {
+        let g = self.file.group("series").map_err(|_| self.missing("/series"))?;
+        let f = |name: &str| -> CliResult<Vec<f64>> {
+            g.dataset(name).and_then(|d| d.read_raw::<f64>()).map_err(|_| self.missing(&format!("/series/{name}")))
+        };
+        let collisions = g
+            .dataset("collisions")
+            .and_then(|d| d.read_raw::<u64>())
+            .map_err(|_| self.missing("/series/collisions"))?;
+        let s = SeriesData {
+            t: f("t")?,
+            energy: f("energy")?,
+            temperature: f("temperature")?,
+            dispersion: f("dispersion")?,
+            collisions,
+            dissipated: f("dissipated")?,
+        };
+        let n = s.t.len();
+        if [s.energy.len(), s.temperature.len(), s.dispersion.len(), s.collisions.len(), s.dissipated.len()]
+            .iter()
+            .any(|&l| l != n)
+        {
+            return Err(self.missing("consistent /series columns"));
+        }
+        Ok(s)
+    }
+
+    /// The snapshots, in time order.
+    pub fn snapshots(&self) -> CliResult<Vec<SnapMeta>> {
+        let Ok(g) = self.file.group("snapshots") else { return Ok(Vec::new()) };
+        let mut out = Vec::new();
+        for name in g.member_names()? {
+            let s = g.group(&name)?;
+            let (Some(t), Some(step)) = (num_attr(&s, "t"), s.attr("step").and_then(|a| a.read_scalar::<u64>()).ok())
+            else {
+                continue;
+            };
+            out.push(SnapMeta {
+                positions: s.link_exists("positions"),
+                velocities: s.link_exists("velocities"),
+                name,
+                t,
+                step,
+            });
+        }
+        out.sort_by_key(|s| s.step);
+        Ok(out)
+    }
+
+    /// An (N, 2) dataset as a flat vector, with N.
+    pub fn pairs(&self, path: &str) -> CliResult<(Vec<f64>, usize)> {
+        let ds = self.file.dataset(path).map_err(|_| self.missing(path))?;
+        let shape = ds.shape();
+        if shape.len() != 2 || shape[1] != 2 {
+            return Err(self.missing(&format!("{path} of shape (N, 2)")));
+        }
+        Ok((ds.read_raw::<f64>()?, shape[0]))
+    }
+
+    /// `/final`.
+    pub fn final_state(&self) -> CliResult<FinalState> {
+        let g = self.file.group("final").map_err(|_| self.missing("/final state"))?;
+        let (pos, n) = self.pairs("final/positions")?;
+        let (vx, vy) = if g.link_exists("velocities") {
+            let (v, nv) = self.pairs("final/velocities")?;
+            if nv != n {
+                return Err(self.missing("/final/velocities with one row per particle"));
+            }
+            unzip(&v)
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        let (x, y) = unzip(&pos);
+        let id = g.dataset("ids").and_then(|d| d.read_raw::<u32>()).map_err(|_| self.missing("/final/ids"))?;
+        let last_collision = if g.link_exists("last_collision") {
+            g.dataset("last_collision")?.read_raw::<f64>()?
+        } else {
+            Vec::new()
+        };
+        let u = |name: &str| -> CliResult<u64> {
+            g.attr(name).and_then(|a| a.read_scalar::<u64>()).map_err(|_| self.missing(&format!("/final attribute `{name}`")))
+        };
+        let f = |name: &str| -> CliResult<f64> {
+            num_attr(&g, name).ok_or_else(|| self.missing(&format!("/final attribute `{name}`")))
+        };
+        let totals = Totals {
+            collisions: u("collisions")?,
+            initiations: u("initiations")?,
+            lonely: u("lonely")?,
+            still: u("still")?,
+            tc_elastic: u("tc_elastic")?,
+            dissipated: f("dissipated")?,
+        };
+        let complete = g.attr("complete").and_then(|a| a.read_scalar::<u8>()).map(|c| c != 0).unwrap_or(false);
+        Ok(FinalState {
+            particles: Particles { length: self.f64_attr("box_length")?, x, y, vx, vy, id, last_collision },
+            step: u("step")?,
+            t: f("t")?,
+            dt: f("dt")?,
+            totals,
+            complete,
+        })
+    }
+
+    /// `/pm`, if present.
+    pub fn pm(&self) -> CliResult<Option<Pm>> {
+        let Ok(g) = self.file.group("pm") else { return Ok(None) };
+        let col = |name: &str| g.dataset(name).and_then(|d| d.read_raw::<f64>());
+        let u = |name: &str| g.attr(name).and_then(|a| a.read_scalar::<u64>()).unwrap_or(0);
+        Ok(Some(Pm {
+            fraction: col("fraction")?,
+            poisson: col("poisson")?,
+            binomial: col("binomial")?,
+            t: num_attr(&g, "t").unwrap_or(f64::NAN),
+            dispersion: num_attr(&g, "dispersion").unwrap_or(f64::NAN),
+            kx: u("kx"),
+            ky: u("ky"),
+        }))
+    }
+}
+
+fn unzip(v: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    v.chunks_exact(2).map(|c| (c[0], c[1])).unzip()
+}
+
+/// A string attribute, if present.
+pub fn str_attr(loc: &Location, name: &str) -> Option<String> {
+    loc.attr(name).ok()?.read_scalar::<VarLenUnicode>().ok().map(|s| s.as_str().to_owned())
+}
+
+/// A float attribute, if present.
+pub fn num_attr(loc: &Location, name: &str) -> Option<f64> {
+    loc.attr(name).ok()?.read_scalar::<f64>().ok()
+}

@@ -1,0 +1,441 @@
+//! Writing a run file: header, snapshots, and checkpoints (series, final state, P(m)).
+
+use super::{FORMAT, SERIES, set_attr, set_str, set_vec, snapshot_name, xdmf};
+use crate::error::{CliResult, Fail, input};
+use hdf5::{Extent, File, Group, Location};
+use sandstir::scene::Scene;
+use sandstir::sim::{Simulation, Totals};
+use sandstir::state::Particles;
+use std::path::{Path, PathBuf};
+
+/// Time series in file form (what `/series` holds).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SeriesData {
+    /// Time.
+    pub t: Vec<f64>,
+    /// E = <|v|^2>.
+    pub energy: Vec<f64>,
+    /// Granular temperature.
+    pub temperature: Vec<f64>,
+    /// Index of dispersion D.
+    pub dispersion: Vec<f64>,
+    /// Cumulative collisions since t = 0.
+    pub collisions: Vec<u64>,
+    /// Cumulative energy dissipated by collisions since t = 0 (sum over particles).
+    pub dissipated: Vec<f64>,
+}
+
+impl SeriesData {
+    /// Appends the engine's series, shifting the cumulative counters by `offset`.
+    pub fn extend_from(&mut self, s: &sandstir::sim::Series, offset: &Totals) {
+        self.t.extend_from_slice(&s.t);
+        self.energy.extend_from_slice(&s.energy);
+        self.temperature.extend_from_slice(&s.temperature);
+        self.dispersion.extend_from_slice(&s.dispersion);
+        self.collisions.extend(s.collisions.iter().map(|c| c + offset.collisions));
+        self.dissipated.extend(s.dissipated.iter().map(|d| d + offset.dissipated));
+    }
+    /// Keeps the first `n` records.
+    pub fn truncate(&mut self, n: usize) {
+        self.t.truncate(n);
+        self.energy.truncate(n);
+        self.temperature.truncate(n);
+        self.dispersion.truncate(n);
+        self.collisions.truncate(n);
+        self.dissipated.truncate(n);
+    }
+    /// Number of records.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+}
+
+/// Counters since t = 0: `a` (before a resume) plus `b` (since it).
+pub fn add_totals(a: &Totals, b: &Totals) -> Totals {
+    Totals {
+        collisions: a.collisions + b.collisions,
+        initiations: a.initiations + b.initiations,
+        lonely: a.lonely + b.lonely,
+        still: a.still + b.still,
+        tc_elastic: a.tc_elastic + b.tc_elastic,
+        dissipated: a.dissipated + b.dissipated,
+    }
+}
+
+/// What the header records about how the run was made.
+#[derive(Debug)]
+pub struct Meta<'a> {
+    /// The SCENE argument (a path or a bundled name).
+    pub scene_name: &'a str,
+    /// The command line.
+    pub command: String,
+    /// `--set` overrides as given.
+    pub overrides: &'a [String],
+}
+
+/// An open run file being written.
+#[derive(Debug)]
+pub struct Writer {
+    file: File,
+    path: PathBuf,
+    next_snapshot: usize,
+    snaps: Vec<xdmf::Snap>,
+    last_snapshot_step: Option<u64>,
+    /// Series recorded before a resume (empty for a fresh run).
+    pub prefix: SeriesData,
+    /// Counters before a resume.
+    pub offset: Totals,
+    compress: bool,
+}
+
+/// Opens `path` for a fresh file: refuses an existing one unless `force`, and turns an
+/// unwritable path into an input error with the system's reason.
+fn claim(path: &Path, force: bool) -> CliResult<()> {
+    let mut oo = std::fs::OpenOptions::new();
+    oo.write(true);
+    if force {
+        oo.create(true).truncate(true);
+    } else {
+        oo.create_new(true);
+    }
+    oo.open(path).map(drop).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::AlreadyExists {
+            input(format!(
+                "output file `{}` already exists; use --force to overwrite it, or --resume to continue it",
+                path.display()
+            ))
+        } else {
+            input(format!("cannot write output file `{}`: {e}", path.display()))
+        }
+    })
+}
+
+impl Writer {
+    /// Creates a new file at `path`.
+    pub fn create(path: &Path, force: bool) -> CliResult<Writer> {
+        claim(path, force)?;
+        let file = File::create(path).map_err(|e| Fail::from(e).context(path.display()))?;
+        file.create_group("series")?;
+        file.create_group("snapshots")?;
+        for name in SERIES {
+            let b = file.group("series")?;
+            if name == "collisions" {
+                b.new_dataset::<u64>().chunk(1024).shape(Extent::resizable(0)).create(name)?;
+            } else {
+                b.new_dataset::<f64>().chunk(1024).shape(Extent::resizable(0)).create(name)?;
+            }
+        }
+        Ok(Writer {
+            file,
+            path: path.to_owned(),
+            next_snapshot: 0,
+            snaps: Vec::new(),
+            last_snapshot_step: None,
+            prefix: SeriesData::default(),
+            offset: Totals::default(),
+            compress: hdf5::filters::deflate_available(),
+        })
+    }
+
+    /// Reopens an existing run file to continue it in place; `keep` lists the snapshots that
+    /// stay (those not after the resumed state), the others are removed.
+    pub fn reopen(path: &Path, keep: &[super::read::SnapMeta], prefix: SeriesData, offset: Totals) -> CliResult<Writer> {
+        let file = File::open_rw(path).map_err(|e| Fail::from(e).context(path.display()))?;
+        let snaps_group = file.group("snapshots")?;
+        for name in snaps_group.member_names()? {
+            if !keep.iter().any(|k| k.name == name) {
+                snaps_group.unlink(&name)?;
+            }
+        }
+        let next = keep.iter().filter_map(|k| k.name.parse::<usize>().ok()).max().map_or(0, |m| m + 1);
+        Ok(Writer {
+            file,
+            path: path.to_owned(),
+            next_snapshot: next,
+            snaps: keep.iter().map(|k| k.to_xdmf()).collect(),
+            last_snapshot_step: keep.last().map(|k| k.step),
+            prefix,
+            offset,
+            compress: hdf5::filters::deflate_available(),
+        })
+    }
+
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Number of snapshots in the file.
+    pub fn snapshots(&self) -> usize {
+        self.snaps.len()
+    }
+
+    /// Root attributes: provenance, the scene (text and typed), and every resolved decision.
+    pub fn header(&self, sim: &Simulation, meta: &Meta) -> CliResult<()> {
+        let root: &Location = &self.file;
+        let scene = sim.scene();
+        let plan = sim.plan();
+        let ts = &plan.timescales;
+        set_attr(root, "sandstir_format", &FORMAT)?;
+        set_str(root, "engine_version", env!("CARGO_PKG_VERSION"))?;
+        set_str(root, "engine", "sandstir (DSMC, Lie splitting: free flight then collisions)")?;
+        set_str(root, "command", &meta.command)?;
+        set_str(root, "scene_name", meta.scene_name)?;
+        set_str(root, "overrides", &meta.overrides.join("\n"))?;
+        set_str(root, "scene_toml", &scene.to_toml())?;
+        set_str(root, "description", &scene.description)?;
+        set_attr(root, "seed", &scene.run.seed)?;
+        // Resolved decisions (MODEL.md Decisions) and the plan.
+        set_attr(root, "dt", &plan.dt)?;
+        set_str(root, "dt_reason", &plan.dt_reason)?;
+        set_attr(root, "steps", &plan.steps)?;
+        set_attr(root, "record_every", &plan.record_every)?;
+        set_attr(root, "snapshot_every", &plan.snapshot_every)?;
+        set_attr(root, "t_end", &scene.run.t_end)?;
+        set_attr(root, "particles", &(scene.particles.count as u64))?;
+        set_attr(root, "box_length", &scene.domain.length)?;
+        set_str(root, "flow", &crate::report::flow_line(scene, plan))?;
+        set_str(root, "collisions", &crate::report::collisions_line(scene, plan))?;
+        let amplitude = match &scene.flow {
+            sandstir::scene::FlowSpec::Sine { amplitude, .. } => match amplitude {
+                sandstir::flow::Amplitude::Paper => "paper",
+                sandstir::flow::Amplitude::Displacement => "displacement",
+            },
+            _ => "",
+        };
+        set_str(root, "amplitude", amplitude)?;
+        set_attr(root, "fluid_speed", &ts.max_speed)?;
+        let nan = f64::NAN;
+        set_attr(root, "radius", &plan.radius.unwrap_or(nan))?;
+        set_attr(root, "cells", &(plan.cells.unwrap_or(0) as u64))?;
+        set_attr(root, "diameter", &plan.diameter.unwrap_or(nan))?;
+        set_attr(root, "maxwell_k", &plan.maxwell_k.unwrap_or(nan))?;
+        set_attr(root, "reference_temperature", &plan.reference_temperature.unwrap_or(nan))?;
+        set_attr(root, "collision_probability", &plan.collision_probability.unwrap_or(nan))?;
+        set_attr(root, "tau", &ts.tau)?;
+        set_attr(root, "tau_c", &ts.tau_c.unwrap_or(nan))?;
+        set_attr(root, "period", &ts.period.unwrap_or(nan))?;
+        set_attr(root, "lyapunov", &ts.lyapunov.unwrap_or(nan))?;
+        set_attr(root, "stokes", &ts.stokes().unwrap_or(nan))?;
+        set_attr(root, "initial_temperature", &ts.initial_temperature)?;
+        set_attr(root, "box_kx", &(sim.box_grid().kx() as u64))?;
+        set_attr(root, "box_ky", &(sim.box_grid().ky() as u64))?;
+        set_str(root, "regime", &crate::regime::describe(scene, plan))?;
+        set_str(root, "warnings", &plan.warnings.join("\n"))?;
+        set_attr(root, "complete", &0u8)?;
+        self.typed_scene(scene)?;
+        self.file.flush()?;
+        Ok(())
+    }
+
+    /// `/scene`: one attribute per scene field, named by its dotted key, with its TOML type.
+    fn typed_scene(&self, scene: &Scene) -> CliResult<()> {
+        if self.file.link_exists("scene") {
+            self.file.unlink("scene")?;
+        }
+        let g = self.file.create_group("scene")?;
+        let value = toml::Value::try_from(scene).map_err(|e| Fail::Runtime(format!("scene: {e}")))?;
+        let mut leaves = Vec::new();
+        flatten("", &value, &mut leaves);
+        for (key, v) in leaves {
+            match v {
+                toml::Value::String(s) => set_str(&g, &key, s)?,
+                toml::Value::Integer(i) => set_attr(&g, &key, i)?,
+                toml::Value::Float(f) => set_attr(&g, &key, f)?,
+                toml::Value::Boolean(b) => set_attr(&g, &key, b)?,
+                toml::Value::Array(a) => {
+                    let nums: Vec<f64> = a.iter().filter_map(|x| x.as_float().or(x.as_integer().map(|i| i as f64))).collect();
+                    set_vec(&g, &key, &nums)?
+                }
+                other => set_str(&g, &key, &other.to_string())?,
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes `/snapshots/NNNN` for the current state (positions and, if asked, velocities, in
+    /// particle-id order) unless one was written at this step already.
+    pub fn snapshot(&mut self, sim: &Simulation) -> CliResult<()> {
+        let step = sim.step_index();
+        if self.last_snapshot_step == Some(step) {
+            return Ok(());
+        }
+        let out = &sim.scene().output;
+        let p = sim.particles();
+        let with_vel = out.velocities && !p.vx.is_empty();
+        if !out.positions && !with_vel {
+            return Ok(());
+        }
+        let name = snapshot_name(self.next_snapshot);
+        let g = self.file.create_group(&format!("snapshots/{name}"))?;
+        set_attr(&g, "t", &sim.time())?;
+        set_attr(&g, "step", &step)?;
+        let n = p.len();
+        if out.positions {
+            self.pairs(&g, "positions", &by_id(p, &p.x, &p.y)?, n)?;
+        }
+        if with_vel {
+            self.pairs(&g, "velocities", &by_id(p, &p.vx, &p.vy)?, n)?;
+        }
+        self.snaps.push(xdmf::Snap { name, t: sim.time(), positions: out.positions, velocities: with_vel });
+        self.next_snapshot += 1;
+        self.last_snapshot_step = Some(step);
+        Ok(())
+    }
+
+    fn pairs(&self, g: &Group, name: &str, data: &[f64], n: usize) -> CliResult<()> {
+        let chunk = n.clamp(1, 32_768);
+        let mut b = g.new_dataset::<f64>().chunk((chunk, 2));
+        if self.compress {
+            b = b.shuffle().deflate(4);
+        }
+        b.shape((n, 2)).create(name)?.write_raw(data)?;
+        Ok(())
+    }
+
+    /// Series, final state, P(m), diagnostics and the sidecar; then flushes. After this the
+    /// file is complete up to the simulation's current time and can be resumed from it.
+    pub fn checkpoint(&mut self, sim: &Simulation, complete: bool) -> CliResult<()> {
+        let mut series = self.prefix.clone();
+        series.extend_from(sim.series(), &self.offset);
+        self.write_series(&series)?;
+        self.write_final(sim, complete)?;
+        self.write_pm(sim)?;
+        let root: &Location = &self.file;
+        set_attr(root, "complete", &u8::from(complete))?;
+        set_attr(root, "t_reached", &sim.time())?;
+        let diag: Vec<String> = sim
+            .diagnostics()
+            .iter()
+            .map(|d| format!("t = {} (step {}): {:?}: {}", d.t, d.step, d.kind, d.detail))
+            .collect();
+        set_str(root, "diagnostics", &diag.join("\n"))?;
+        self.file.flush()?;
+        xdmf::write(&self.path, &self.snaps, sim.particles().len())
+            .map_err(|e| Fail::Runtime(format!("cannot write the XDMF sidecar: {e}")))?;
+        Ok(())
+    }
+
+    fn write_series(&self, s: &SeriesData) -> CliResult<()> {
+        let g = self.file.group("series")?;
+        let n = s.len();
+        if n == 0 {
+            return Ok(());
+        }
+        for (name, data) in [
+            ("t", &s.t),
+            ("energy", &s.energy),
+            ("temperature", &s.temperature),
+            ("dispersion", &s.dispersion),
+            ("dissipated", &s.dissipated),
+        ] {
+            let ds = g.dataset(name)?;
+            ds.resize(n)?;
+            ds.write_raw(data.as_slice())?;
+        }
+        let ds = g.dataset("collisions")?;
+        ds.resize(n)?;
+        ds.write_raw(s.collisions.as_slice())?;
+        Ok(())
+    }
+
+    fn write_final(&self, sim: &Simulation, complete: bool) -> CliResult<()> {
+        let p = sim.particles();
+        let n = p.len();
+        let g = if self.file.link_exists("final") { self.file.group("final")? } else { self.file.create_group("final")? };
+        let put_pairs = |name: &str, a: &[f64], b: &[f64]| -> CliResult<()> {
+            let data: Vec<f64> = a.iter().zip(b).flat_map(|(x, y)| [*x, *y]).collect();
+            let ds = if g.link_exists(name) { g.dataset(name)? } else { g.new_dataset::<f64>().shape((n, 2)).create(name)? };
+            ds.write_raw(data.as_slice())?;
+            Ok(())
+        };
+        put_pairs("positions", &p.x, &p.y)?;
+        if !p.vx.is_empty() {
+            put_pairs("velocities", &p.vx, &p.vy)?;
+        }
+        let ids = if g.link_exists("ids") { g.dataset("ids")? } else { g.new_dataset::<u32>().shape(n).create("ids")? };
+        ids.write_raw(p.id.as_slice())?;
+        if !p.last_collision.is_empty() {
+            let lc = if g.link_exists("last_collision") {
+                g.dataset("last_collision")?
+            } else {
+                g.new_dataset::<f64>().shape(n).create("last_collision")?
+            };
+            lc.write_raw(p.last_collision.as_slice())?;
+        }
+        let tot = add_totals(&self.offset, sim.totals());
+        set_attr(&g, "step", &sim.step_index())?;
+        set_attr(&g, "t", &sim.time())?;
+        set_attr(&g, "dt", &sim.plan().dt)?;
+        set_attr(&g, "complete", &u8::from(complete))?;
+        set_attr(&g, "collisions", &tot.collisions)?;
+        set_attr(&g, "initiations", &tot.initiations)?;
+        set_attr(&g, "lonely", &tot.lonely)?;
+        set_attr(&g, "still", &tot.still)?;
+        set_attr(&g, "tc_elastic", &tot.tc_elastic)?;
+        set_attr(&g, "dissipated", &tot.dissipated)?;
+        Ok(())
+    }
+
+    fn write_pm(&self, sim: &Simulation) -> CliResult<()> {
+        let p = sim.particles();
+        let grid = sim.box_grid();
+        let h = grid.histogram(&p.x, &p.y, p.length)?;
+        let d = sim.dispersion()?;
+        if self.file.link_exists("pm") {
+            self.file.unlink("pm")?;
+        }
+        let g = self.file.create_group("pm")?;
+        let m: Vec<u64> = (0..h.boxes_with.len() as u64).collect();
+        g.new_dataset::<u64>().shape(m.len()).create("m")?.write_raw(m.as_slice())?;
+        g.new_dataset::<u64>().shape(m.len()).create("boxes_with")?.write_raw(h.boxes_with.as_slice())?;
+        for (name, col) in [("fraction", &h.fraction), ("poisson", &h.poisson), ("binomial", &h.binomial)] {
+            g.new_dataset::<f64>().shape(m.len()).create(name)?.write_raw(col.as_slice())?;
+        }
+        set_attr(&g, "t", &sim.time())?;
+        set_attr(&g, "step", &sim.step_index())?;
+        set_attr(&g, "kx", &(grid.kx() as u64))?;
+        set_attr(&g, "ky", &(grid.ky() as u64))?;
+        set_attr(&g, "boxes", &(h.boxes as u64))?;
+        set_attr(&g, "mean_per_box", &h.mean_per_box)?;
+        set_attr(&g, "kl_poisson", &h.kl_poisson)?;
+        set_attr(&g, "dispersion", &d.d)?;
+        set_attr(&g, "dispersion_sd_null", &d.sd_null)?;
+        set_attr(&g, "p_value", &d.p_value)?;
+        set_attr(&g, "ln_p_value", &d.ln_p_value)?;
+        Ok(())
+    }
+
+    /// Closes the file.
+    pub fn close(self) -> CliResult<()> {
+        self.file.close()?;
+        Ok(())
+    }
+}
+
+/// Pairs (a[s], b[s]) reordered so that row i belongs to particle id i.
+fn by_id(p: &Particles, a: &[f64], b: &[f64]) -> CliResult<Vec<f64>> {
+    let n = p.len();
+    let mut out = vec![f64::NAN; 2 * n];
+    for (s, &id) in p.id.iter().enumerate() {
+        let i = id as usize;
+        if i >= n {
+            return Err(Fail::Runtime(format!("particle id {id} in slot {s} is not below N = {n}")));
+        }
+        out[2 * i] = a[s];
+        out[2 * i + 1] = b[s];
+    }
+    Ok(out)
+}
+
+fn flatten<'a>(prefix: &str, v: &'a toml::Value, out: &mut Vec<(String, &'a toml::Value)>) {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                flatten(&key, v, out);
+            }
+        }
+        other => out.push((prefix.to_owned(), other)),
+    }
+}

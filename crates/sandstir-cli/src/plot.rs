@@ -1,0 +1,273 @@
+//! `sandstir plot`: PNG pictures of a run file with plotters (pure Rust, font embedded).
+//!
+//! - `positions.png`: particle positions at chosen snapshot times, one square panel each (like
+//!   the paper's figures 1 and 3);
+//! - `pm.png`: the box-occupation histogram P(m) against the Poisson and binomial references
+//!   (like figure 2), at the final time and averaged over the snapshots of the second half;
+//! - `series.png`: E(t) and the index of dispersion D(t), with D = 1 marked.
+
+use crate::cli::PlotArgs;
+use crate::error::{CliResult, input, runtime};
+use crate::output::read::{RunFile, SnapMeta};
+use crate::report::num;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use sandstir::analysis::boxcount::BoxGrid;
+use std::path::{Path, PathBuf};
+
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+const FAMILY: &str = "sans-serif";
+const BLUE: RGBColor = RGBColor(31, 90, 170);
+const ORANGE: RGBColor = RGBColor(220, 110, 20);
+const GREY: RGBColor = RGBColor(120, 120, 120);
+
+fn pe<E: std::fmt::Display>(e: E) -> crate::error::Fail {
+    runtime(format!("drawing failed: {e}"))
+}
+
+/// Draws every picture; returns the list of files written.
+pub fn plot(args: &PlotArgs) -> CliResult<String> {
+    let rf = RunFile::open(&args.file)?;
+    let dir = args.out.clone().unwrap_or_else(|| default_dir(&args.file));
+    std::fs::create_dir_all(&dir).map_err(|e| input(format!("cannot create folder `{}`: {e}", dir.display())))?;
+    plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).map_err(|_| runtime("the embedded font is unreadable"))?;
+    let title = title(&rf);
+    let mut written = Vec::new();
+    let snaps: Vec<SnapMeta> = rf.snapshots()?.into_iter().filter(|s| s.positions).collect();
+    if !snaps.is_empty() {
+        let chosen = choose(&snaps, &args.times);
+        let p = dir.join("positions.png");
+        positions(&rf, &chosen, &title, &p)?;
+        written.push(p);
+    }
+    if let Some(p) = pm(&rf, &snaps, &title, &dir)? {
+        written.push(p);
+    }
+    let p = dir.join("series.png");
+    series(&rf, &title, &p)?;
+    written.push(p);
+    Ok(written.iter().map(|p| format!("wrote {}\n", p.display())).collect())
+}
+
+fn default_dir(file: &Path) -> PathBuf {
+    let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
+    file.with_file_name(format!("{stem}_plots"))
+}
+
+fn title(rf: &RunFile) -> String {
+    let name = rf.str_attr("scene_name").unwrap_or_default();
+    let n = rf.u64_attr_opt("particles").unwrap_or(0);
+    let tau = rf.f64_attr("tau").unwrap_or(f64::NAN);
+    let tc = rf.f64_attr("tau_c").unwrap_or(f64::NAN);
+    let mut s = format!("{name}  N = {n}, tau = {}", num(tau));
+    if tc.is_finite() {
+        s.push_str(&format!(", tau_c = {}", num(tc)));
+    }
+    s
+}
+
+/// The snapshots nearest to `times`, or the first, middle and last.
+fn choose(snaps: &[SnapMeta], times: &[f64]) -> Vec<SnapMeta> {
+    let mut out: Vec<SnapMeta> = if times.is_empty() {
+        let k = snaps.len();
+        let mut idx = vec![0, k / 2, k - 1];
+        idx.dedup();
+        idx.into_iter().map(|i| snaps[i].clone()).collect()
+    } else {
+        times
+            .iter()
+            .filter_map(|&t| snaps.iter().min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs())).cloned())
+            .collect()
+    };
+    out.dedup_by_key(|s| s.step);
+    out
+}
+
+fn positions(rf: &RunFile, chosen: &[SnapMeta], title: &str, path: &Path) -> CliResult<()> {
+    let l = rf.f64_attr("box_length")?;
+    let side = 420u32;
+    let w = side * chosen.len() as u32;
+    let root = BitMapBackend::new(path, (w, side + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(pe)?;
+    let (top, body) = root.split_vertically(40);
+    top.titled(title, (FAMILY, 20)).map_err(pe)?;
+    let panels = body.split_evenly((1, chosen.len()));
+    for (snap, panel) in chosen.iter().zip(panels.iter()) {
+        let (xy, n) = rf.pairs(&format!("snapshots/{}/positions", snap.name))?;
+        let radius = if n > 20_000 { 0 } else if n > 2_000 { 1 } else { 2 };
+        let mut chart = ChartBuilder::on(panel)
+            .caption(format!("t = {}", num(snap.t)), (FAMILY, 18))
+            .margin(8)
+            .margin_right(16)
+            .x_label_area_size(28)
+            .y_label_area_size(36)
+            .build_cartesian_2d(0.0..l, 0.0..l)
+            .map_err(pe)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_labels(5)
+            .y_labels(5)
+            .x_label_formatter(&|v| num(*v))
+            .y_label_formatter(&|v| num(*v)).label_style((FAMILY, 13)).draw().map_err(pe)?;
+        chart
+            .draw_series(xy.chunks_exact(2).map(|c| Circle::new((c[0], c[1]), radius, BLACK.filled())))
+            .map_err(pe)?;
+    }
+    root.present().map_err(pe)?;
+    Ok(())
+}
+
+/// P(m) at the final time, plus the average over the snapshots of the run's second half.
+fn pm(rf: &RunFile, snaps: &[SnapMeta], title: &str, dir: &Path) -> CliResult<Option<PathBuf>> {
+    let Some(fin) = rf.pm()? else { return Ok(None) };
+    let l = rf.f64_attr("box_length")?;
+    let mut avg: Option<(Vec<f64>, usize)> = None;
+    if let (Ok(grid), Some(last)) = (BoxGrid::new(fin.kx as usize, fin.ky as usize), snaps.last()) {
+        let late: Vec<&SnapMeta> = snaps.iter().filter(|s| s.t >= 0.5 * last.t && s.t > 0.0).collect();
+        if late.len() >= 2 {
+            let mut acc: Vec<f64> = Vec::new();
+            for s in &late {
+                let (xy, _) = rf.pairs(&format!("snapshots/{}/positions", s.name))?;
+                let (x, y): (Vec<f64>, Vec<f64>) = xy.chunks_exact(2).map(|c| (c[0], c[1])).unzip();
+                let h = grid.histogram(&x, &y, l)?;
+                if acc.len() < h.fraction.len() {
+                    acc.resize(h.fraction.len(), 0.0);
+                }
+                for (a, f) in acc.iter_mut().zip(&h.fraction) {
+                    *a += f;
+                }
+            }
+            acc.iter_mut().for_each(|a| *a /= late.len() as f64);
+            avg = Some((acc, late.len()));
+        }
+    }
+    let mmax = fin.fraction.len().max(avg.as_ref().map_or(0, |a| a.0.len())).max(fin.poisson.len()).max(3);
+    let pmax = fin
+        .fraction
+        .iter()
+        .chain(fin.poisson.iter())
+        .chain(avg.iter().flat_map(|a| a.0.iter()))
+        .fold(0.0f64, |a, &b| a.max(b))
+        * 1.15;
+    let path = dir.join("pm.png");
+    let root = BitMapBackend::new(&path, (720, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(pe)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("{title}: P(m), {} x {} boxes", fin.kx, fin.ky), (FAMILY, 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(-0.5..(mmax as f64 - 0.5), 0.0..pmax.max(1e-3))
+        .map_err(pe)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .light_line_style(WHITE)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| num(*v))
+        .x_desc("m (particles in a box)")
+        .y_desc("P(m)")
+        .label_style((FAMILY, 14))
+        .axis_desc_style((FAMILY, 16))
+        .draw()
+        .map_err(pe)?;
+    let line = |v: &[f64]| v.iter().enumerate().map(|(m, p)| (m as f64, *p)).collect::<Vec<_>>();
+    chart
+        .draw_series(LineSeries::new(line(&fin.poisson), GREY.stroke_width(2)))
+        .map_err(pe)?
+        .label(format!("Poisson, mean {}", num(fin.poisson.iter().enumerate().map(|(m, p)| m as f64 * p).sum())))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREY.stroke_width(2)));
+    chart
+        .draw_series(LineSeries::new(line(&fin.binomial), GREY.mix(0.5).stroke_width(1)))
+        .map_err(pe)?
+        .label("binomial (exact null)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREY.mix(0.5).stroke_width(1)));
+    chart
+        .draw_series(fin.fraction.iter().enumerate().map(|(m, p)| {
+            Rectangle::new([(m as f64 - 0.35, 0.0), (m as f64 + 0.35, *p)], BLUE.mix(0.55).filled())
+        }))
+        .map_err(pe)?
+        .label(format!("t = {}, D = {}", num(fin.t), num(fin.dispersion)))
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], BLUE.mix(0.55).filled()));
+    if let Some((a, k)) = &avg {
+        chart
+            .draw_series(PointSeries::of_element(line(a), 4, ORANGE.filled(), &|c, s, st| {
+                EmptyElement::at(c) + Circle::new((0, 0), s, st)
+            }))
+            .map_err(pe)?
+            .label(format!("average of {k} snapshots, second half"))
+            .legend(|(x, y)| Circle::new((x + 10, y), 4, ORANGE.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FAMILY, 14))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(pe)?;
+    root.present().map_err(pe)?;
+    drop(chart);
+    drop(root);
+    Ok(Some(path))
+}
+
+fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
+    let s = rf.series()?;
+    if s.len() < 2 {
+        return Err(input(format!("`{}` holds fewer than two records: nothing to draw", rf.path().display())));
+    }
+    let t0 = s.t[0];
+    let t1 = s.t[s.len() - 1].max(t0 + f64::MIN_POSITIVE);
+    let root = BitMapBackend::new(path, (820, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(pe)?;
+    let (top, bottom) = root.split_vertically(320);
+    // E(t): logarithmic when it spans more than two decades.
+    let pos: Vec<f64> = s.energy.iter().copied().filter(|e| *e > 0.0 && e.is_finite()).collect();
+    let (emin, emax) = pos.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &e| (a.min(e), b.max(e)));
+    let e_points: Vec<(f64, f64)> = s.t.iter().zip(&s.energy).map(|(t, e)| (*t, *e)).collect();
+    let caption = format!("{title}: energy E = <|v|^2>");
+    if !pos.is_empty() && emax / emin > 100.0 {
+        let e_points: Vec<(f64, f64)> = e_points.into_iter().filter(|p| p.1 > 0.0).collect();
+        let mut chart = ChartBuilder::on(&top)
+            .caption(caption, (FAMILY, 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(70)
+            .build_cartesian_2d(t0..t1, (emin * 0.8..emax * 1.25).log_scale())
+            .map_err(pe)?;
+        chart.configure_mesh().light_line_style(WHITE).x_label_formatter(&|v| num(*v)).x_desc("t").y_desc("E (log scale)").label_style((FAMILY, 14)).axis_desc_style((FAMILY, 16)).draw().map_err(pe)?;
+        chart.draw_series(LineSeries::new(e_points, BLUE.stroke_width(2))).map_err(pe)?;
+    } else {
+        let hi = if emax > 0.0 { emax * 1.1 } else { 1.0 };
+        let lo = if emin.is_finite() && emin < emax { (emin - 0.1 * (emax - emin)).max(0.0) } else { 0.0 };
+        let mut chart = ChartBuilder::on(&top)
+            .caption(caption, (FAMILY, 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(70)
+            .build_cartesian_2d(t0..t1, lo..hi)
+            .map_err(pe)?;
+        chart.configure_mesh().light_line_style(WHITE).x_label_formatter(&|v| num(*v)).y_label_formatter(&|v| num(*v)).x_desc("t").y_desc("E").label_style((FAMILY, 14)).axis_desc_style((FAMILY, 16)).draw().map_err(pe)?;
+        chart.draw_series(LineSeries::new(e_points, BLUE.stroke_width(2))).map_err(pe)?;
+    }
+    let dmax = s.dispersion.iter().copied().filter(|d| d.is_finite()).fold(1.5f64, f64::max) * 1.1;
+    let mut chart = ChartBuilder::on(&bottom)
+        .caption("index of dispersion D (1 = uniform, larger = clustered)", (FAMILY, 18))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t0..t1, 0.0..dmax)
+        .map_err(pe)?;
+    chart.configure_mesh().light_line_style(WHITE).x_label_formatter(&|v| num(*v)).y_label_formatter(&|v| num(*v)).x_desc("t").y_desc("D").label_style((FAMILY, 14)).axis_desc_style((FAMILY, 16)).draw().map_err(pe)?;
+    chart.draw_series(LineSeries::new(vec![(t0, 1.0), (t1, 1.0)], GREY.stroke_width(1))).map_err(pe)?;
+    chart
+        .draw_series(LineSeries::new(
+            s.t.iter().zip(&s.dispersion).filter(|(_, d)| d.is_finite()).map(|(t, d)| (*t, *d)),
+            ORANGE.stroke_width(2),
+        ))
+        .map_err(pe)?;
+    root.present().map_err(pe)?;
+    Ok(())
+}

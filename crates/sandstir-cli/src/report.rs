@@ -1,0 +1,227 @@
+//! Text reports: `sandstir scenes` and `sandstir check`.
+
+use crate::error::CliResult;
+use crate::regime;
+use crate::scene_arg::Loaded;
+use sandstir::scene::{self, Auto, CollisionSpec, FlowSpec, Plan, Scene};
+use sandstir::sim::Simulation;
+use std::fmt::Write as _;
+
+/// A number with about four significant digits, without trailing noise.
+pub fn num(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let a = x.abs();
+    if (1e-4..1e6).contains(&a) {
+        let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+        let s = format!("{x:.decimals$}");
+        if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_owned() } else { s }
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+/// A byte count in KiB/MiB/GiB.
+pub fn bytes(b: f64) -> String {
+    const UNITS: [&str; 4] = ["B", "KiB", "MiB", "GiB"];
+    let mut v = b;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 { format!("{b:.0} B") } else { format!("{v:.1} {}", UNITS[u]) }
+}
+
+/// `head` followed by `text` wrapped at 100 columns, continuation lines indented like `head`.
+pub fn wrap(head: &str, text: &str) -> String {
+    let indent = " ".repeat(head.len());
+    let mut out = String::new();
+    let mut line = head.to_owned();
+    for word in text.split_whitespace() {
+        if line.len() + word.len() + 1 > 100 && line.len() > indent.len() {
+            out.push_str(line.trim_end());
+            out.push('\n');
+            line = indent.clone();
+        }
+        if line.len() > indent.len() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    out.push_str(line.trim_end());
+    out.push('\n');
+    out
+}
+
+/// `sandstir scenes`.
+pub fn scenes() -> CliResult<String> {
+    let mut out = String::new();
+    let width = scene::BUNDLED.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
+    for (name, _) in scene::BUNDLED {
+        let s = scene::bundled(name)?;
+        let _ = writeln!(out, "{name:width$}  {}", s.description);
+    }
+    out.push_str("\nRun one with `sandstir run NAME`; print one with its time scales with `sandstir check NAME`.\n");
+    Ok(out)
+}
+
+/// One line describing the flow.
+pub fn flow_line(scene: &Scene, plan: &Plan) -> String {
+    match &scene.flow {
+        FlowSpec::Sine { alpha, period, amplitude } => format!(
+            "sine, alpha = {}, period T = {}, amplitude = \"{}\" (U = {})",
+            num(*alpha),
+            num(*period),
+            match amplitude {
+                sandstir::flow::Amplitude::Paper => "paper",
+                sandstir::flow::Amplitude::Displacement => "displacement",
+            },
+            num(plan.timescales.max_speed)
+        ),
+        FlowSpec::Cellular { speed, cells, oscillation, omega } => format!(
+            "cellular, U = {}, {cells} x {cells} cells, oscillation b = {}, omega = {}",
+            num(*speed),
+            num(*oscillation),
+            num(*omega)
+        ),
+        FlowSpec::Still {} => "still (fluid at rest)".into(),
+        FlowSpec::Uniform { velocity } => format!("uniform, u = ({}, {})", num(velocity[0]), num(velocity[1])),
+    }
+}
+
+/// One line describing the collision model and its derived constants.
+pub fn collisions_line(scene: &Scene, plan: &Plan) -> String {
+    let auto = |a: bool| if a { " (auto)" } else { "" };
+    match &scene.collisions {
+        CollisionSpec::None {} => "none".into(),
+        CollisionSpec::Paper { tau_c, restitution, radius, .. } => format!(
+            "paper (fixed-rate neighbourhood), tau_c = {}, r = {}, R = {}{}",
+            num(*tau_c),
+            num(*restitution),
+            num(plan.radius.unwrap_or(f64::NAN)),
+            auto(matches!(radius, Auto::Auto(_)))
+        ),
+        CollisionSpec::HardDisk { restitution, cells, .. } => format!(
+            "hard-disk (Bird NTC), diameter = {}, r = {}, {} cells per side{}{}",
+            num(plan.diameter.unwrap_or(f64::NAN)),
+            num(*restitution),
+            plan.cells.unwrap_or(0),
+            auto(matches!(cells, Auto::Auto(_))),
+            plan.reference_temperature.map(|t| format!(", reference T = {}", num(t))).unwrap_or_default()
+        ),
+        CollisionSpec::Maxwell { tau_c, restitution, cells, .. } => format!(
+            "maxwell (NTC, rate independent of |g|), tau_c = {}, r = {}, {} cells per side{}",
+            num(*tau_c),
+            num(*restitution),
+            plan.cells.unwrap_or(0),
+            auto(matches!(cells, Auto::Auto(_)))
+        ),
+    }
+}
+
+/// Bytes the output file takes before compression.
+pub fn output_bytes(scene: &Scene, plan: &Plan) -> f64 {
+    let n = scene.particles.count as f64;
+    let snaps = (plan.steps / plan.snapshot_every + 1) as f64;
+    let per = 8.0
+        * n
+        * (2.0 * f64::from(u8::from(scene.output.positions)) + 2.0 * f64::from(u8::from(scene.output.velocities)));
+    let records = (plan.steps / plan.record_every + 2) as f64;
+    snaps * per + records * 6.0 * 8.0 + n * 36.0
+}
+
+/// `sandstir check`.
+pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
+    let sim = Simulation::new(loaded.scene.clone())?;
+    // Work buffers are allocated on the first step: measure after one step of a copy.
+    let mut probe = sim.clone();
+    let engine_bytes = match probe.step() {
+        Ok(_) => probe.bytes().max(sim.bytes()),
+        Err(_) => sim.bytes(),
+    };
+    drop(probe);
+    let scene = sim.scene();
+    let plan = sim.plan();
+    let ts = &plan.timescales;
+    let mut o = String::new();
+    let opt = |v: Option<f64>| v.map(num).unwrap_or_else(|| "-".into());
+    let _ = writeln!(o, "scene        {name}: valid");
+    if !scene.description.is_empty() {
+        let _ = writeln!(o, "             {}", scene.description);
+    }
+    let p = &scene.particles;
+    let _ = writeln!(
+        o,
+        "particles    N = {} in a periodic box of side L = {}, initial velocities {}",
+        p.count,
+        num(scene.domain.length),
+        match p.init {
+            sandstir::scene::Init::Fluid => "\"fluid\"".to_owned(),
+            sandstir::scene::Init::Rest => "\"rest\"".to_owned(),
+            sandstir::scene::Init::Maxwell => format!("\"maxwell\" at T = {}", num(p.temperature)),
+        }
+    );
+    let _ = writeln!(o, "flow         {}", flow_line(scene, plan));
+    let scheme = toml::Value::try_from(scene.drag.scheme).map(|v| v.as_str().unwrap_or("?").to_owned()).unwrap_or_default();
+    let _ = writeln!(o, "drag         tau = {}, free-flight scheme \"{scheme}\"", num(scene.drag.tau));
+    let _ = writeln!(o, "collisions   {}", collisions_line(scene, plan));
+    let _ = writeln!(o, "seed         {}", scene.run.seed);
+    o.push_str("\ntime scales\n");
+    let _ = writeln!(o, "  tau        {:<12} Stokes (drag) time", num(ts.tau));
+    let _ = writeln!(o, "  tau_c      {:<12} mean time between two collisions of one particle", opt(ts.tau_c));
+    let _ = writeln!(o, "  T          {:<12} flow period", opt(ts.period));
+    let _ = writeln!(o, "  1/lambda   {:<12} Lyapunov time of the flow (fit lambda T = 1.96 ln(3.35 alpha'))", opt(ts.tau_f()));
+    let _ = writeln!(o, "  St         {:<12} Stokes number tau lambda", opt(ts.stokes()));
+    let _ = writeln!(o, "  tau/tau_c  {:<12} collisions per drag time", opt(ts.tau_over_tau_c()));
+    o.push_str("\ntime step\n");
+    let _ = writeln!(o, "  dt         {:<12} {}", num(plan.dt), plan.dt_reason);
+    let _ = writeln!(o, "  steps      {:<12} to t_end = {}", plan.steps, num(scene.run.t_end));
+    if let Some(p) = plan.collision_probability {
+        let _ = writeln!(o, "  p/step     {:<12} collision probability per particle and step", num(p));
+    }
+    let _ = writeln!(
+        o,
+        "  records    every {} steps (t = {}), snapshots every {} steps (t = {})",
+        plan.record_every,
+        num(plan.record_every as f64 * plan.dt),
+        plan.snapshot_every,
+        num(plan.snapshot_every as f64 * plan.dt)
+    );
+    let _ = writeln!(
+        o,
+        "\nmemory       {} for the engine; output file about {} before compression",
+        bytes(engine_bytes as f64),
+        bytes(output_bytes(scene, plan))
+    );
+    o.push_str(&wrap("regime       ", &regime::describe(scene, plan)));
+    if plan.warnings.is_empty() {
+        o.push_str("warnings     none\n");
+    } else {
+        for w in &plan.warnings {
+            o.push_str(&wrap("warning      ", w));
+        }
+    }
+    Ok(o)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_read_well() {
+        assert_eq!(num(0.1), "0.1");
+        assert_eq!(num(10.0), "10");
+        assert_eq!(num(1.0 / 3.0), "0.3333");
+        assert_eq!(num(6.283185), "6.283");
+        assert_eq!(num(1e-5), "1.000e-5");
+        assert_eq!(num(f64::INFINITY), "inf");
+        assert_eq!(bytes(2048.0), "2.0 KiB");
+        assert_eq!(num(5e-4), "0.0005");
+        assert_eq!(wrap("ab ", "one two"), "ab one two\n");
+        let long = wrap("x  ", &"word ".repeat(40));
+        assert!(long.lines().all(|l| l.len() <= 100 && (l.starts_with("x  ") || l.starts_with("   "))), "{long}");
+    }
+}

@@ -1,0 +1,68 @@
+//! Turning the SCENE argument and `--set` overrides into a validated [`Scene`].
+
+use crate::error::{CliResult, Fail, input};
+use sandstir::scene::{self, Scene};
+use std::path::Path;
+
+/// A scene as the user named it.
+#[derive(Debug)]
+pub struct Loaded {
+    /// The validated scene (defaults filled in, overrides applied).
+    pub scene: Scene,
+    /// Short name for default output files (`fig1b` for `paper/fig1b`, the stem of a file).
+    pub stem: String,
+    /// The overrides as given, for the record.
+    pub overrides: Vec<String>,
+}
+
+/// Reads the scene text: a file if `spec` names one, else a bundled scene.
+pub fn scene_text(spec: &str) -> CliResult<(String, String)> {
+    let path = Path::new(spec);
+    if path.is_file() {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| input(format!("cannot read scene file `{spec}`: {e}")))?;
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
+        return Ok((text, stem));
+    }
+    if let Ok(text) = scene::bundled_text(spec) {
+        let stem = spec.rsplit('/').next().unwrap_or(spec).to_owned();
+        return Ok((text.to_owned(), stem));
+    }
+    let names: Vec<&str> = scene::BUNDLED.iter().map(|(n, _)| *n).collect();
+    if path.exists() {
+        return Err(input(format!("scene `{spec}` is not a file")));
+    }
+    Err(input(format!(
+        "scene `{spec}` not found: no such file, and no bundled scene of that name (bundled: {})",
+        names.join(", ")
+    )))
+}
+
+/// Splits `key=value`.
+pub fn split_override(kv: &str) -> CliResult<(&str, &str)> {
+    match kv.split_once('=') {
+        Some((k, v)) if !k.trim().is_empty() => Ok((k.trim(), v.trim())),
+        _ => Err(input(format!("--set `{kv}`: expected KEY=VALUE, e.g. --set collisions.restitution=0.8"))),
+    }
+}
+
+/// Parses `text`, applies the overrides and the seed, and validates.
+pub fn build(text: &str, sets: &[String], seed: Option<u64>) -> CliResult<Scene> {
+    let mut table = scene::parse_toml(text).map_err(Fail::from)?;
+    for kv in sets {
+        let (k, v) = split_override(kv)?;
+        scene::apply_override(&mut table, k, v).map_err(|e| Fail::from(e).context(format!("--set {kv}")))?;
+    }
+    if let Some(s) = seed {
+        let s = i64::try_from(s).map_err(|_| input(format!("--seed {s} is too large: the largest seed is {}", i64::MAX)))?;
+        scene::apply_override(&mut table, "run.seed", &s.to_string())?;
+    }
+    Ok(Scene::from_table(table)?)
+}
+
+/// Loads SCENE with its overrides.
+pub fn load(spec: &str, sets: &[String], seed: Option<u64>) -> CliResult<Loaded> {
+    let (text, stem) = scene_text(spec)?;
+    let scene = build(&text, sets, seed).map_err(|e| e.context(spec))?;
+    Ok(Loaded { scene, stem, overrides: sets.to_vec() })
+}

@@ -1,0 +1,261 @@
+//! End-to-end tests of the `sandstir` binary: every command, snapshots of `--help` and of the
+//! error messages, a short run of every bundled scene, bit-identical resume, the --force rule
+//! and Ctrl-C.
+//!
+//! Snapshots live in `tests/snapshots/`; run with `UPDATE_SNAPSHOTS=1` to rewrite them after an
+//! intended change (and review the diff).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_sandstir");
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sandstir-cli-tests-{}", std::process::id())).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+fn sandstir(dir: &Path, args: &[&str]) -> Output {
+    Command::new(BIN).args(args).current_dir(dir).env("COLUMNS", "100").output().expect("runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// Compares `actual` with `tests/snapshots/NAME.txt` (or writes it with UPDATE_SNAPSHOTS=1).
+fn snapshot(name: &str, actual: &str) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots").join(format!("{name}.txt"));
+    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
+        std::fs::write(&path, actual).expect("write snapshot");
+        return;
+    }
+    let expected = std::fs::read_to_string(&path)
+        .unwrap_or_else(|_| panic!("no snapshot {}; run with UPDATE_SNAPSHOTS=1", path.display()));
+    assert_eq!(actual, expected, "snapshot {name} differs (UPDATE_SNAPSHOTS=1 rewrites it)");
+}
+
+/// A failed command: exit code 2, exactly one stderr line starting with `error: `, no panic.
+fn one_line_error(out: &Output, dir: &Path) -> String {
+    let err = text(&out.stderr).replace(&*dir.to_string_lossy(), "[TMP]");
+    assert_eq!(out.status.code(), Some(2), "exit code; stderr: {err}");
+    assert!(err.starts_with("error: "), "{err}");
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(!err.contains("panicked") && !err.contains("backtrace"), "{err}");
+    err
+}
+
+#[test]
+fn help_texts() {
+    let d = tmp("help");
+    for (name, args) in [
+        ("help", vec!["--help"]),
+        ("help_run", vec!["run", "--help"]),
+        ("help_check", vec!["check", "--help"]),
+        ("help_plot", vec!["plot", "--help"]),
+    ] {
+        let out = sandstir(&d, &args);
+        assert!(out.status.success());
+        snapshot(name, &text(&out.stdout));
+    }
+}
+
+#[test]
+fn scenes_lists_every_bundled_scene() {
+    let d = tmp("scenes");
+    let out = sandstir(&d, &["scenes"]);
+    assert!(out.status.success());
+    let s = text(&out.stdout);
+    for (name, _) in sandstir::scene::BUNDLED {
+        assert!(s.contains(name), "{name} missing from\n{s}");
+    }
+    snapshot("scenes", &s);
+}
+
+#[test]
+fn check_reports_time_scales_and_regime() {
+    let d = tmp("check");
+    let out = sandstir(&d, &["check", "paper/fig1b"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let s = text(&out.stdout);
+    for needle in ["tau_c", "1/lambda", "St ", "tau/tau_c", "dt ", "steps", "memory", "regime", "figures 1b and 1c"] {
+        assert!(s.contains(needle), "`{needle}` missing from\n{s}");
+    }
+    // The engine's memory depends on its internals; everything else is the scene's.
+    let stable: String = s.lines().filter(|l| !l.starts_with("memory")).map(|l| format!("{l}\n")).collect();
+    snapshot("check_fig1b", &stable);
+    let out = sandstir(&d, &["check", "paper/fig3d", "--set", "collisions.restitution=0.5", "--seed", "7"]);
+    assert!(out.status.success());
+    let s = text(&out.stdout);
+    assert!(s.contains("r = 0.5") && s.contains("seed         7") && s.contains("figures 1d and 3d"), "{s}");
+}
+
+#[test]
+fn bad_input_gives_one_line_errors() {
+    let d = tmp("errors");
+    std::fs::write(d.join("malformed.toml"), "[particles]\ncount = \n").expect("write");
+    std::fs::write(d.join("wrong_type.toml"), "[particles]\ncount = \"many\"\n").expect("write");
+    std::fs::write(d.join("unknown.toml"), "[collisions]\nmodel = \"paper\"\ntau_c = 0.1\nrestitutoin = 0.9\n")
+        .expect("write");
+    std::fs::write(d.join("notes.txt"), "not hdf5").expect("write");
+    let cases: Vec<(&str, Vec<&str>)> = vec![
+        ("err_missing_file", vec!["check", "nope.toml"]),
+        ("err_malformed_toml", vec!["check", "malformed.toml"]),
+        ("err_wrong_type", vec!["check", "wrong_type.toml"]),
+        ("err_out_of_range", vec!["check", "paper/fig1b", "--set", "collisions.restitution=1.3"]),
+        ("err_unknown_key", vec!["check", "unknown.toml"]),
+        ("err_unknown_override", vec!["check", "paper/fig1b", "--set", "drag.taux=1"]),
+        ("err_set_syntax", vec!["check", "paper/fig1b", "--set", "drag.tau"]),
+        ("err_unwritable_output", vec!["run", "paper/fig1a", "--out", "no/such/dir/x.h5", "--quiet"]),
+        ("err_info_not_hdf5", vec!["info", "notes.txt"]),
+        ("err_info_missing", vec!["info", "absent.h5"]),
+        ("err_resume_missing", vec!["run", "--resume", "absent.h5"]),
+    ];
+    let mut all = String::new();
+    for (name, args) in cases {
+        let out = sandstir(&d, &args);
+        let err = one_line_error(&out, &d);
+        all.push_str(&format!("{name}: {err}"));
+    }
+    snapshot("errors", &all);
+    assert!(all.contains("did you mean `restitution`?"), "{all}");
+    assert!(all.contains("collisions.restitution = 1.3"), "{all}");
+}
+
+/// Runs a scene briefly into `dir/NAME.h5`.
+fn short_run(dir: &Path, scene: &str, name: &str, extra: &[&str]) -> Output {
+    let out = format!("{name}.h5");
+    let mut args = vec!["run", scene, "--out", &out, "--quiet", "--set", "run.t_end=0.5"];
+    args.extend_from_slice(extra);
+    sandstir(dir, &args)
+}
+
+#[test]
+fn every_bundled_scene_runs_and_its_file_reads_back() {
+    let d = tmp("bundled");
+    for (scene, _) in sandstir::scene::BUNDLED {
+        let name = scene.replace('/', "_");
+        let out = short_run(&d, scene, &name, &[]);
+        assert!(out.status.success(), "{scene}: {}", text(&out.stderr));
+        assert!(d.join(format!("{name}.xmf")).exists(), "{scene}: sidecar");
+        let info = sandstir(&d, &["info", &format!("{name}.h5")]);
+        assert!(info.status.success(), "{scene}: {}", text(&info.stderr));
+        let s = text(&info.stdout);
+        assert!(s.contains("complete") && s.contains("snapshots   11"), "{scene}:\n{s}");
+    }
+    // plot one of them
+    let out = sandstir(&d, &["plot", "paper_fig1c.h5", "--out", "pics"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    for png in ["positions.png", "pm.png", "series.png"] {
+        let len = std::fs::metadata(d.join("pics").join(png)).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 5_000, "{png}: {len} bytes");
+    }
+}
+
+#[test]
+fn existing_output_is_kept_without_force() {
+    let d = tmp("force");
+    assert!(short_run(&d, "paper/fig1a", "a", &[]).status.success());
+    let before = std::fs::read(d.join("a.h5")).expect("file");
+    let out = short_run(&d, "paper/fig1a", "a", &["--seed", "2"]);
+    let err = one_line_error(&out, &d);
+    assert!(err.contains("already exists") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read(d.join("a.h5")).expect("file"), before, "file untouched");
+    let out = short_run(&d, "paper/fig1a", "a", &["--seed", "2", "--force"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_ne!(std::fs::read(d.join("a.h5")).expect("file"), before, "file replaced");
+}
+
+fn read_final(path: &Path) -> Vec<Vec<u8>> {
+    let f = hdf5::File::open(path).expect("open");
+    let g = f.group("final").expect("final");
+    let mut out = Vec::new();
+    for name in ["positions", "velocities", "last_collision"] {
+        if g.link_exists(name) {
+            let v = g.dataset(name).expect("ds").read_raw::<f64>().expect("read");
+            out.push(v.iter().flat_map(|x| x.to_le_bytes()).collect());
+        }
+    }
+    let ids = g.dataset("ids").expect("ids").read_raw::<u32>().expect("read");
+    out.push(ids.iter().flat_map(|x| x.to_le_bytes()).collect());
+    let step = g.attr("step").expect("step").read_scalar::<u64>().expect("read");
+    let coll = g.attr("collisions").expect("collisions").read_scalar::<u64>().expect("read");
+    out.push([step.to_le_bytes(), coll.to_le_bytes()].concat());
+    out
+}
+
+fn read_series(path: &Path) -> Vec<Vec<f64>> {
+    let f = hdf5::File::open(path).expect("open");
+    ["t", "energy", "dispersion", "dissipated"]
+        .iter()
+        .map(|n| f.dataset(&format!("series/{n}")).expect("ds").read_raw::<f64>().expect("read"))
+        .collect()
+}
+
+#[test]
+fn resume_is_bit_identical() {
+    let d = tmp("resume");
+    // Fixed-rate collisions (particles re-sorted by cell every step), NTC hard disks, and the
+    // TC model (per-particle collision times).
+    for (scene, extra) in [
+        ("paper/fig1b", vec![]),
+        ("paper/fig3c", vec!["--set", "collisions.model=hard-disk", "--set", "collisions.on_collapse=stop"]),
+        ("paper/fig1c", vec!["--set", "collisions.tc=0.005"]),
+    ] {
+        let mut full = vec!["run", scene, "--out", "full.h5", "--quiet", "--force", "--set", "run.t_end=1.0"];
+        full.extend_from_slice(&extra);
+        let out = sandstir(&d, &full);
+        assert!(out.status.success(), "{scene}: {}", text(&out.stderr));
+        let mut half = vec!["run", scene, "--out", "half.h5", "--quiet", "--force", "--set", "run.t_end=0.5"];
+        half.extend_from_slice(&extra);
+        assert!(sandstir(&d, &half).status.success());
+        let out = sandstir(&d, &["run", "--resume", "half.h5", "--quiet", "--set", "run.t_end=1.0"]);
+        assert!(out.status.success(), "{scene}: {}", text(&out.stderr));
+        assert_eq!(read_final(&d.join("full.h5")), read_final(&d.join("half.h5")), "{scene}: final state");
+        assert_eq!(read_series(&d.join("full.h5")), read_series(&d.join("half.h5")), "{scene}: series");
+        let out = sandstir(&d, &["run", "--resume", "half.h5", "--quiet"]);
+        let err = one_line_error(&out, &d);
+        assert!(err.contains("already reached"), "{err}");
+    }
+}
+
+#[test]
+fn ctrl_c_leaves_a_valid_file() {
+    let d = tmp("sigint");
+    let mut child = Command::new(BIN)
+        .args(["run", "paper/fig1b", "--out", "long.h5", "--set", "output.snapshot_every=0.05"])
+        .current_dir(&d)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let start = Instant::now();
+    // Wait until the run is under way (the file exists and a few snapshots were flushed).
+    while start.elapsed() < Duration::from_secs(60) {
+        let snaps = hdf5::File::open(d.join("long.h5"))
+            .and_then(|f| f.group("snapshots"))
+            .and_then(|g| g.member_names())
+            .map(|m| m.len())
+            .unwrap_or(0);
+        if snaps >= 3 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let pid = child.id().to_string();
+    let killed = Command::new("kill").args(["-INT", &pid]).status().expect("kill");
+    assert!(killed.success());
+    let out = child.wait_with_output().expect("wait");
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    let info = sandstir(&d, &["info", "long.h5"]);
+    assert!(info.status.success(), "{}", text(&info.stderr));
+    let s = text(&info.stdout);
+    assert!(s.contains("stopped early"), "{s}");
+    let plot = sandstir(&d, &["plot", "long.h5"]);
+    assert!(plot.status.success(), "{}", text(&plot.stderr));
+}
