@@ -93,10 +93,18 @@ fn resume(args: &RunArgs, from: &Path) -> CliResult<Start> {
     let fin = rf.final_state()?;
     let text = rf.str_attr("scene_toml")?;
     // The resumed run keeps the original time step, so the continuation is the same sequence
-    // of steps as an uninterrupted run; everything else may be overridden (e.g. run.t_end).
+    // of steps as an uninterrupted run; everything may be overridden (typically run.t_end).
     let mut table = scene::parse_toml(&text).map_err(|e| Fail::from(e).context(from.display()))?;
-    if !overrides_key(&args.set, "run.dt") {
-        scene::apply_override(&mut table, "run.dt", &format!("{:?}", fin.dt))?;
+    // The record and snapshot cadences are kept too, so the file stays uniform.
+    let every = |key: &str| rf.u64_attr_opt(key).map(|k| format!("{:?}", k as f64 * fin.dt));
+    for (key, value) in [
+        ("run.dt", Some(format!("{:?}", fin.dt))),
+        ("output.every", every("record_every")),
+        ("output.snapshot_every", every("snapshot_every")),
+    ] {
+        if let Some(v) = value.filter(|_| !overrides_key(&args.set, key)) {
+            scene::apply_override(&mut table, key, &v)?;
+        }
     }
     for kv in &args.set {
         let (k, v) = scene_arg::split_override(kv)?;

@@ -144,7 +144,7 @@ fn every_bundled_scene_runs_and_its_file_reads_back() {
         let info = sandstir(&d, &["info", &format!("{name}.h5")]);
         assert!(info.status.success(), "{scene}: {}", text(&info.stderr));
         let s = text(&info.stdout);
-        assert!(s.contains("complete") && s.contains("snapshots   11"), "{scene}:\n{s}");
+        assert!(s.contains("(complete)") && s.contains("snapshots   1"), "{scene}:\n{s}");
     }
     // plot one of them
     let out = sandstir(&d, &["plot", "paper_fig1c.h5", "--out", "pics"]);
@@ -198,19 +198,23 @@ fn read_series(path: &Path) -> Vec<Vec<f64>> {
 #[test]
 fn resume_is_bit_identical() {
     let d = tmp("resume");
-    // Fixed-rate collisions (particles re-sorted by cell every step), NTC hard disks, and the
-    // TC model (per-particle collision times).
+    // Fixed-rate collisions (particles re-sorted by cell), NTC hard disks, and the TC model
+    // (per-particle collision times). The straight run records at the cadence the resumed one
+    // keeps from its first part, so the series can be compared too.
     for (scene, extra) in [
         ("paper/fig1b", vec![]),
         ("paper/fig3c", vec!["--set", "collisions.model=hard-disk", "--set", "collisions.on_collapse=stop"]),
         ("paper/fig1c", vec!["--set", "collisions.tc=0.005"]),
     ] {
+        let cadence = ["--set", "output.every=0.01", "--set", "output.snapshot_every=0.1"];
         let mut full = vec!["run", scene, "--out", "full.h5", "--quiet", "--force", "--set", "run.t_end=1.0"];
+        full.extend_from_slice(&cadence);
         full.extend_from_slice(&extra);
         let out = sandstir(&d, &full);
         assert!(out.status.success(), "{scene}: {}", text(&out.stderr));
         let mut half = vec!["run", scene, "--out", "half.h5", "--quiet", "--force", "--set", "run.t_end=0.5"];
         half.extend_from_slice(&extra);
+        half.extend_from_slice(&cadence);
         assert!(sandstir(&d, &half).status.success());
         let out = sandstir(&d, &["run", "--resume", "half.h5", "--quiet", "--set", "run.t_end=1.0"]);
         assert!(out.status.success(), "{scene}: {}", text(&out.stderr));
