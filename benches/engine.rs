@@ -104,7 +104,12 @@ fn collision_step(c: &mut Criterion) {
         let t = p.temperature();
         let sigma = 1.0 / (2.0 * (n as f64 - 1.0) * (std::f64::consts::PI * t).sqrt());
         let mut ntc = Ntc::new(
-            NtcParams { kernel: Kernel::HardDisk { diameter: sigma }, restitution: Restitution { r: 1.0, tc: None }, normal: Normal::HardDisk, cells },
+            NtcParams {
+                kernel: Kernel::HardDisk { diameter: sigma },
+                restitution: Restitution { r: 1.0, tc: None },
+                normal: Normal::HardDisk,
+                cells,
+            },
             1.0,
         );
         g.bench_with_input(BenchmarkId::new("ntc_hard_disk", n), &n, |b, _| {

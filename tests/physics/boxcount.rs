@@ -288,22 +288,14 @@ fn t7_3_planted_cluster() {
     );
     // Mean of K = 4000 snapshots: se = 0.5676 / sqrt(4000) = 0.0090; allow 3 se.
     let tol = 3.0 * sd / (K as f64).sqrt();
-    assert!(
-        (mean - expected).abs() < tol,
-        "planted mean D = {mean:.4}, want {expected:.4} +- {tol:.4}"
-    );
+    assert!((mean - expected).abs() < tol, "planted mean D = {mean:.4}, want {expected:.4} +- {tol:.4}");
     // The sd itself: D is nearly normal here (the linear term dominates), so se(sd) =
     // sd sqrt(2 / (4K)) = 1.1 %; allow 4 %.
     assert!((sample_sd / sd - 1.0).abs() < 0.04, "planted sd D = {sample_sd:.4}, want {sd:.4}");
     // Every snapshot is detected far beyond p = 1e-100: the smallest D seen lies about
     // 4 sd below the mean, D ~ 11.4, X^2 = 1130, p ~ 1e-170.
     for (i, r) in runs.iter().enumerate() {
-        assert!(
-            r.p_value < 1e-100 && r.p_value > 0.0,
-            "snapshot {i}: D = {}, p = {:e}",
-            r.d,
-            r.p_value
-        );
+        assert!(r.p_value < 1e-100 && r.p_value > 0.0, "snapshot {i}: D = {}, p = {:e}", r.d, r.p_value);
         assert!((r.ln_p_value - r.p_value.ln()).abs() < 1e-9 * r.ln_p_value.abs());
     }
     // And the null ensemble, for contrast, almost never goes below p = 1e-4.

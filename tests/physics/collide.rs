@@ -113,7 +113,8 @@ fn maxwell_model_cooling_and_kurtosis() {
         let dt: f64 = 0.01;
         let steps = (t_end / dt).round() as u64;
         let k_star = 2.0 * (3.0 * r * r - 6.0 * r + 7.0) / (1.0 + 6.0 * r - 3.0 * r * r);
-        let lam_k = (33.0 / 64.0 + r / 8.0 - 11.0 * r * r / 32.0 - 3.0 * r.powi(4) / 64.0) - (1.0 - r * r) / 2.0;
+        let lam_k =
+            (33.0 / 64.0 + r / 8.0 - 11.0 * r * r / 32.0 - 3.0 * r.powi(4) / 64.0) - (1.0 - r * r) / 2.0;
         let (mut sum_k, mut sum_exact, mut count) = (0.0, 0.0, 0.0);
         for s in 0..steps {
             model.step(&mut p, dt, s as f64 * dt, s, 9);

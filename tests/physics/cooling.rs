@@ -40,7 +40,7 @@ fn haff_law_with_sonine_correction() {
             t += dt;
             step += 1;
             coll += 2.0 * s.collisions as f64 / n as f64;
-            if coll > 15.0 && step % 20 == 0 {
+            if coll > 15.0 && step.is_multiple_of(20) {
                 ts.push(t);
                 ys.push(p.temperature().powf(-0.5));
                 ks.push(kurtosis(&p));
@@ -56,7 +56,15 @@ fn haff_law_with_sonine_correction() {
 
 /// The drag-then-collide cycle used by T4.2 and T4.3: exact drag toward a fluid at rest
 /// (EXP1 is exact for uniform u, MODEL.md 1.1), then a single-cell collision step.
-fn drag_and_collide(n: usize, kernel: Kernel, normal: Normal, r: f64, tau: f64, dt: f64, checkpoints: &[f64]) -> Vec<(f64, f64)> {
+fn drag_and_collide(
+    n: usize,
+    kernel: Kernel,
+    normal: Normal,
+    r: f64,
+    tau: f64,
+    dt: f64,
+    checkpoints: &[f64],
+) -> Vec<(f64, f64)> {
     let mut p = maxwellian(n, 1.0, 5);
     let t0 = p.temperature();
     let mut model = ntc(kernel, r, normal, 1);
@@ -85,7 +93,15 @@ fn haff_with_drag_closed_form() {
     let (r, tau) = (0.6, 2.0);
     let sigma = diameter_for(1.0, 1.0, n);
     let zeta0 = (1.0 - r * r) * (n as f64 - 1.0) * sigma * PI.sqrt();
-    let got = drag_and_collide(n, Kernel::HardDisk { diameter: sigma }, Normal::HardDisk, r, tau, 0.02, &[2.0, 4.0, 6.0]);
+    let got = drag_and_collide(
+        n,
+        Kernel::HardDisk { diameter: sigma },
+        Normal::HardDisk,
+        r,
+        tau,
+        0.02,
+        &[2.0, 4.0, 6.0],
+    );
     for (t, ratio) in got {
         let theory = (-2.0 * t / tau).exp() / (1.0 + 0.5 * zeta0 * tau * (1.0 - (-t / tau).exp())).powi(2);
         assert!((ratio / theory - 1.0).abs() < 0.01, "t = {t}: T/T_theory = {}", ratio / theory);
@@ -122,7 +138,12 @@ fn fixed_rate_exponential_cooling() {
         let n = 5000;
         let tau_c = 1.0;
         let mut p = maxwellian(n, 1.0, 13);
-        let params = FixedRateParams { tau_c, radius: 1.0, restitution: Restitution { r, tc: None }, normal: Normal::HardDisk };
+        let params = FixedRateParams {
+            tau_c,
+            radius: 1.0,
+            restitution: Restitution { r, tc: None },
+            normal: Normal::HardDisk,
+        };
         let mut model = FixedRate::new(params, 1.0, n);
         let rate = 0.4576 * (1.0 - r * r) / tau_c;
         let dt = 0.02;

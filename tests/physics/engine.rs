@@ -55,10 +55,26 @@ fn run_in_pool(threads: usize, sc: &Scene, steps: u64) -> Simulation {
 fn bit_identical_for_any_thread_count() {
     let cases = [
         (PAPER_1C, vec![("particles.count", "40000")]),
-        (PAPER_1C, vec![("particles.count", "40000"), ("collisions.model", "hard-disk"), ("collisions.restitution", "0.8")]),
+        (
+            PAPER_1C,
+            vec![
+                ("particles.count", "40000"),
+                ("collisions.model", "hard-disk"),
+                ("collisions.restitution", "0.8"),
+            ],
+        ),
         (PAPER_1C, vec![("particles.count", "40000"), ("collisions.model", "maxwell")]),
         (PAPER_1C, vec![("particles.count", "40000"), ("flow.kind", "cellular"), ("flow.alpha", "")]),
-        (PAPER_1C, vec![("particles.count", "40000"), ("drag.tau", "0"), ("collisions.model", "none"), ("collisions.tau_c", ""), ("collisions.restitution", "")]),
+        (
+            PAPER_1C,
+            vec![
+                ("particles.count", "40000"),
+                ("drag.tau", "0"),
+                ("collisions.model", "none"),
+                ("collisions.tau_c", ""),
+                ("collisions.restitution", ""),
+            ],
+        ),
     ];
     for (text, ov) in cases {
         let mut t = parse_toml(text).expect("toml");
@@ -72,7 +88,10 @@ fn bit_identical_for_any_thread_count() {
             }
         }
         if ov.iter().any(|(k, v)| *k == "collisions.model" && *v == "hard-disk") {
-            t["collisions"].as_table_mut().expect("table").insert("reference_temperature".into(), toml::Value::Float(1.0));
+            t["collisions"]
+                .as_table_mut()
+                .expect("table")
+                .insert("reference_temperature".into(), toml::Value::Float(1.0));
         }
         if ov.iter().any(|(k, _)| *k == "flow.kind") {
             t["flow"].as_table_mut().expect("table").remove("period");
@@ -100,7 +119,12 @@ fn collision_energy_bookkeeping_closes() {
     let n = 5000;
     let mut p = maxwellian(n, 1.0, 3);
     let flow = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
-    let params = FixedRateParams { tau_c: 0.01, radius: 0.02, restitution: Restitution { r: 0.6, tc: None }, normal: Normal::HardDisk };
+    let params = FixedRateParams {
+        tau_c: 0.01,
+        radius: 0.02,
+        restitution: Restitution { r: 0.6, tc: None },
+        normal: Normal::HardDisk,
+    };
     let mut fr = FixedRate::new(params, 1.0, n);
     let dt = 5e-4;
     let mut total = 0.0;
@@ -185,7 +209,10 @@ fn bad_scenes_give_errors_that_name_field_value_and_range() {
     )
     .and_then(Simulation::new)
     .expect_err("no reference temperature");
-    assert!(matches!(cold, Error::Inconsistent(_)) && cold.to_string().contains("reference_temperature"), "{cold}");
+    assert!(
+        matches!(cold, Error::Inconsistent(_)) && cold.to_string().contains("reference_temperature"),
+        "{cold}"
+    );
 }
 
 #[test]
@@ -208,7 +235,13 @@ fn auto_time_step_respects_every_limit_and_the_switch_grid() {
 fn scene_round_trips_through_toml_with_defaults_written_out() {
     let sc = scene(PAPER_1C, &[]).expect("scene");
     let text = sc.to_toml();
-    for key in ["amplitude = \"paper\"", "normal = \"hard-disk\"", "radius = \"auto\"", "scheme = \"etd2\"", "per_box = 5.0"] {
+    for key in [
+        "amplitude = \"paper\"",
+        "normal = \"hard-disk\"",
+        "radius = \"auto\"",
+        "scheme = \"etd2\"",
+        "per_box = 5.0",
+    ] {
         assert!(text.contains(key), "missing `{key}` in\n{text}");
     }
     assert_eq!(Scene::from_toml(&text).expect("reparse"), sc);

@@ -10,28 +10,14 @@ use sandstir::flow::{Cellular, Field, Flow, Sine, Still, Uniform};
 use sandstir::rng::{self, Purpose};
 use sandstir::state::{Particles, min_image};
 
-const SINE: Sine = Sine {
-    speed: 2.0,
-    period: 1.0,
-    length: 1.0,
-};
-const CELLULAR: Cellular = Cellular {
-    speed: 1.0,
-    cells: 2,
-    oscillation: 0.1,
-    omega: 2.0,
-    length: 1.0,
-};
+const SINE: Sine = Sine { speed: 2.0, period: 1.0, length: 1.0 };
+const CELLULAR: Cellular = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
 
 /// `n` particles with uniform positions in the unit box and standard Gaussian velocities (or
 /// none, for tracers), from the analysis stream `seed`.
 fn particles(n: usize, seed: u64, velocities: bool) -> Particles {
     let mut s = rng::stream(seed, Purpose::Analysis, 0, 0);
-    let mut p = Particles {
-        length: 1.0,
-        id: (0..n as u32).collect(),
-        ..Default::default()
-    };
+    let mut p = Particles { length: 1.0, id: (0..n as u32).collect(), ..Default::default() };
     for _ in 0..n {
         p.x.push(s.uniform());
         p.y.push(s.uniform());
@@ -63,19 +49,13 @@ fn run<F: Flow>(
 fn max_error(a: &Particles, b: &Particles) -> f64 {
     let l = a.length;
     (0..a.len())
-        .map(|i| {
-            min_image(a.x[i] - b.x[i], l, 1.0 / l).abs()
-                + min_image(a.y[i] - b.y[i], l, 1.0 / l).abs()
-        })
+        .map(|i| min_image(a.x[i] - b.x[i], l, 1.0 / l).abs() + min_image(a.y[i] - b.y[i], l, 1.0 / l).abs())
         .fold(0.0, f64::max)
 }
 
 /// Numbers in short scientific notation, for the measured values the tests print.
 fn sci(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:.3e}"))
-        .collect::<Vec<_>>()
-        .join(", ")
+    v.iter().map(|x| format!("{x:.3e}")).collect::<Vec<_>>().join(", ")
 }
 
 /// Least-squares slope of ln(error) against ln(h).
@@ -103,15 +83,7 @@ fn t1_1_uniform_flow_is_solved_exactly() {
     let f = -tau * (-t_end / tau).exp_m1();
     for scheme in [Scheme::Exp1, Scheme::Etd2] {
         for n in [1, 3, 10, 1000] {
-            let p = run(
-                p0.clone(),
-                &flow,
-                t_end / n as f64,
-                n,
-                Drag::Stokes(tau),
-                scheme,
-                true,
-            );
+            let p = run(p0.clone(), &flow, t_end / n as f64, n, Drag::Stokes(tau), scheme, true);
             let mut worst: f64 = 0.0;
             for i in 0..p.len() {
                 let ex = p0.x[i] + u[0] * t_end + (p0.vx[i] - u[0]) * f;
@@ -125,10 +97,7 @@ fn t1_1_uniform_flow_is_solved_exactly() {
                     .max((p.vy[i] - evy).abs());
             }
             eprintln!("T1.1 {scheme:?}, {n} steps: worst deviation {worst:.2e}");
-            assert!(
-                worst < 1e-13,
-                "{scheme:?}, {n} steps: worst deviation {worst:e}"
-            );
+            assert!(worst < 1e-13, "{scheme:?}, {n} steps: worst deviation {worst:e}");
         }
     }
 }
@@ -148,21 +117,10 @@ fn t1_2_still_fluid_energy_decays_as_exp_minus_two_t_over_tau() {
     let exact = (-2.0 * t_end / tau).exp();
     for scheme in [Scheme::Exp1, Scheme::Etd2] {
         for n in [1, 3, 10, 100] {
-            let p = run(
-                p0.clone(),
-                &Still,
-                t_end / n as f64,
-                n,
-                Drag::Stokes(tau),
-                scheme,
-                true,
-            );
+            let p = run(p0.clone(), &Still, t_end / n as f64, n, Drag::Stokes(tau), scheme, true);
             let rel = (p.mean_square_speed() / e0 / exact - 1.0).abs();
             eprintln!("T1.2 {scheme:?}, {n} steps: relative deviation {rel:.2e}");
-            assert!(
-                rel < 1e-13,
-                "{scheme:?}, {n} steps: relative deviation {rel:e}"
-            );
+            assert!(rel < 1e-13, "{scheme:?}, {n} steps: relative deviation {rel:e}");
         }
     }
 }
@@ -172,22 +130,11 @@ fn t1_2_still_fluid_energy_decays_as_exp_minus_two_t_over_tau() {
 fn errors<F: Flow>(flow: &F, tau: f64, scheme: Scheme, hs: &[f64], seed: u64) -> Vec<f64> {
     let p0 = particles(16, seed, true);
     let h_ref = 1.0 / 16384.0;
-    let reference = run(
-        p0.clone(),
-        flow,
-        h_ref,
-        32768,
-        Drag::Stokes(tau),
-        Scheme::Rk4,
-        true,
-    );
+    let reference = run(p0.clone(), flow, h_ref, 32768, Drag::Stokes(tau), Scheme::Rk4, true);
     hs.iter()
         .map(|&h| {
             let n = (2.0 / h).round() as usize;
-            max_error(
-                &run(p0.clone(), flow, h, n, Drag::Stokes(tau), scheme, true),
-                &reference,
-            )
+            max_error(&run(p0.clone(), flow, h, n, Drag::Stokes(tau), scheme, true), &reference)
         })
         .collect()
 }
@@ -202,18 +149,12 @@ fn t1_3_convergence_orders_in_the_sine_and_cellular_flows() {
         let e2 = errors(&SINE, tau, Scheme::Etd2, &hs, 13);
         let p2 = fitted_order(&hs, &e2);
         eprintln!("sine tau = {tau}: ETD2 errors {} order {p2:.3}", sci(&e2));
-        assert!(
-            (1.9..=2.1).contains(&p2),
-            "sine, tau = {tau}: ETD2 order {p2} (errors {e2:?})"
-        );
+        assert!((1.9..=2.1).contains(&p2), "sine, tau = {tau}: ETD2 order {p2} (errors {e2:?})");
     }
     let e1 = errors(&SINE, 1.0, Scheme::Exp1, &hs, 13);
     let p1 = fitted_order(&hs, &e1);
     eprintln!("sine tau = 1: EXP1 errors {} order {p1:.3}", sci(&e1));
-    assert!(
-        (0.85..=1.15).contains(&p1),
-        "sine, tau = 1: EXP1 order {p1} (errors {e1:?})"
-    );
+    assert!((0.85..=1.15).contains(&p1), "sine, tau = 1: EXP1 order {p1} (errors {e1:?})");
     // EXP1 at tau = 0.1 is nearly forward Euler for tracers: on the ladder above its largest
     // errors are 0.18-0.5, beyond the flow's length scale L/(2 pi) = 0.16, where the error no
     // longer grows linearly and the fitted order depends on the particles drawn (0.73 for this
@@ -223,21 +164,12 @@ fn t1_3_convergence_orders_in_the_sine_and_cellular_flows() {
     let fine = [1.0 / 1024.0, 1.0 / 2048.0, 1.0 / 4096.0];
     let e1 = errors(&SINE, 0.1, Scheme::Exp1, &fine, 13);
     let p1 = fitted_order(&fine, &e1);
-    eprintln!(
-        "sine tau = 0.1: EXP1 errors {} order {p1:.3} (h = 1/1024..1/4096)",
-        sci(&e1)
-    );
-    assert!(
-        (0.85..=1.15).contains(&p1),
-        "sine, tau = 0.1: EXP1 order {p1} (errors {e1:?})"
-    );
+    eprintln!("sine tau = 0.1: EXP1 errors {} order {p1:.3} (h = 1/1024..1/4096)", sci(&e1));
+    assert!((0.85..=1.15).contains(&p1), "sine, tau = 0.1: EXP1 order {p1} (errors {e1:?})");
     let e2 = errors(&CELLULAR, 1.0, Scheme::Etd2, &hs, 14);
     let p2 = fitted_order(&hs, &e2);
     eprintln!("cellular tau = 1: ETD2 errors {} order {p2:.3}", sci(&e2));
-    assert!(
-        (1.9..=2.1).contains(&p2),
-        "cellular: ETD2 order {p2} (errors {e2:?})"
-    );
+    assert!((1.9..=2.1).contains(&p2), "cellular: ETD2 order {p2} (errors {e2:?})");
 }
 
 #[test]
@@ -254,38 +186,14 @@ fn t1_4_steps_straddling_switches_must_be_split() {
         let h = 0.5 / (m as f64 + 0.3);
         let n = 4 * m + 1;
         let t_end = n as f64 * h;
-        let reference = run(
-            p0.clone(),
-            &SINE,
-            t_end / 32768.0,
-            32768,
-            Drag::Stokes(tau),
-            Scheme::Rk4,
-            true,
-        );
+        let reference = run(p0.clone(), &SINE, t_end / 32768.0, 32768, Drag::Stokes(tau), Scheme::Rk4, true);
         hs.push(h);
         split.push(max_error(
-            &run(
-                p0.clone(),
-                &SINE,
-                h,
-                n,
-                Drag::Stokes(tau),
-                Scheme::Etd2,
-                true,
-            ),
+            &run(p0.clone(), &SINE, h, n, Drag::Stokes(tau), Scheme::Etd2, true),
             &reference,
         ));
         straddle.push(max_error(
-            &run(
-                p0.clone(),
-                &SINE,
-                h,
-                n,
-                Drag::Stokes(tau),
-                Scheme::Etd2,
-                false,
-            ),
+            &run(p0.clone(), &SINE, h, n, Drag::Stokes(tau), Scheme::Etd2, false),
             &reference,
         ));
     }
@@ -296,36 +204,20 @@ fn t1_4_steps_straddling_switches_must_be_split() {
         sci(&straddle)
     );
     // Split: every sub-step lies inside one phase, so ETD2 keeps order 2 (same band as T1.3).
-    assert!(
-        (1.9..=2.1).contains(&ps),
-        "split at switches: order {ps} (errors {split:?})"
-    );
+    assert!((1.9..=2.1).contains(&ps), "split at switches: order {ps} (errors {split:?})");
     // Unsplit: each straddling step runs a fraction of h in the wrong phase, an O(h) velocity
     // error per switch, so the global order drops to 1 (MODEL.md 1.3); band +-0.2.
-    assert!(
-        (0.8..=1.2).contains(&pn),
-        "straddling steps: order {pn} (errors {straddle:?})"
-    );
+    assert!((0.8..=1.2).contains(&pn), "straddling steps: order {pn} (errors {straddle:?})");
 }
 
 /// Largest |v| over all particles and steps of a run, and whether every particle stayed below
 /// max|u| + |v0| (plus 1e-12 of rounding).
 fn speed_bound<F: Flow>(flow: &F, tau: f64, h: f64, n: usize, scheme: Scheme) -> (f64, bool) {
     let mut p = particles(16, 16, true);
-    let bound: Vec<f64> = (0..p.len())
-        .map(|i| flow.max_speed() + p.vx[i].hypot(p.vy[i]) + 1e-12)
-        .collect();
+    let bound: Vec<f64> = (0..p.len()).map(|i| flow.max_speed() + p.vx[i].hypot(p.vy[i]) + 1e-12).collect();
     let (mut top, mut ok): (f64, bool) = (0.0, true);
     for k in 0..n {
-        advance(
-            &mut p,
-            flow,
-            k as f64 * h,
-            h,
-            Drag::Stokes(tau),
-            scheme,
-            true,
-        );
+        advance(&mut p, flow, k as f64 * h, h, Drag::Stokes(tau), scheme, true);
         for i in 0..p.len() {
             let s = p.vx[i].hypot(p.vy[i]);
             top = top.max(s);
@@ -350,10 +242,7 @@ fn t1_5_exponential_schemes_are_stable_at_h_over_tau_100() {
     // amplification of v - u per step is 1 - h/tau = -1.5), 40 steps to t = 1.
     let (top, ok) = speed_bound(&SINE, 0.01, 0.025, 40, Scheme::Euler);
     eprintln!("Euler at h/tau = 2.5: max |v| = {top:.3e}");
-    assert!(
-        !ok && top > 1e4,
-        "explicit Euler at h/tau = 2.5 stayed bounded: max |v| = {top}"
-    );
+    assert!(!ok && top > 1e4, "explicit Euler at h/tau = 2.5 stayed bounded: max |v| = {top}");
 }
 
 #[test]
@@ -378,21 +267,10 @@ fn t1_6_tracers_reproduce_the_sine_map_for_every_scheme() {
     }
     for scheme in [Scheme::Euler, Scheme::Exp1, Scheme::Etd2, Scheme::Rk4] {
         for k in [2usize, 4, 8] {
-            let p = run(
-                p0.clone(),
-                &SINE,
-                1.0 / k as f64,
-                2 * k,
-                Drag::Tracer,
-                scheme,
-                true,
-            );
+            let p = run(p0.clone(), &SINE, 1.0 / k as f64, 2 * k, Drag::Tracer, scheme, true);
             let err = max_error(&p, &exact);
             eprintln!("T1.6 {scheme:?}, h = T/{k}: deviation from the map {err:.2e}");
-            assert!(
-                err < 1e-12,
-                "{scheme:?}, h = T/{k}: deviation from the map {err:e}"
-            );
+            assert!(err < 1e-12, "{scheme:?}, h = T/{k}: deviation from the map {err:e}");
         }
     }
 }
@@ -421,25 +299,15 @@ fn tracer_limit_is_approached_linearly_in_tau() {
         let p = run(p, &CELLULAR, h, n, Drag::Stokes(tau), Scheme::Etd2, true);
         let mut d: Vec<f64> = (0..p.len())
             .map(|i| {
-                min_image(p.x[i] - tracers.x[i], 1.0, 1.0).hypot(min_image(
-                    p.y[i] - tracers.y[i],
-                    1.0,
-                    1.0,
-                ))
+                min_image(p.x[i] - tracers.x[i], 1.0, 1.0).hypot(min_image(p.y[i] - tracers.y[i], 1.0, 1.0))
             })
             .collect();
         d.sort_by(f64::total_cmp);
         medians.push(0.5 * (d[31] + d[32]));
     }
-    eprintln!(
-        "median |x_tau - x_tracer| for tau = 1e-2..1e-5: {}",
-        sci(&medians)
-    );
+    eprintln!("median |x_tau - x_tracer| for tau = 1e-2..1e-5: {}", sci(&medians));
     for w in medians.windows(2) {
         let ratio = w[0] / w[1];
-        assert!(
-            (9.0..=11.0).contains(&ratio),
-            "ratio per decade {ratio} (medians {medians:?})"
-        );
+        assert!((9.0..=11.0).contains(&ratio), "ratio per decade {ratio} (medians {medians:?})");
     }
 }

@@ -11,10 +11,7 @@ use std::time::Instant;
 
 /// Numbers in short scientific notation, for the measured values the tests print.
 fn sci(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:.1e}"))
-        .collect::<Vec<_>>()
-        .join(", ")
+    v.iter().map(|x| format!("{x:.1e}")).collect::<Vec<_>>().join(", ")
 }
 
 /// The fit quoted by the paper, lambda T = 1.96 ln(3.35 alpha), in the displacement convention.
@@ -77,15 +74,9 @@ fn t2_1_paper_amplitude_at_alpha_is_displacement_at_pi_alpha() {
     let period = 1.0;
     for alpha in [0.5, 1.0] {
         let paper = Sine::new(alpha, period, 1.0, Amplitude::Paper);
-        let displacement = Sine::new(
-            std::f64::consts::PI * alpha,
-            period,
-            1.0,
-            Amplitude::Displacement,
-        );
+        let displacement = Sine::new(std::f64::consts::PI * alpha, period, 1.0, Amplitude::Displacement);
         let a = tracer_exponent(&paper, 1.0, &tracer_cfg(period, 2)).expect("valid configuration");
-        let b = tracer_exponent(&displacement, 1.0, &tracer_cfg(period, 3))
-            .expect("valid configuration");
+        let b = tracer_exponent(&displacement, 1.0, &tracer_cfg(period, 3)).expect("valid configuration");
         let combined = a.stderr.hypot(b.stderr);
         let z = (a.exponent - b.exponent) / combined;
         eprintln!(
@@ -95,12 +86,7 @@ fn t2_1_paper_amplitude_at_alpha_is_displacement_at_pi_alpha() {
             b.exponent * period,
             b.stderr * period
         );
-        assert!(
-            z.abs() < 3.0,
-            "alpha = {alpha}: {} vs {} ({z:+.2} standard errors)",
-            a.exponent,
-            b.exponent
-        );
+        assert!(z.abs() < 3.0, "alpha = {alpha}: {} vs {} ({z:+.2} standard errors)", a.exponent, b.exponent);
     }
 }
 
@@ -129,8 +115,7 @@ fn t2_2_sine_flow_contracts_phase_space_at_exactly_two_over_tau() {
     let flow = Sine::new(1.0, 1.0, 1.0, Amplitude::Displacement);
     for tau in [0.1, 1.0] {
         for scheme in [Scheme::Exp1, Scheme::Etd2] {
-            let est =
-                inertial_spectrum(&flow, 1.0, tau, &spectrum_cfg(0.01, 10, scheme)).expect("valid");
+            let est = inertial_spectrum(&flow, 1.0, tau, &spectrum_cfg(0.01, 10, scheme)).expect("valid");
             let rel = (est.sum * tau / -2.0 - 1.0).abs();
             eprintln!(
                 "sine tau = {tau} {scheme:?}: exponents {:.4?} (se {}), sum {:.12} (-2/tau = {}), rel {rel:.1e}",
@@ -139,28 +124,14 @@ fn t2_2_sine_flow_contracts_phase_space_at_exactly_two_over_tau() {
                 est.sum,
                 -2.0 / tau
             );
-            assert!(
-                rel < 1e-9,
-                "tau = {tau}, {scheme:?}: sum {} vs {}",
-                est.sum,
-                -2.0 / tau
-            );
+            assert!(rel < 1e-9, "tau = {tau}, {scheme:?}: sum {} vs {}", est.sum, -2.0 / tau);
         }
     }
     // The same with dt = 1/130, which does not divide T/2: steps are split at the switches
     // and the sub-steps' determinants still multiply to exp(-2 dt/tau).
-    let est = inertial_spectrum(
-        &flow,
-        1.0,
-        0.1,
-        &spectrum_cfg(1.0 / 130.0, 13, Scheme::Etd2),
-    )
-    .expect("valid");
-    assert!(
-        (est.sum / -20.0 - 1.0).abs() < 1e-9,
-        "off-grid dt: sum {}",
-        est.sum
-    );
+    let est =
+        inertial_spectrum(&flow, 1.0, 0.1, &spectrum_cfg(1.0 / 130.0, 13, Scheme::Etd2)).expect("valid");
+    assert!((est.sum / -20.0 - 1.0).abs() < 1e-9, "off-grid dt: sum {}", est.sum);
 }
 
 #[test]
@@ -191,21 +162,12 @@ fn t2_2_cellular_flow_contracts_phase_space_at_two_over_tau() {
     // relative if det(grad u) kept one sign along the orbits; it alternates, since it is
     // (U k)^2 (sin^2 a sin^2 b - cos^2 a cos^2 b). At tau = 1 the bound is 2e-5. ETD2's
     // determinant differs from e^2 at the same order. Hence the 1e-4 of MODEL.md 9.
-    let flow = Cellular {
-        speed: 1.0,
-        cells: 2,
-        oscillation: 0.1,
-        omega: 2.0,
-        length: 1.0,
-    };
+    let flow = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
     let period = std::f64::consts::TAU / flow.omega;
     let dt = period / 200.0;
     for tau in [std::f64::consts::PI / 10.0, 1.0] {
         for scheme in [Scheme::Exp1, Scheme::Etd2] {
-            let cfg = LyapunovConfig {
-                renormalisations: 500,
-                ..spectrum_cfg(dt, 20, scheme)
-            };
+            let cfg = LyapunovConfig { renormalisations: 500, ..spectrum_cfg(dt, 20, scheme) };
             let est = inertial_spectrum(&flow, 1.0, tau, &cfg).expect("valid");
             let rel = (est.sum * tau / -2.0 - 1.0).abs();
             eprintln!(
@@ -214,12 +176,7 @@ fn t2_2_cellular_flow_contracts_phase_space_at_two_over_tau() {
                 sci(&est.stderr),
                 est.sum
             );
-            assert!(
-                rel < 1e-4,
-                "tau = {tau}, {scheme:?}: sum {} vs {}",
-                est.sum,
-                -2.0 / tau
-            );
+            assert!(rel < 1e-4, "tau = {tau}, {scheme:?}: sum {} vs {}", est.sum, -2.0 / tau);
         }
     }
 }

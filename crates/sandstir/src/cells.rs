@@ -91,14 +91,21 @@ impl CellGrid {
         counts.clear();
         counts.resize(chunks * cells, 0);
 
-        // 1. Per-chunk histograms.
+        // 1. Per-chunk histograms. The cell of each particle is kept in `scratch` (as an exact
+        //    small integer in an f64) for the scatter pass: the scratch column is idle until the
+        //    gather, so this costs no memory and saves recomputing every cell.
+        scratch.resize(np, 0.0);
         {
             let grid = &*self;
+            let keys = SharedMut(scratch.as_mut_ptr());
             let count_chunk = |q: usize, hist: &mut [u32]| {
                 let lo = (q * chunk_len).min(np);
                 let hi = ((q + 1) * chunk_len).min(np);
                 for i in lo..hi {
-                    hist[grid.cell_of(p.x[i], p.y[i])] += 1;
+                    let c = grid.cell_of(p.x[i], p.y[i]);
+                    hist[c] += 1;
+                    // SAFETY: i < np, and chunks cover disjoint particle ranges.
+                    unsafe { *keys.get().add(i) = c as f64 };
                 }
             };
             run_chunks(&mut counts, cells, count_chunk);
@@ -118,13 +125,13 @@ impl CellGrid {
         // 3. Scatter old slot numbers to their new slots. Chunks write disjoint slots: each
         //    (cell, chunk) pair owns the slot range its cursor walks through.
         {
-            let grid = &*self;
+            let keys: &[f64] = scratch;
             let dst = SharedMut(perm.as_mut_ptr());
             let scatter_chunk = |q: usize, cursor: &mut [u32]| {
                 let lo = (q * chunk_len).min(np);
                 let hi = ((q + 1) * chunk_len).min(np);
                 for i in lo..hi {
-                    let c = grid.cell_of(p.x[i], p.y[i]);
+                    let c = keys[i] as usize;
                     let k = cursor[c] as usize;
                     cursor[c] += 1;
                     // SAFETY: k < np and no other chunk writes slot k (see above).

@@ -54,7 +54,7 @@ impl Particles {
         s / self.vx.len() as f64
     }
 
-    /// Granular temperature T = <|v - <v>|^2>/2 (MODEL.md, units).
+    /// Granular temperature `T = <|v - <v>|^2>/2` (MODEL.md, units).
     pub fn temperature(&self) -> f64 {
         let n = self.vx.len();
         if n == 0 {
@@ -62,8 +62,7 @@ impl Particles {
         }
         let [px, py] = self.momentum();
         let (mx, my) = (px / n as f64, py / n as f64);
-        let s: f64 =
-            self.vx.iter().zip(&self.vy).map(|(a, b)| (a - mx).powi(2) + (b - my).powi(2)).sum();
+        let s: f64 = self.vx.iter().zip(&self.vy).map(|(a, b)| (a - mx).powi(2) + (b - my).powi(2)).sum();
         0.5 * s / n as f64
     }
 
@@ -78,8 +77,7 @@ impl Particles {
                 self.id.len()
             )));
         }
-        if !(self.vx.is_empty() && self.vy.is_empty()) && (self.vx.len() != n || self.vy.len() != n)
-        {
+        if !(self.vx.is_empty() && self.vy.is_empty()) && (self.vx.len() != n || self.vy.len() != n) {
             return Err(Error::State(format!(
                 "velocities must have {n} entries (got {} and {})",
                 self.vx.len(),
@@ -89,9 +87,7 @@ impl Particles {
         let l = self.length;
         for (name, col) in [("x", &self.x), ("y", &self.y)] {
             if let Some((i, v)) = col.iter().enumerate().find(|(_, v)| !(**v >= 0.0 && **v < l)) {
-                return Err(Error::State(format!(
-                    "position {name}[{i}] = {v} is outside the box [0, {l})"
-                )));
+                return Err(Error::State(format!("position {name}[{i}] = {v} is outside the box [0, {l})")));
             }
         }
         for (name, col) in [("vx", &self.vx), ("vy", &self.vy)] {

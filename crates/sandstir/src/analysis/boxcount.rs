@@ -111,9 +111,7 @@ impl BoxGrid {
             return Err(Error::param(
                 KEY_PER_BOX,
                 per_box,
-                format!(
-                    "gives {m} boxes for N = {n} particles, more than the limit of {MAX_BOXES}"
-                ),
+                format!("gives {m} boxes for N = {n} particles, more than the limit of {MAX_BOXES}"),
             ));
         }
         let (kx, ky) = near_square_factors(m as usize);
@@ -228,9 +226,7 @@ fn check_positions(x: &[f64], y: &[f64], length: f64) -> Result<()> {
     }
     for (name, col) in [("x", x), ("y", y)] {
         if let Some((i, v)) = col.iter().enumerate().find(|(_, v)| !(**v >= 0.0 && **v < length)) {
-            return Err(Error::State(format!(
-                "{name}[{i}] = {v} is outside the box [0, {length})"
-            )));
+            return Err(Error::State(format!("{name}[{i}] = {v} is outside the box [0, {length})")));
         }
     }
     Ok(())
@@ -292,8 +288,7 @@ impl Dispersion {
         }
         if n == 0 {
             return Err(Error::State(
-                "the index of dispersion needs at least one particle (it divides by N/M)"
-                    .to_owned(),
+                "the index of dispersion needs at least one particle (it divides by N/M)".to_owned(),
             ));
         }
         let (mf, nf) = (m as f64, n as f64);
@@ -498,10 +493,8 @@ mod tests {
             let binom = special::binomial_pmf(m, 5, 0.25);
             assert!((h.binomial[m as usize] - binom).abs() < 1e-15);
         }
-        let kl: f64 = [(0.25, 0), (0.5, 1), (0.25, 3)]
-            .iter()
-            .map(|&(f, m)| f * (f / h.poisson[m]).ln())
-            .sum();
+        let kl: f64 =
+            [(0.25, 0), (0.5, 1), (0.25, 3)].iter().map(|&(f, m)| f * (f / h.poisson[m]).ln()).sum();
         assert!((h.kl_poisson - kl).abs() < 1e-15);
         // No particles: a point mass at 0 on all three sides.
         let empty = Histogram::from_counts(&[0, 0, 0]).unwrap();

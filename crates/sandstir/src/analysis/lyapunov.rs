@@ -78,11 +78,7 @@ impl LyapunovConfig {
             ));
         }
         if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(Error::param(
-                "lyapunov.dt",
-                self.dt,
-                "must be finite and > 0",
-            ));
+            return Err(Error::param("lyapunov.dt", self.dt, "must be finite and > 0"));
         }
         let total = self
             .discard
@@ -148,20 +144,12 @@ fn check_length(length: f64) -> Result<()> {
 /// For the sine flow with `dt = T/2` every scheme's map is exact (MODEL.md 1.3) and the
 /// Jacobian is J1 or J2 of MODEL.md 2, renormalised every `steps_per_renormalisation` half
 /// periods.
-pub fn tracer_exponent<F: Flow>(
-    flow: &F,
-    length: f64,
-    cfg: &LyapunovConfig,
-) -> Result<LyapunovEstimate> {
+pub fn tracer_exponent<F: Flow>(flow: &F, length: f64, cfg: &LyapunovConfig) -> Result<LyapunovEstimate> {
     cfg.validate()?;
     check_length(length)?;
     let per_particle = per_particle(cfg.particles, |k| tracer_particle(flow, length, cfg, k))?;
     let (exponent, stderr) = mean_stderr(per_particle.iter().copied());
-    Ok(LyapunovEstimate {
-        exponent,
-        stderr,
-        time: cfg.measured_time(),
-    })
+    Ok(LyapunovEstimate { exponent, stderr, time: cfg.measured_time() })
 }
 
 /// Lyapunov spectrum of inertial particles with response time `tau` (0 < tau < inf), for the
@@ -200,22 +188,15 @@ where
         ));
     }
     let scheme = InertialScheme::try_from(cfg.scheme)?;
-    let per_particle = per_particle(cfg.particles, |k| {
-        inertial_particle(flow, length, tau, scheme, cfg, k, &jacobian)
-    })?;
+    let per_particle =
+        per_particle(cfg.particles, |k| inertial_particle(flow, length, tau, scheme, cfg, k, &jacobian))?;
     let mut exponents = [0.0; 4];
     let mut stderr = [0.0; 4];
     for i in 0..4 {
         (exponents[i], stderr[i]) = mean_stderr(per_particle.iter().map(|l| l[i]));
     }
     let (sum, sum_stderr) = mean_stderr(per_particle.iter().map(|l| l.iter().sum::<f64>()));
-    Ok(SpectrumEstimate {
-        exponents,
-        stderr,
-        sum,
-        sum_stderr,
-        time: cfg.measured_time(),
-    })
+    Ok(SpectrumEstimate { exponents, stderr, sum, sum_stderr, time: cfg.measured_time() })
 }
 
 /// Runs `f` for particles 0..n (on rayon threads with the `parallel` feature) and returns the
@@ -266,10 +247,7 @@ fn for_each_substep<F: Flow>(flow: &F, t0: f64, dt: f64, mut sub: impl FnMut(f64
 /// A uniform position in the box from the particle's stream.
 fn initial_position(s: &mut rng::Stream, length: f64) -> [f64; 2] {
     let inv = 1.0 / length;
-    [
-        wrap(s.uniform() * length, length, inv),
-        wrap(s.uniform() * length, length, inv),
-    ]
+    [wrap(s.uniform() * length, length, inv), wrap(s.uniform() * length, length, inv)]
 }
 
 fn overflow(cfg: &LyapunovConfig, k: u64, interval: usize) -> Error {
@@ -313,15 +291,7 @@ fn tracer_particle<F: Flow>(flow: &F, length: f64, cfg: &LyapunovConfig, k: u64)
     let mut growth = 0.0;
     for r in 0..cfg.discard + cfg.renormalisations {
         for _ in 0..cfg.steps_per_renormalisation {
-            tracer_full_step(
-                flow,
-                cfg.scheme,
-                length,
-                step as f64 * cfg.dt,
-                cfg.dt,
-                &mut pos,
-                &mut w,
-            );
+            tracer_full_step(flow, cfg.scheme, length, step as f64 * cfg.dt, cfg.dt, &mut pos, &mut w);
             step += 1;
         }
         let norm = w.norm();
@@ -360,11 +330,7 @@ fn inertial_full_step<F, J>(
             scheme,
             start: flow.field(t, mid),
             end: flow.field(t + h, mid),
-            coefficients: if h == full.h {
-                *full
-            } else {
-                Coefficients::new(h, tau)
-            },
+            coefficients: if h == full.h { *full } else { Coefficients::new(h, tau) },
             state: *state,
         };
         let [x, y, vx, vy] = step.map();
@@ -464,11 +430,7 @@ mod tests {
     #[test]
     fn maps_are_bit_identical_to_flight_advance() {
         // dt = 0.07 does not divide T/2 = 0.5, so some steps are split at a switch.
-        let flow = Sine {
-            speed: 2.0,
-            period: 1.0,
-            length: 1.0,
-        };
+        let flow = Sine { speed: 2.0, period: 1.0, length: 1.0 };
         let dt = 0.07;
         for scheme in [Scheme::Euler, Scheme::Exp1, Scheme::Etd2, Scheme::Rk4] {
             let mut p = one(0.3, 0.8, None);
@@ -501,11 +463,7 @@ mod tests {
                     &mut q,
                     &InertialStep::jacobian,
                 );
-                assert_eq!(
-                    [p.x[0], p.y[0], p.vx[0], p.vy[0]],
-                    state,
-                    "{scheme:?}, step {n}"
-                );
+                assert_eq!([p.x[0], p.y[0], p.vx[0], p.vy[0]], state, "{scheme:?}, step {n}");
             }
         }
     }
@@ -519,34 +477,17 @@ mod tests {
         let flow = Sine::new(1.0, 1.0, 1.0, Amplitude::Displacement);
         for scheme in [Scheme::Exp1, Scheme::Etd2] {
             let est = inertial_spectrum(&flow, 1.0, 0.1, &cfg(scheme, 0.07)).expect("valid");
-            assert!(
-                (est.sum + 20.0).abs() < 1e-10,
-                "{scheme:?}: sum {}",
-                est.sum
-            );
+            assert!((est.sum + 20.0).abs() < 1e-10, "{scheme:?}: sum {}", est.sum);
         }
     }
 
     #[cfg(feature = "parallel")]
     #[test]
     fn results_do_not_depend_on_the_thread_count() {
-        let sine = Sine {
-            speed: 2.0,
-            period: 1.0,
-            length: 1.0,
-        };
-        let cell = Cellular {
-            speed: 1.0,
-            cells: 2,
-            oscillation: 0.1,
-            omega: 2.0,
-            length: 1.0,
-        };
+        let sine = Sine { speed: 2.0, period: 1.0, length: 1.0 };
+        let cell = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("pool");
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
             pool.install(|| {
                 (
                     tracer_exponent(&sine, 1.0, &cfg(Scheme::Etd2, 0.125)).expect("valid"),
@@ -560,58 +501,24 @@ mod tests {
 
     #[test]
     fn invalid_configurations_are_rejected_with_the_field_named() {
-        let flow = Sine {
-            speed: 2.0,
-            period: 1.0,
-            length: 1.0,
-        };
+        let flow = Sine { speed: 2.0, period: 1.0, length: 1.0 };
         let good = cfg(Scheme::Exp1, 0.5);
         assert!(good.validate().is_ok());
         let cases: [(LyapunovConfig, &str); 5] = [
-            (
-                LyapunovConfig {
-                    particles: 1,
-                    ..good
-                },
-                "lyapunov.particles",
-            ),
-            (
-                LyapunovConfig {
-                    renormalisations: 0,
-                    ..good
-                },
-                "lyapunov.renormalisations",
-            ),
-            (
-                LyapunovConfig {
-                    steps_per_renormalisation: 0,
-                    ..good
-                },
-                "lyapunov.steps_per_renormalisation",
-            ),
-            (
-                LyapunovConfig {
-                    dt: f64::NAN,
-                    ..good
-                },
-                "lyapunov.dt",
-            ),
+            (LyapunovConfig { particles: 1, ..good }, "lyapunov.particles"),
+            (LyapunovConfig { renormalisations: 0, ..good }, "lyapunov.renormalisations"),
+            (LyapunovConfig { steps_per_renormalisation: 0, ..good }, "lyapunov.steps_per_renormalisation"),
+            (LyapunovConfig { dt: f64::NAN, ..good }, "lyapunov.dt"),
             (LyapunovConfig { dt: -0.5, ..good }, "lyapunov.dt"),
         ];
         for (c, field) in cases {
-            let msg = tracer_exponent(&flow, 1.0, &c)
-                .err()
-                .map(|e| e.to_string())
-                .unwrap_or_default();
+            let msg = tracer_exponent(&flow, 1.0, &c).err().map(|e| e.to_string()).unwrap_or_default();
             assert!(msg.starts_with(field), "{field}: {msg}");
         }
         let msg = |r: Result<SpectrumEstimate>| r.err().map(|e| e.to_string()).unwrap_or_default();
         assert!(msg(inertial_spectrum(&flow, 1.0, 0.0, &good)).starts_with("particles.tau"));
         assert!(msg(inertial_spectrum(&flow, 0.0, 1.0, &good)).starts_with("box.length"));
-        let rk4 = LyapunovConfig {
-            scheme: Scheme::Rk4,
-            ..good
-        };
+        let rk4 = LyapunovConfig { scheme: Scheme::Rk4, ..good };
         assert!(msg(inertial_spectrum(&flow, 1.0, 1.0, &rk4)).starts_with("lyapunov.scheme"));
     }
 
@@ -619,20 +526,8 @@ mod tests {
     fn overflowing_tangents_are_reported_not_averaged() {
         // Explicit Euler tracers in the cellular flow with dt = 5 (h U k = 31) grow by about 30
         // per step; 400 steps between renormalisations overflow f64.
-        let flow = Cellular {
-            speed: 1.0,
-            cells: 2,
-            oscillation: 0.1,
-            omega: 2.0,
-            length: 1.0,
-        };
-        let c = LyapunovConfig {
-            steps_per_renormalisation: 400,
-            ..cfg(Scheme::Euler, 5.0)
-        };
-        assert!(matches!(
-            tracer_exponent(&flow, 1.0, &c),
-            Err(Error::TimeStep { .. })
-        ));
+        let flow = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
+        let c = LyapunovConfig { steps_per_renormalisation: 400, ..cfg(Scheme::Euler, 5.0) };
+        assert!(matches!(tracer_exponent(&flow, 1.0, &c), Err(Error::TimeStep { .. })));
     }
 }

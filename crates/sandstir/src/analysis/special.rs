@@ -54,8 +54,7 @@ fn stirling_series(x: f64) -> f64 {
     (1.0 / 12.0
         - z * (1.0 / 360.0
             - z * (1.0 / 1260.0
-                - z * (1.0 / 1680.0
-                    - z * (1.0 / 1188.0 - z * (691.0 / 360_360.0 - z * (1.0 / 156.0)))))))
+                - z * (1.0 / 1680.0 - z * (1.0 / 1188.0 - z * (691.0 / 360_360.0 - z * (1.0 / 156.0)))))))
         / x
 }
 
@@ -401,9 +400,7 @@ mod tests {
         // Q(a, x) = e^-x sum_{k < a} x^k / k!, summed by the recurrence term_k = term_{k-1} x / k
         // (all terms positive: the reference is good to ~a ulp).
         for &a in &[1u32, 2, 3, 5, 10, 20, 50, 100, 400] {
-            for &x in
-                &[1e-3f64, 0.1, 0.5, 1.0, 2.0, 4.5, 5.0, 9.0, 11.0, 30.0, 99.0, 150.0, 400.0, 650.0]
-            {
+            for &x in &[1e-3f64, 0.1, 0.5, 1.0, 2.0, 4.5, 5.0, 9.0, 11.0, 30.0, 99.0, 150.0, 400.0, 650.0] {
                 let mut term = (-x).exp();
                 let mut sum = 0.0;
                 for k in 0..a {
@@ -478,10 +475,7 @@ mod tests {
         for (x, want) in LN_GAMMA {
             let got = ln_gamma(x);
             // The error is relative to max(1, |ln Gamma|): absolute near the zeros at 1 and 2.
-            assert!(
-                (got - want).abs() < 4e-15 * want.abs().max(1.0),
-                "ln_gamma({x}) = {got}, want {want}"
-            );
+            assert!((got - want).abs() < 4e-15 * want.abs().max(1.0), "ln_gamma({x}) = {got}, want {want}");
         }
         // ln Binomial(k; 1e5, 0.3) from mpmath (p the double nearest 0.3): bulk, shoulder and
         // both extreme tails.
@@ -530,9 +524,7 @@ mod tests {
             assert!((total - 1.0).abs() < 1e-12, "Poisson({mean}): {total}");
             assert!((first - mean).abs() < 1e-12 * mean.max(1.0), "Poisson({mean}) mean {first}");
         }
-        for &(n, p) in
-            &[(0u64, 0.3), (1, 0.5), (500, 0.01), (500, 0.5), (100_000, 0.3), (100_000, 1e-5)]
-        {
+        for &(n, p) in &[(0u64, 0.3), (1, 0.5), (500, 0.01), (500, 0.5), (100_000, 0.3), (100_000, 1e-5)] {
             let pmf: Vec<f64> = (0..=n).map(|k| binomial_pmf(k, n, p)).collect();
             let total: f64 = pmf.iter().sum();
             let mean: f64 = pmf.iter().enumerate().map(|(k, w)| k as f64 * w).sum();
@@ -585,10 +577,7 @@ mod tests {
         // Extreme mean: ln P(10; 1e-20) = 10 ln(1e-20) - 1e-20 - ln 10!.
         let want = 10.0 * 1e-20f64.ln() - 1e-20 - 3_628_800f64.ln();
         assert!(rel(ln_poisson_pmf(10, 1e-20), want) < 1e-14);
-        assert!(
-            rel(ln_poisson_pmf(10, 1e300), 10.0 * 1e300f64.ln() - 1e300 - 3_628_800f64.ln())
-                < 1e-14
-        );
+        assert!(rel(ln_poisson_pmf(10, 1e300), 10.0 * 1e300f64.ln() - 1e300 - 3_628_800f64.ln()) < 1e-14);
     }
 
     #[test]

@@ -84,7 +84,15 @@ impl FixedRate {
         }
         let grid = CellGrid::new(n, length);
         let tiles = make_tiles(n);
-        FixedRate { params, grid, tiles, perm: Vec::new(), scratch: Vec::new(), vmax: Vec::new(), stamp: Vec::new() }
+        FixedRate {
+            params,
+            grid,
+            tiles,
+            perm: Vec::new(),
+            scratch: Vec::new(),
+            vmax: Vec::new(),
+            stamp: Vec::new(),
+        }
     }
 
     /// The parameters.
@@ -97,7 +105,9 @@ impl FixedRate {
     }
     /// Memory held by the scheme's buffers, in bytes.
     pub fn bytes(&self) -> usize {
-        self.grid.bytes() + 4 * self.perm.capacity() + 8 * (self.scratch.capacity() + self.vmax.capacity() + self.stamp.capacity())
+        self.grid.bytes()
+            + 4 * self.perm.capacity()
+            + 8 * (self.scratch.capacity() + self.vmax.capacity() + self.stamp.capacity())
     }
 
     /// One collision step of length `dt` at time `t` (the end of the flight), step number
@@ -122,7 +132,11 @@ impl FixedRate {
             y: &p.y,
             vx: SharedMut(p.vx.as_mut_ptr()),
             vy: SharedMut(p.vy.as_mut_ptr()),
-            last: if p.last_collision.is_empty() { None } else { Some(SharedMut(p.last_collision.as_mut_ptr())) },
+            last: if p.last_collision.is_empty() {
+                None
+            } else {
+                Some(SharedMut(p.last_collision.as_mut_ptr()))
+            },
             chosen: SharedMut(self.perm.as_mut_ptr()),
             vmax: SharedMut(self.vmax.as_mut_ptr()),
             stamp: SharedMut(self.stamp.as_mut_ptr()),
@@ -249,7 +263,8 @@ impl Ctx<'_> {
     fn stencil(&self, cx: usize, cy: usize) -> Stencil {
         let g = self.grid;
         let n = g.n();
-        let mut s = Stencil { ranges: std::array::from_fn(|_| 0..0), nranges: 0, cells: [0; 9], ncells: 0, total: 0 };
+        let mut s =
+            Stencil { ranges: std::array::from_fn(|_| 0..0), nranges: 0, cells: [0; 9], ncells: 0, total: 0 };
         if n == 1 {
             s.ranges[0] = 0..g.start(1);
             s.nranges = 1;

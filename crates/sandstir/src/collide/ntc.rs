@@ -101,7 +101,11 @@ impl Ntc {
         let ctx = CellCtx {
             vx: SharedMut(p.vx.as_mut_ptr()),
             vy: SharedMut(p.vy.as_mut_ptr()),
-            last: if p.last_collision.is_empty() { None } else { Some(SharedMut(p.last_collision.as_mut_ptr())) },
+            last: if p.last_collision.is_empty() {
+                None
+            } else {
+                Some(SharedMut(p.last_collision.as_mut_ptr()))
+            },
             grid: &self.grid,
             params: self.params,
             dt_over_area,
@@ -204,11 +208,11 @@ impl CellCtx<'_> {
             let nrm = sample_normal(&mut rng, g, self.params.normal);
             let mut r = r0;
             if let Some(last) = last.as_deref_mut() {
-                if let Some(tc) = self.params.restitution.tc {
-                    if self.t - last[i] < tc || self.t - last[j] < tc {
-                        r = 1.0;
-                        st.tc_elastic += 1;
-                    }
+                if let Some(tc) = self.params.restitution.tc
+                    && (self.t - last[i] < tc || self.t - last[j] < tc)
+                {
+                    r = 1.0;
+                    st.tc_elastic += 1;
                 }
                 last[i] = self.t;
                 last[j] = self.t;

@@ -42,10 +42,14 @@ impl Coefficients {
         let (cv, half_minus_phi2) = if z < 1e-2 {
             // Series: 1 - phi1 = z/2 - z^2/6 + z^3/24 - ...,
             // 1/2 - phi2 = z/6 - z^2/24 + z^3/120 - ...; truncation below z^7/5040 < 2e-18.
-            let cv = z * (0.5 - z * (1.0 / 6.0 - z * (1.0 / 24.0 - z * (1.0 / 120.0
-                - z * (1.0 / 720.0 - z / 5040.0)))));
-            let hp = z * (1.0 / 6.0 - z * (1.0 / 24.0 - z * (1.0 / 120.0 - z * (1.0 / 720.0
-                - z * (1.0 / 5040.0 - z / 40320.0)))));
+            let cv = z
+                * (0.5
+                    - z * (1.0 / 6.0
+                        - z * (1.0 / 24.0 - z * (1.0 / 120.0 - z * (1.0 / 720.0 - z / 5040.0)))));
+            let hp = z
+                * (1.0 / 6.0
+                    - z * (1.0 / 24.0
+                        - z * (1.0 / 120.0 - z * (1.0 / 720.0 - z * (1.0 / 5040.0 - z / 40320.0)))));
             (cv, hp)
         } else {
             let phi1 = -em1 / z;
@@ -90,13 +94,7 @@ fn k4<C: Fn(&mut f64, &mut f64, &mut f64, &mut f64) + Sync + Send>(c: C) -> K4<C
 
 /// The plain loop over four columns.
 #[inline(always)]
-fn loop4<K: Kernel4>(
-    x: &mut [f64],
-    y: &mut [f64],
-    vx: &mut [f64],
-    vy: &mut [f64],
-    f: &K,
-) {
+fn loop4<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64], f: &K) {
     for (((x, y), vx), vy) in x.iter_mut().zip(y.iter_mut()).zip(vx.iter_mut()).zip(vy.iter_mut()) {
         f.apply(x, y, vx, vy);
     }
@@ -108,24 +106,12 @@ fn loop4<K: Kernel4>(
 /// (checked by `avx2_path_is_bit_identical` below).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn loop4_avx2<K: Kernel4>(
-    x: &mut [f64],
-    y: &mut [f64],
-    vx: &mut [f64],
-    vy: &mut [f64],
-    f: &K,
-) {
+unsafe fn loop4_avx2<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64], f: &K) {
     loop4(x, y, vx, vy, f)
 }
 
 #[inline(always)]
-fn dispatch4<K: Kernel4>(
-    x: &mut [f64],
-    y: &mut [f64],
-    vx: &mut [f64],
-    vy: &mut [f64],
-    f: &K,
-) {
+fn dispatch4<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64], f: &K) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
@@ -215,10 +201,13 @@ macro_rules! kernel2 {
 
 /// No drag: x += h v.
 pub(super) fn ballistic(p: &mut Particles, h: f64, l: f64, inv: f64) {
-    each4(p, k4(move |x, y, vx, vy| {
-        *x = wrap(*x + h * *vx, l, inv);
-        *y = wrap(*y + h * *vy, l, inv);
-    }));
+    each4(
+        p,
+        k4(move |x, y, vx, vy| {
+            *x = wrap(*x + h * *vx, l, inv);
+            *y = wrap(*y + h * *vy, l, inv);
+        }),
+    );
 }
 
 kernel2!(TracerEuler<F> { f0: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
@@ -302,15 +291,7 @@ pub(super) fn exp1<F: Field>(p: &mut Particles, f0: &F, c: &Coefficients, l: f64
 
 /// ETD2, one particle: EXP1 predictor, then the correction with u1 = u(x~, t_n + h).
 #[inline(always)]
-pub fn etd2_one<F: Field>(
-    f0: &F,
-    f1: &F,
-    c: &Coefficients,
-    x: f64,
-    y: f64,
-    vx: f64,
-    vy: f64,
-) -> [f64; 4] {
+pub fn etd2_one<F: Field>(f0: &F, f1: &F, c: &Coefficients, x: f64, y: f64, vx: f64, vy: f64) -> [f64; 4] {
     let u0 = f0.velocity(x, y);
     let px = x + u0[0] * c.hmf + vx * c.f;
     let py = y + u0[1] * c.hmf + vy * c.f;
@@ -367,8 +348,8 @@ pub(super) fn rk4<F: Field>(p: &mut Particles, f0: &F, fm: &F, f1: &F, h: f64, t
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flow::{Amplitude, Sine};
     use crate::flow::Flow;
+    use crate::flow::{Amplitude, Sine};
 
     #[test]
     fn avx2_path_is_bit_identical() {

@@ -6,8 +6,8 @@
 //! multi-stage scheme sees the same phase.
 
 mod cellular;
-mod sine;
 mod simple;
+mod sine;
 
 pub use cellular::Cellular;
 pub use simple::{Still, Uniform};

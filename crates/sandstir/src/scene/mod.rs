@@ -323,7 +323,12 @@ pub struct OutputSpec {
 }
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { every: Auto::default(), snapshot_every: Auto::default(), positions: true, velocities: false }
+        OutputSpec {
+            every: Auto::default(),
+            snapshot_every: Auto::default(),
+            positions: true,
+            velocities: false,
+        }
     }
 }
 

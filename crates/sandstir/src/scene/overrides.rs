@@ -44,9 +44,10 @@ pub fn apply_override(table: &mut toml::Table, key: &str, value: &str) -> Result
 
 /// Adds "did you mean ...?" to serde's "unknown field `x`, expected one of `a`, `b`" messages.
 pub(super) fn suggest(message: &str) -> String {
-    let Some(rest) = message.strip_prefix("unknown field `").or_else(|| {
-        message.find("unknown field `").map(|k| &message[k + "unknown field `".len()..])
-    }) else {
+    let Some(rest) = message
+        .strip_prefix("unknown field `")
+        .or_else(|| message.find("unknown field `").map(|k| &message[k + "unknown field `".len()..]))
+    else {
         return message.to_owned();
     };
     let Some(end) = rest.find('`') else { return message.to_owned() };

@@ -36,7 +36,7 @@ pub struct TimeScales {
     pub max_speed: f64,
     /// Largest velocity-gradient entry of the flow.
     pub max_gradient: f64,
-    /// Initial granular temperature T0 = <|v - <v>|^2>/2.
+    /// Initial granular temperature `T0 = <|v - <v>|^2>/2`.
     pub initial_temperature: f64,
 }
 
@@ -124,7 +124,7 @@ impl Plan {
         let mut limits: Vec<(f64, String)> = Vec::new();
         let auto_cells = |mfp: Option<f64>| -> usize {
             let by_mfp = mfp.map(|m| (3.0 * l / m).ceil()).unwrap_or(50.0);
-            by_mfp.max(50.0).min(4096.0) as usize
+            if by_mfp.is_nan() { 50 } else { by_mfp.clamp(50.0, 4096.0) as usize }
         };
         match &scene.collisions {
             CollisionSpec::None {} => {}
@@ -141,7 +141,9 @@ impl Plan {
                     ));
                 }
             }
-            CollisionSpec::HardDisk { tau_c: tc, diameter: d, reference_temperature: tr, cells: c, .. } => {
+            CollisionSpec::HardDisk {
+                tau_c: tc, diameter: d, reference_temperature: tr, cells: c, ..
+            } => {
                 let sigma = match (tc, d) {
                     (Some(tc), _) => {
                         let tref = match tr {
@@ -209,7 +211,13 @@ impl Plan {
                     .unwrap_or((t_end / 100.0, "t_end/100".into()));
                 let grid = half.unwrap_or(t_end);
                 let k = (grid / raw * (1.0 - 1e-12)).ceil().max(1.0);
-                (grid / k, format!("auto: {why}, on the grid {} / {k}", if half.is_some() { "T/2" } else { "t_end" }))
+                (
+                    grid / k,
+                    format!(
+                        "auto: {why}, on the grid {} / {k}",
+                        if half.is_some() { "T/2" } else { "t_end" }
+                    ),
+                )
             }
         };
 
@@ -260,7 +268,8 @@ impl Plan {
             }
         }
         if tau > 0.0 && tau.is_finite() && explicit {
-            let (bound, name) = if scene.drag.scheme == Scheme::Euler { (2.0, "explicit Euler") } else { (2.785, "RK4") };
+            let (bound, name) =
+                if scene.drag.scheme == Scheme::Euler { (2.0, "explicit Euler") } else { (2.785, "RK4") };
             if dt / tau >= bound {
                 return Err(Error::TimeStep {
                     dt,
@@ -277,7 +286,9 @@ impl Plan {
             if dt > h * (1.0 + 1e-12) {
                 return Err(Error::TimeStep {
                     dt,
-                    limit: format!("a step may not be longer than the half period T/2 = {h} of the sine flow"),
+                    limit: format!(
+                        "a step may not be longer than the half period T/2 = {h} of the sine flow"
+                    ),
                 });
             }
             let k = h / dt;

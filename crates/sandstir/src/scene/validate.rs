@@ -8,7 +8,11 @@ fn positive(field: &str, v: f64) -> Result<()> {
     if v > 0.0 && v.is_finite() { Ok(()) } else { Err(Error::param(field, v, "must be a finite number > 0")) }
 }
 fn non_negative(field: &str, v: f64) -> Result<()> {
-    if v >= 0.0 && v.is_finite() { Ok(()) } else { Err(Error::param(field, v, "must be a finite number >= 0")) }
+    if v >= 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::param(field, v, "must be a finite number >= 0"))
+    }
 }
 fn finite(field: &str, v: f64) -> Result<()> {
     if v.is_finite() { Ok(()) } else { Err(Error::param(field, v, "must be finite")) }
@@ -64,7 +68,11 @@ impl Scene {
         if let Some(dt) = self.run.dt.value() {
             positive("run.dt", dt)?;
             if dt > self.run.t_end {
-                return Err(Error::param("run.dt", dt, format!("must not exceed run.t_end = {}", self.run.t_end)));
+                return Err(Error::param(
+                    "run.dt",
+                    dt,
+                    format!("must not exceed run.t_end = {}", self.run.t_end),
+                ));
             }
         }
         if let Some(e) = self.output.every.value() {
@@ -75,7 +83,11 @@ impl Scene {
         }
         let pb = self.analysis.per_box;
         if !(pb > 0.0 && pb <= n as f64) {
-            return Err(Error::param("analysis.per_box", pb, format!("must lie in (0, particles.count = {n}]")));
+            return Err(Error::param(
+                "analysis.per_box",
+                pb,
+                format!("must lie in (0, particles.count = {n}]"),
+            ));
         }
         Ok(())
     }
@@ -90,7 +102,15 @@ impl Scene {
                 }
                 (*restitution, *tc, None)
             }
-            CollisionSpec::HardDisk { tau_c, diameter, reference_temperature, restitution, cells, tc, .. } => {
+            CollisionSpec::HardDisk {
+                tau_c,
+                diameter,
+                reference_temperature,
+                restitution,
+                cells,
+                tc,
+                ..
+            } => {
                 match (tau_c, diameter) {
                     (Some(t), None) => positive("collisions.tau_c", *t)?,
                     (None, Some(d)) => positive("collisions.diameter", *d)?,
@@ -121,10 +141,10 @@ impl Scene {
         if let Some(tc) = tc {
             non_negative("collisions.tc", tc)?;
         }
-        if let Some(c) = cells {
-            if c == 0 || c > 65_536 {
-                return Err(Error::param("collisions.cells", c, "must lie in [1, 65536]"));
-            }
+        if let Some(c) = cells
+            && (c == 0 || c > 65_536)
+        {
+            return Err(Error::param("collisions.cells", c, "must lie in [1, 65536]"));
         }
         if self.drag.tau == 0.0 {
             return Err(Error::Inconsistent(

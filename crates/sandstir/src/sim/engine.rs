@@ -75,7 +75,9 @@ impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
 fn make_flow(scene: &Scene) -> AnyFlow {
     let l = scene.domain.length;
     match &scene.flow {
-        FlowSpec::Sine { alpha, period, amplitude } => AnyFlow::Sine(Sine::new(*alpha, *period, l, *amplitude)),
+        FlowSpec::Sine { alpha, period, amplitude } => {
+            AnyFlow::Sine(Sine::new(*alpha, *period, l, *amplitude))
+        }
         FlowSpec::Cellular { speed, cells, oscillation, omega } => AnyFlow::Cellular(Cellular {
             speed: *speed,
             cells: *cells,
@@ -148,4 +150,3 @@ pub(crate) fn build(scene: &Scene, plan: &Plan) -> Result<Box<dyn Stepper>> {
         AnyFlow::Uniform(flow) => Box::new(Engine { flow, drag, scheme, collider }),
     })
 }
-

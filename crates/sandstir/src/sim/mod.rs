@@ -240,7 +240,7 @@ impl Simulation {
         let end = self.step.saturating_add(steps);
         while self.step < end {
             self.step()?;
-            let rec = self.step % self.plan.record_every == 0 || self.step == end;
+            let rec = self.step.is_multiple_of(self.plan.record_every) || self.step == end;
             if rec {
                 self.record();
                 if !self.series.energy.last().is_some_and(|e| e.is_finite()) {
@@ -253,7 +253,9 @@ impl Simulation {
                     return Ok(RunEnd::Stopped);
                 }
             }
-            if self.step % self.plan.snapshot_every == 0 && observer(self, Event::Snapshot).is_break() {
+            if self.step.is_multiple_of(self.plan.snapshot_every)
+                && observer(self, Event::Snapshot).is_break()
+            {
                 return Ok(RunEnd::Stopped);
             }
         }
@@ -291,15 +293,14 @@ impl Simulation {
                 ),
             ));
         }
-        if s.initiations > 0 && s.max_g < 1e-12 * self.velocity_scale {
+        // Only steps in which some initiator found neighbours say anything about their speeds.
+        if s.collisions + s.still > 0 && s.max_g < 1e-12 * self.velocity_scale {
             fired.push((
                 DiagnosticKind::VelocityCollapse,
                 format!(
                     "the largest relative speed of colliding pairs fell to {:.3e}, below 1e-12 of the \
                      velocity scale {:.3e}; collisions are being skipped ({} so far)",
-                    s.max_g,
-                    self.velocity_scale,
-                    self.totals.still
+                    s.max_g, self.velocity_scale, self.totals.still
                 ),
             ));
         }
@@ -345,11 +346,20 @@ pub fn initial_state(scene: &Scene) -> Result<Particles> {
         last_collision: Vec::new(),
     };
     let bytes = n.saturating_mul(if tracer { 16 } else { 32 });
-    p.x.try_reserve_exact(n).map_err(|_| Error::param("particles.count", n, format!("needs {bytes} bytes of state, more than can be allocated")))?;
-    p.y.try_reserve_exact(n).map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
+    p.x.try_reserve_exact(n).map_err(|_| {
+        Error::param(
+            "particles.count",
+            n,
+            format!("needs {bytes} bytes of state, more than can be allocated"),
+        )
+    })?;
+    p.y.try_reserve_exact(n)
+        .map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
     if !tracer {
-        p.vx.try_reserve_exact(n).map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
-        p.vy.try_reserve_exact(n).map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
+        p.vx.try_reserve_exact(n)
+            .map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
+        p.vy.try_reserve_exact(n)
+            .map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
     }
     let sd = scene.particles.temperature.sqrt();
     for chunk in 0..n.div_ceil(INIT_CHUNK) {

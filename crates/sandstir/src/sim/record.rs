@@ -46,7 +46,7 @@ pub struct Series {
     pub t: Vec<f64>,
     /// E = <|v|^2>.
     pub energy: Vec<f64>,
-    /// Granular temperature <|v - <v>|^2>/2.
+    /// Granular temperature `<|v - <v>|^2>/2`.
     pub temperature: Vec<f64>,
     /// Index of dispersion D of the positions.
     pub dispersion: Vec<f64>,

@@ -53,10 +53,7 @@ pub(crate) fn tracer_step<F: Flow>(
             let g0 = grad(&f0, x, y);
             let g1 = grad(&f1, px, py);
             let jac = id + (g0 + g1 * (id + g0 * h)) * (0.5 * h);
-            (
-                [x + 0.5 * h * (u0[0] + u1[0]), y + 0.5 * h * (u0[1] + u1[1])],
-                jac,
-            )
+            ([x + 0.5 * h * (u0[0] + u1[0]), y + 0.5 * h * (u0[1] + u1[1])], jac)
         }
         Scheme::Rk4 => {
             let fm = flow.field(mid, mid);
@@ -201,18 +198,8 @@ mod tests {
     use crate::flow::{Cellular, Sine};
     use crate::rng::{self, Purpose};
 
-    const CELLULAR: Cellular = Cellular {
-        speed: 1.0,
-        cells: 2,
-        oscillation: 0.1,
-        omega: 2.0,
-        length: 1.0,
-    };
-    const SINE: Sine = Sine {
-        speed: 2.0,
-        period: 1.0,
-        length: 1.0,
-    };
+    const CELLULAR: Cellular = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
+    const SINE: Sine = Sine { speed: 2.0, period: 1.0, length: 1.0 };
 
     /// Finite-difference step and tolerance of the Jacobian checks. The maps take values of
     /// order 1 (|x| < 3) with a few roundings each, so one evaluation is off by about
@@ -266,13 +253,7 @@ mod tests {
         (0..n)
             .map(|k| {
                 let mut s = rng::stream(7, Purpose::Analysis, 0, k);
-                [
-                    s.uniform() * 0.9,
-                    s.uniform(),
-                    s.uniform(),
-                    s.normal(),
-                    s.normal(),
-                ]
+                [s.uniform() * 0.9, s.uniform(), s.uniform(), s.normal(), s.normal()]
             })
             .collect()
     }
@@ -296,10 +277,7 @@ mod tests {
         let sine = check_tracer(&SINE);
         let cell = check_tracer(&CELLULAR);
         eprintln!("tracer |J - J_fd|max: sine {sine:.1e}, cellular {cell:.1e}");
-        assert!(
-            sine < TOL && cell < TOL,
-            "worst |J - J_fd|: sine {sine:e}, cellular {cell:e}"
-        );
+        assert!(sine < TOL && cell < TOL, "worst |J - J_fd|: sine {sine:e}, cellular {cell:e}");
     }
 
     #[test]
@@ -319,10 +297,7 @@ mod tests {
             worst = worst.max(max_abs_diff(&to_rows2(&naive), &fd));
         }
         eprintln!("naive Heun Jacobian |J - J_fd|max: {worst:.1e}");
-        assert!(
-            worst > 1e3 * TOL,
-            "the naive Jacobian was not caught: {worst:e}"
-        );
+        assert!(worst > 1e3 * TOL, "the naive Jacobian was not caught: {worst:e}");
     }
 
     fn inertial_worst<F: Flow>(flow: &F, perturb: f64) -> f64 {
@@ -365,10 +340,7 @@ mod tests {
         let sine = inertial_worst(&SINE, 0.0);
         let cell = inertial_worst(&CELLULAR, 0.0);
         eprintln!("inertial |J - J_fd|max: sine {sine:.1e}, cellular {cell:.1e}");
-        assert!(
-            sine < TOL && cell < TOL,
-            "worst |J - J_fd|: sine {sine:e}, cellular {cell:e}"
-        );
+        assert!(sine < TOL && cell < TOL, "worst |J - J_fd|: sine {sine:e}, cellular {cell:e}");
         // A relative error of 1e-4 in one entry (e in dvx'/dvx, at least 0.14) is caught.
         assert!(inertial_worst(&CELLULAR, 1e-4) > 1e-5);
     }
@@ -389,10 +361,7 @@ mod tests {
                     state: [p[1], p[2], p[3], p[4]],
                 };
                 let det = step.jacobian().determinant();
-                assert!(
-                    (det / (c.e * c.e) - 1.0).abs() < 1e-13,
-                    "{scheme:?}: det {det}"
-                );
+                assert!((det / (c.e * c.e) - 1.0).abs() < 1e-13, "{scheme:?}: det {det}");
             }
         }
     }
@@ -401,9 +370,6 @@ mod tests {
     fn reference_schemes_have_no_inertial_tangent_map() {
         assert!(InertialScheme::try_from(Scheme::Rk4).is_err());
         assert!(InertialScheme::try_from(Scheme::Euler).is_err());
-        assert_eq!(
-            InertialScheme::try_from(Scheme::Etd2).ok(),
-            Some(InertialScheme::Etd2)
-        );
+        assert_eq!(InertialScheme::try_from(Scheme::Etd2).ok(), Some(InertialScheme::Etd2));
     }
 }
