@@ -246,3 +246,32 @@ fn scene_round_trips_through_toml_with_defaults_written_out() {
     }
     assert_eq!(Scene::from_toml(&text).expect("reparse"), sc);
 }
+
+/// MODEL.md T8.1: homogeneous fixed-rate cooling at r = 0.1 with one neighbourhood covering the
+/// box, no flow and no drag, to t = 200 tau_c. T decays about as exp(-0.45 t/tau_c), to ~1e-39
+/// of T0, so relative speeds fall below 1e-12 of the velocity scale. The run must stay finite,
+/// never divide by sum |g| = 0, and say so with a diagnostic; with `on_collapse = "stop"` it
+/// must stop with the typed error instead.
+#[test]
+fn inelastic_collapse_is_reported_not_silent() {
+    let text = "[particles]\ncount = 500\ninit = \"maxwell\"\n[flow]\nkind = \"still\"\n[drag]\ntau = inf\n\
+                [collisions]\nmodel = \"paper\"\ntau_c = 1.0\nrestitution = 0.1\nradius = 1.0\n[run]\nt_end = 200.0\n";
+    let mut sim = Simulation::new(scene(text, &[]).expect("scene")).expect("sim");
+    // The peculiar temperature, not E: momentum is conserved, so E tends to |<v>|^2.
+    let t0 = sim.particles().temperature();
+    sim.run(&mut |_, _| ControlFlow::Continue(())).expect("continues by default");
+    let t = sim.particles().temperature();
+    assert!(t.is_finite() && t >= 0.0 && t < 1e-30 * t0, "T/T0 = {}", t / t0);
+    assert!(sim.particles().vx.iter().chain(&sim.particles().vy).all(|v| v.is_finite()));
+    let kinds: Vec<_> = sim.diagnostics().iter().map(|d| d.kind).collect();
+    assert!(kinds.contains(&sandstir::sim::DiagnosticKind::VelocityCollapse), "{kinds:?}");
+    // The collision rate stayed at 1/tau_c per particle until the collapse (participation
+    // convention, no lonely particles since R covers the box).
+    assert_eq!(sim.totals().lonely, 0);
+
+    let mut sim =
+        Simulation::new(scene(text, &[("collisions.on_collapse", "stop")]).expect("scene")).expect("sim");
+    let err = sim.run(&mut |_, _| ControlFlow::Continue(())).expect_err("stops");
+    assert!(matches!(err, Error::Collapse { .. }) && err.to_string().contains("on_collapse"), "{err}");
+    assert!(sim.time() < 200.0);
+}

@@ -150,6 +150,12 @@ impl Simulation {
     pub fn totals(&self) -> &Totals {
         &self.totals
     }
+    /// Measured mean time between two collisions of one particle since the start,
+    /// N t / (2 collisions); `None` before the first collision.
+    pub fn mean_collision_time(&self) -> Option<f64> {
+        (self.totals.collisions > 0)
+            .then(|| self.particles.len() as f64 * self.time() / (2.0 * self.totals.collisions as f64))
+    }
     /// The recorded time series.
     pub fn series(&self) -> &Series {
         &self.series
