@@ -50,8 +50,10 @@ impl CellGrid {
     /// Column and row of the cell holding (x, y), for x, y in [0, L).
     #[inline(always)]
     pub fn coords(&self, x: f64, y: f64) -> (usize, usize) {
-        let cx = ((x * self.cells_per_length) as usize).min(self.n - 1);
-        let cy = ((y * self.cells_per_length) as usize).min(self.n - 1);
+        // Through i64: f64 -> i64 is one instruction on x86-64, f64 -> usize is several.
+        let top = self.n as i64 - 1;
+        let cx = ((x * self.cells_per_length) as i64).clamp(0, top) as usize;
+        let cy = ((y * self.cells_per_length) as i64).clamp(0, top) as usize;
         (cx, cy)
     }
     /// Index of the cell holding (x, y).
@@ -91,8 +93,8 @@ impl CellGrid {
         counts.clear();
         counts.resize(chunks * cells, 0);
 
-        // 1. Per-chunk histograms. The cell of each particle is kept in `scratch` (as an exact
-        //    small integer in an f64) for the scatter pass: the scratch column is idle until the
+        // 1. Per-chunk histograms. The cell of each particle is kept in `scratch` (its bits hold
+        //    the integer) for the scatter pass: the scratch column is idle until the
         //    gather, so this costs no memory and saves recomputing every cell.
         scratch.resize(np, 0.0);
         {
@@ -105,7 +107,7 @@ impl CellGrid {
                     let c = grid.cell_of(p.x[i], p.y[i]);
                     hist[c] += 1;
                     // SAFETY: i < np, and chunks cover disjoint particle ranges.
-                    unsafe { *keys.get().add(i) = c as f64 };
+                    unsafe { *keys.get().add(i) = f64::from_bits(c as u64) };
                 }
             };
             run_chunks(&mut counts, cells, count_chunk);
@@ -131,7 +133,7 @@ impl CellGrid {
                 let lo = (q * chunk_len).min(np);
                 let hi = ((q + 1) * chunk_len).min(np);
                 for i in lo..hi {
-                    let c = keys[i] as usize;
+                    let c = keys[i].to_bits() as usize;
                     let k = cursor[c] as usize;
                     cursor[c] += 1;
                     // SAFETY: k < np and no other chunk writes slot k (see above).
@@ -148,7 +150,7 @@ impl CellGrid {
         gather(&mut p.vx, perm, scratch);
         gather(&mut p.vy, perm, scratch);
         gather(&mut p.last_collision, perm, scratch);
-        gather_u32(&mut p.id, perm);
+        gather_u32(&mut p.id, perm, scratch);
     }
 }
 
@@ -174,8 +176,10 @@ fn gather(col: &mut Vec<f64>, perm: &[u32], scratch: &mut Vec<f64>) {
     {
         let src: &[f64] = col;
         let fill = |out: &mut [f64], base: usize| {
-            for (k, o) in out.iter_mut().enumerate() {
-                *o = src[perm[base + k] as usize];
+            for (o, &from) in out.iter_mut().zip(&perm[base..]) {
+                debug_assert!((from as usize) < src.len());
+                // SAFETY: `perm` is a permutation of 0..len built by the scatter pass.
+                *o = unsafe { *src.get_unchecked(from as usize) };
             }
         };
         #[cfg(feature = "parallel")]
@@ -192,12 +196,18 @@ fn gather(col: &mut Vec<f64>, perm: &[u32], scratch: &mut Vec<f64>) {
     std::mem::swap(col, scratch);
 }
 
-fn gather_u32(col: &mut Vec<u32>, perm: &[u32]) {
+/// col <- col[perm] for a u32 column, through the f64 scratch column (no allocation).
+fn gather_u32(col: &mut [u32], perm: &[u32], scratch: &mut Vec<f64>) {
     if col.is_empty() {
         return;
     }
-    let new: Vec<u32> = perm.iter().map(|&k| col[k as usize]).collect();
-    *col = new;
+    scratch.resize(col.len(), 0.0);
+    for (o, &from) in scratch.iter_mut().zip(perm) {
+        *o = f64::from_bits(col[from as usize] as u64);
+    }
+    for (c, s) in col.iter_mut().zip(scratch.iter()) {
+        *c = s.to_bits() as u32;
+    }
 }
 
 /// A raw pointer that may be shared between rayon tasks which write provably disjoint
