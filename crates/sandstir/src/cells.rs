@@ -77,13 +77,42 @@ impl CellGrid {
         4 * (self.start.capacity() + self.counts.capacity())
     }
 
-    /// Sorts the particles by cell (stable), permuting every per-particle column.
-    /// `perm` and `scratch` are work buffers, resized as needed; on return `perm[k]` is the
-    /// old slot of the particle now in slot k.
+    /// Builds the cell index without moving particles: afterwards `order[start(c)..start(c+1)]`
+    /// lists the slots of the particles in cell c, in slot order (a stable counting sort).
+    /// `keys` is a work buffer.
+    pub fn index(&mut self, p: &Particles, order: &mut Vec<u32>, keys: &mut Vec<u32>) {
+        keys.resize(p.len(), 0);
+        self.build(p, order, keys);
+    }
+
+    /// Sorts the particles by cell (stable), permuting every per-particle column, so that
+    /// cell c holds slots `start(c)..start(c+1)`. `perm` and `scratch` are work buffers; on
+    /// return `perm[k]` is the old slot of the particle now in slot k.
     pub fn sort(&mut self, p: &mut Particles, perm: &mut Vec<u32>, scratch: &mut Vec<f64>) {
         let np = p.len();
+        scratch.resize(np, 0.0);
+        {
+            // The scratch column is idle until the gather: its first half, viewed as u32,
+            // holds the cell keys, so the sort needs no key buffer of its own.
+            // SAFETY: an f64 buffer of np elements spans 2 np properly aligned u32 values, and
+            // nothing else touches `scratch` while `keys` lives.
+            let keys = unsafe { std::slice::from_raw_parts_mut(scratch.as_mut_ptr().cast::<u32>(), np) };
+            self.build(p, perm, keys);
+        }
+        let perm: &[u32] = perm;
+        gather(&mut p.x, perm, scratch);
+        gather(&mut p.y, perm, scratch);
+        gather(&mut p.vx, perm, scratch);
+        gather(&mut p.vy, perm, scratch);
+        gather(&mut p.last_collision, perm, scratch);
+        gather_u32(&mut p.id, perm, scratch);
+    }
+
+    /// Stable counting sort of slots by cell into `order`, filling `start`.
+    fn build(&mut self, p: &Particles, order: &mut Vec<u32>, keys: &mut [u32]) {
+        let np = p.len();
         let cells = self.cells();
-        perm.resize(np, 0);
+        order.resize(np, 0);
         #[cfg(feature = "parallel")]
         let chunks = if np >= PAR_MIN { rayon::current_num_threads().max(1) } else { 1 };
         #[cfg(not(feature = "parallel"))]
@@ -93,13 +122,10 @@ impl CellGrid {
         counts.clear();
         counts.resize(chunks * cells, 0);
 
-        // 1. Per-chunk histograms. The cell of each particle is kept in `scratch` (its bits hold
-        //    the integer) for the scatter pass: the scratch column is idle until the
-        //    gather, so this costs no memory and saves recomputing every cell.
-        scratch.resize(np, 0.0);
+        // 1. Per-chunk histograms; each particle's cell is kept in `keys` for step 3.
         {
             let grid = &*self;
-            let keys = SharedMut(scratch.as_mut_ptr());
+            let keys = SharedMut(keys.as_mut_ptr());
             let count_chunk = |q: usize, hist: &mut [u32]| {
                 let lo = (q * chunk_len).min(np);
                 let hi = ((q + 1) * chunk_len).min(np);
@@ -107,7 +133,7 @@ impl CellGrid {
                     let c = grid.cell_of(p.x[i], p.y[i]);
                     hist[c] += 1;
                     // SAFETY: i < np, and chunks cover disjoint particle ranges.
-                    unsafe { *keys.get().add(i) = f64::from_bits(c as u64) };
+                    unsafe { *keys.get().add(i) = c as u32 };
                 }
             };
             run_chunks(&mut counts, cells, count_chunk);
@@ -124,33 +150,25 @@ impl CellGrid {
             }
         }
         self.start[cells] = running;
-        // 3. Scatter old slot numbers to their new slots. Chunks write disjoint slots: each
-        //    (cell, chunk) pair owns the slot range its cursor walks through.
+        // 3. Scatter slot numbers to their places. Chunks write disjoint places: each
+        //    (cell, chunk) pair owns the range its cursor walks through.
         {
-            let keys: &[f64] = scratch;
-            let dst = SharedMut(perm.as_mut_ptr());
+            let keys: &[u32] = keys;
+            let dst = SharedMut(order.as_mut_ptr());
             let scatter_chunk = |q: usize, cursor: &mut [u32]| {
                 let lo = (q * chunk_len).min(np);
                 let hi = ((q + 1) * chunk_len).min(np);
                 for i in lo..hi {
-                    let c = keys[i].to_bits() as usize;
+                    let c = keys[i] as usize;
                     let k = cursor[c] as usize;
                     cursor[c] += 1;
-                    // SAFETY: k < np and no other chunk writes slot k (see above).
+                    // SAFETY: k < np and no other chunk writes place k (see above).
                     unsafe { *dst.get().add(k) = i as u32 };
                 }
             };
             run_chunks(&mut counts, cells, scatter_chunk);
         }
         self.counts = counts;
-        // 4. Gather every column through the permutation.
-        let perm: &[u32] = perm;
-        gather(&mut p.x, perm, scratch);
-        gather(&mut p.y, perm, scratch);
-        gather(&mut p.vx, perm, scratch);
-        gather(&mut p.vy, perm, scratch);
-        gather(&mut p.last_collision, perm, scratch);
-        gather_u32(&mut p.id, perm, scratch);
     }
 }
 

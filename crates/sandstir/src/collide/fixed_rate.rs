@@ -38,6 +38,10 @@ const TILE_CELLS: usize = 8;
 /// Smallest mean cell occupancy: caps the number of cells (and so the memory per particle)
 /// when R is small compared with the interparticle distance.
 const MIN_OCCUPANCY: f64 = 3.0;
+/// Steps between two physical reorderings of the particles by cell. In between, the step
+/// only rebuilds an index (slots listed by cell), which moves a fraction of the data;
+/// particles drift a few cells per step, so the slots of one stencil stay close in memory.
+const REORDER_EVERY: u64 = 8;
 
 /// Parameters of the fixed-rate scheme.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -66,7 +70,10 @@ pub struct FixedRate {
     grid: CellGrid,
     /// Tiles grouped by colour: `tiles[colour]`.
     tiles: Vec<Vec<Tile>>,
-    perm: Vec<u32>,
+    /// `order[start(c)..start(c+1)]`: the slots of cell c.
+    order: Vec<u32>,
+    /// Cell keys while indexing, then the partner each slot chose as an initiator.
+    chosen: Vec<u32>,
     scratch: Vec<f64>,
     vmax: Vec<f64>,
     stamp: Vec<u64>,
@@ -88,7 +95,8 @@ impl FixedRate {
             params,
             grid,
             tiles,
-            perm: Vec::new(),
+            order: Vec::new(),
+            chosen: Vec::new(),
             scratch: Vec::new(),
             vmax: Vec::new(),
             stamp: Vec::new(),
@@ -106,21 +114,29 @@ impl FixedRate {
     /// Memory held by the scheme's buffers, in bytes.
     pub fn bytes(&self) -> usize {
         self.grid.bytes()
-            + 4 * self.perm.capacity()
+            + 4 * (self.order.capacity() + self.chosen.capacity())
             + 8 * (self.scratch.capacity() + self.vmax.capacity() + self.stamp.capacity())
     }
 
     /// One collision step of length `dt` at time `t` (the end of the flight), step number
-    /// `step`. Reorders the particles by cell.
+    /// `step`. Reorders the particles by cell every few steps (a fixed schedule, so the result
+    /// stays independent of threads).
     pub fn step(&mut self, p: &mut Particles, dt: f64, t: f64, step: u64, seed: u64) -> CollisionStats {
         let prob = (dt / (2.0 * self.params.tau_c)).min(1.0);
         if p.len() < 2 || prob <= 0.0 {
             return CollisionStats::default();
         }
-        self.grid.sort(p, &mut self.perm, &mut self.scratch);
-        // After the sort the permutation buffer is free: it records, per slot, the partner the
-        // particle chose as an initiator in this step (u32::MAX: none yet).
-        self.perm.fill(u32::MAX);
+        if step.is_multiple_of(REORDER_EVERY) || self.order.len() != p.len() {
+            self.grid.sort(p, &mut self.order, &mut self.scratch);
+            for (k, o) in self.order.iter_mut().enumerate() {
+                *o = k as u32;
+            }
+        } else {
+            self.grid.index(p, &mut self.order, &mut self.chosen);
+        }
+        // Per slot, the partner the particle chose as an initiator in this step (MAX: none).
+        self.chosen.clear();
+        self.chosen.resize(p.len(), u32::MAX);
         let cells = self.grid.cells();
         if self.vmax.len() != cells {
             self.vmax = vec![0.0; cells];
@@ -137,7 +153,8 @@ impl FixedRate {
             } else {
                 Some(SharedMut(p.last_collision.as_mut_ptr()))
             },
-            chosen: SharedMut(self.perm.as_mut_ptr()),
+            chosen: SharedMut(self.chosen.as_mut_ptr()),
+            order: &self.order,
             vmax: SharedMut(self.vmax.as_mut_ptr()),
             stamp: SharedMut(self.stamp.as_mut_ptr()),
             grid: &self.grid,
@@ -197,6 +214,7 @@ fn make_tiles(n: usize) -> Vec<Vec<Tile>> {
 /// through raw pointers: tasks running at the same time own disjoint stencils (see
 /// [`make_tiles`]), so no slot or cell is touched by two of them.
 struct Ctx<'a> {
+    order: &'a [u32],
     x: &'a [f64],
     y: &'a [f64],
     vx: SharedMut<f64>,
@@ -217,7 +235,8 @@ struct Ctx<'a> {
     step: u64,
 }
 
-/// The slot ranges of a 3 x 3 stencil (at most six: a row splits in two where it wraps).
+/// The ranges of `order` positions of a 3 x 3 stencil (at most six: a row splits in two
+/// where it wraps).
 struct Stencil {
     ranges: [Range<usize>; 6],
     nranges: usize,
@@ -227,6 +246,7 @@ struct Stencil {
 }
 
 impl Stencil {
+    /// Position in `order` of the k-th stencil member.
     #[inline]
     fn slot(&self, mut k: usize) -> usize {
         for r in &self.ranges[..self.nranges] {
@@ -306,8 +326,8 @@ impl Ctx<'_> {
             unsafe {
                 if *self.stamp.get().add(c) != self.tag {
                     let mut cm: f64 = 0.0;
-                    for j in self.grid.start(c)..self.grid.start(c + 1) {
-                        let v = self.v(j);
+                    for &j in &self.order[self.grid.start(c)..self.grid.start(c + 1)] {
+                        let v = self.v(j as usize);
                         cm = cm.max((v[0] * v[0] + v[1] * v[1]).sqrt());
                     }
                     *self.vmax.get().add(c) = cm;
@@ -356,7 +376,8 @@ impl Ctx<'_> {
         let mut sum = 0.0;
         let mut any = false;
         for r in &s.ranges[..s.nranges] {
-            for j in r.clone() {
+            for &j in &self.order[r.clone()] {
+                let j = j as usize;
                 if let Some(g) = self.admissible(i, j, xi, yi, vi) {
                     any = true;
                     sum += (g[0] * g[0] + g[1] * g[1]).sqrt();
@@ -373,7 +394,8 @@ impl Ctx<'_> {
         let mut acc = 0.0;
         let mut last = (usize::MAX, 0.0);
         for r in &s.ranges[..s.nranges] {
-            for j in r.clone() {
+            for &j in &self.order[r.clone()] {
+                let j = j as usize;
                 if let Some(g) = self.admissible(i, j, xi, yi, vi) {
                     let w = (g[0] * g[0] + g[1] * g[1]).sqrt();
                     if w > 0.0 {
@@ -397,7 +419,8 @@ impl Ctx<'_> {
         let mut m = 0;
         let mut sum = 0.0;
         for r in &s.ranges[..s.nranges] {
-            for j in r.clone() {
+            for &j in &self.order[r.clone()] {
+                let j = j as usize;
                 if let Some(g) = self.admissible(i, j, xi, yi, vi) {
                     let w = (g[0] * g[0] + g[1] * g[1]).sqrt();
                     buf[m] = (j as u32, w);
@@ -436,7 +459,7 @@ impl Ctx<'_> {
         if bound > 0.0 {
             let total = s.total.min(u32::MAX as usize) as u32;
             for _ in 0..MAX_ATTEMPTS {
-                let j = s.slot(rng.below(total) as usize);
+                let j = self.order[s.slot(rng.below(total) as usize)] as usize;
                 if let Some(g) = self.admissible(i, j, xi, yi, vi) {
                     let w = (g[0] * g[0] + g[1] * g[1]).sqrt();
                     if rng.uniform() * bound < w {
@@ -458,7 +481,7 @@ impl Ctx<'_> {
             let row = g.start(cy * n + tile.cx.0)..g.start(cy * n + tile.cx.1);
             let len = row.end - row.start;
             while next < len {
-                let i = row.start + next;
+                let i = self.order[row.start + next] as usize;
                 self.initiate(i, &mut rng, &mut st);
                 next = next.saturating_add(1).saturating_add(rng.geometric(self.ln_1mp) as usize);
             }
