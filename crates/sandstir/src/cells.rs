@@ -248,6 +248,38 @@ impl<T> SharedMut<T> {
 mod tests {
     use super::*;
     use crate::rng::{Purpose, stream};
+    use proptest::prelude::*;
+
+    proptest! {
+        // The cell of a point contains it: cx * side <= x < (cx + 1) * side, up to the
+        // rounding of x * n / L at the upper edge (one ulp of the cell index).
+        #[test]
+        fn cell_lookup_contains_the_point(n in 1usize..500, l in 0.1f64..10.0, fx in 0.0f64..1.0, fy in 0.0f64..1.0) {
+            let g = CellGrid::new(n, l);
+            let (x, y) = (fx * l, fy * l);
+            prop_assume!(x < l && y < l);
+            let (cx, cy) = g.coords(x, y);
+            prop_assert!(cx < n && cy < n);
+            let side = g.side();
+            let slack = 1e-12 * l;
+            prop_assert!(cx as f64 * side <= x + slack && x < (cx + 1) as f64 * side + slack);
+            prop_assert!(cy as f64 * side <= y + slack && y < (cy + 1) as f64 * side + slack);
+            prop_assert_eq!(g.cell_of(x, y), cy * n + cx);
+        }
+    }
+
+    #[test]
+    fn index_and_sort_agree() {
+        let mut p = random_particles(20_000, 5);
+        let mut g = CellGrid::new(30, 2.0);
+        let (mut order, mut keys) = (Vec::new(), Vec::new());
+        g.index(&p, &mut order, &mut keys);
+        let by_index: Vec<u32> = order.iter().map(|&k| p.id[k as usize]).collect();
+        let (mut perm, mut scratch) = (Vec::new(), Vec::new());
+        g.sort(&mut p, &mut perm, &mut scratch);
+        assert_eq!(by_index, p.id, "the index lists the slots in the order the sort puts them");
+        assert_eq!(order, perm);
+    }
 
     fn random_particles(n: usize, seed: u64) -> Particles {
         let mut r = stream(seed, Purpose::Analysis, 0, 0);

@@ -415,7 +415,8 @@ impl Ctx<'_> {
     /// neighbours and their weights go to a buffer on the stack, then one is drawn.
     fn scan_small(&self, i: usize, s: &Stencil, rng: &mut Stream) -> Result<(usize, f64), Skip> {
         let (xi, yi, vi) = (self.x[i], self.y[i], self.v(i));
-        let mut buf = [(0u32, 0.0f64); SCAN_MAX];
+        // Left uninitialised: zeroing 1 KiB per initiation cost more than the scan itself.
+        let mut buf = [std::mem::MaybeUninit::<(u32, f64)>::uninit(); SCAN_MAX];
         let mut m = 0;
         let mut sum = 0.0;
         for r in &s.ranges[..s.nranges] {
@@ -423,7 +424,7 @@ impl Ctx<'_> {
                 let j = j as usize;
                 if let Some(g) = self.admissible(i, j, xi, yi, vi) {
                     let w = (g[0] * g[0] + g[1] * g[1]).sqrt();
-                    buf[m] = (j as u32, w);
+                    buf[m].write((j as u32, w));
                     m += 1;
                     sum += w;
                 }
@@ -440,7 +441,9 @@ impl Ctx<'_> {
         let target = rng.uniform() * sum;
         let mut acc = 0.0;
         let mut last = (usize::MAX, 0.0);
-        for &(j, w) in &buf[..m] {
+        for entry in &buf[..m] {
+            // SAFETY: entries 0..m were written in the loop above.
+            let (j, w) = unsafe { entry.assume_init() };
             if w > 0.0 {
                 acc += w;
                 last = (j as usize, w);
