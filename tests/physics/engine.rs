@@ -275,3 +275,26 @@ fn inelastic_collapse_is_reported_not_silent() {
     assert!(matches!(err, Error::Collapse { .. }) && err.to_string().contains("on_collapse"), "{err}");
     assert!(sim.time() < 200.0);
 }
+
+/// Resuming from a saved state (slots, velocities, ids and step number) continues exactly as
+/// the uninterrupted run, for every collision model: nothing in the collision models carries
+/// hidden state from one step to the next except through the particles.
+#[test]
+fn resume_is_bit_identical() {
+    for model in ["paper", "hard-disk", "maxwell"] {
+        let mut ov = vec![("particles.count", "3000"), ("collisions.model", model)];
+        if model == "hard-disk" {
+            ov.push(("collisions.reference_temperature", "1.0"));
+        }
+        let sc = scene(PAPER_1C, &ov).expect("scene");
+        let mut full = Simulation::new(sc.clone()).expect("sim");
+        full.run_steps(37, &mut |_, _| ControlFlow::Continue(())).expect("run");
+        let mut first = Simulation::new(sc.clone()).expect("sim");
+        first.run_steps(21, &mut |_, _| ControlFlow::Continue(())).expect("run");
+        let mut resumed =
+            Simulation::with_state(sc, first.particles().clone(), first.step_index()).expect("resume");
+        resumed.run_steps(16, &mut |_, _| ControlFlow::Continue(())).expect("run");
+        assert_eq!(resumed.particles(), full.particles(), "model {model}");
+        assert_eq!(resumed.time(), full.time());
+    }
+}

@@ -126,7 +126,9 @@ impl FixedRate {
         if p.len() < 2 || prob <= 0.0 {
             return CollisionStats::default();
         }
-        if step.is_multiple_of(REORDER_EVERY) || self.order.len() != p.len() {
+        // The schedule depends on the step number alone, so a resumed run reorders exactly
+        // when the uninterrupted one would.
+        if step.is_multiple_of(REORDER_EVERY) {
             self.grid.sort(p, &mut self.order, &mut self.scratch);
             for (k, o) in self.order.iter_mut().enumerate() {
                 *o = k as u32;
