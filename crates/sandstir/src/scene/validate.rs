@@ -142,9 +142,13 @@ impl Scene {
             non_negative("collisions.tc", tc)?;
         }
         if let Some(c) = cells
-            && (c == 0 || c > 65_536)
+            && (c == 0 || c > 8192)
         {
-            return Err(Error::param("collisions.cells", c, "must lie in [1, 65536]"));
+            return Err(Error::param(
+                "collisions.cells",
+                c,
+                "must lie in [1, 8192] (cells per side; 8192^2 cells already take 0.5 GB of index)",
+            ));
         }
         if self.drag.tau == 0.0 {
             return Err(Error::Inconsistent(
