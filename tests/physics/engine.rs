@@ -55,10 +55,26 @@ fn run_in_pool(threads: usize, sc: &Scene, steps: u64) -> Simulation {
 fn bit_identical_for_any_thread_count() {
     let cases = [
         (PAPER_1C, vec![("particles.count", "40000")]),
-        (PAPER_1C, vec![("particles.count", "40000"), ("collisions.model", "hard-disk"), ("collisions.restitution", "0.8")]),
+        (
+            PAPER_1C,
+            vec![
+                ("particles.count", "40000"),
+                ("collisions.model", "hard-disk"),
+                ("collisions.restitution", "0.8"),
+            ],
+        ),
         (PAPER_1C, vec![("particles.count", "40000"), ("collisions.model", "maxwell")]),
         (PAPER_1C, vec![("particles.count", "40000"), ("flow.kind", "cellular"), ("flow.alpha", "")]),
-        (PAPER_1C, vec![("particles.count", "40000"), ("drag.tau", "0"), ("collisions.model", "none"), ("collisions.tau_c", ""), ("collisions.restitution", "")]),
+        (
+            PAPER_1C,
+            vec![
+                ("particles.count", "40000"),
+                ("drag.tau", "0"),
+                ("collisions.model", "none"),
+                ("collisions.tau_c", ""),
+                ("collisions.restitution", ""),
+            ],
+        ),
     ];
     for (text, ov) in cases {
         let mut t = parse_toml(text).expect("toml");
@@ -72,7 +88,10 @@ fn bit_identical_for_any_thread_count() {
             }
         }
         if ov.iter().any(|(k, v)| *k == "collisions.model" && *v == "hard-disk") {
-            t["collisions"].as_table_mut().expect("table").insert("reference_temperature".into(), toml::Value::Float(1.0));
+            t["collisions"]
+                .as_table_mut()
+                .expect("table")
+                .insert("reference_temperature".into(), toml::Value::Float(1.0));
         }
         if ov.iter().any(|(k, _)| *k == "flow.kind") {
             t["flow"].as_table_mut().expect("table").remove("period");
@@ -100,7 +119,12 @@ fn collision_energy_bookkeeping_closes() {
     let n = 5000;
     let mut p = maxwellian(n, 1.0, 3);
     let flow = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
-    let params = FixedRateParams { tau_c: 0.01, radius: 0.02, restitution: Restitution { r: 0.6, tc: None }, normal: Normal::HardDisk };
+    let params = FixedRateParams {
+        tau_c: 0.01,
+        radius: 0.02,
+        restitution: Restitution { r: 0.6, tc: None },
+        normal: Normal::HardDisk,
+    };
     let mut fr = FixedRate::new(params, 1.0, n);
     let dt = 5e-4;
     let mut total = 0.0;
@@ -185,7 +209,10 @@ fn bad_scenes_give_errors_that_name_field_value_and_range() {
     )
     .and_then(Simulation::new)
     .expect_err("no reference temperature");
-    assert!(matches!(cold, Error::Inconsistent(_)) && cold.to_string().contains("reference_temperature"), "{cold}");
+    assert!(
+        matches!(cold, Error::Inconsistent(_)) && cold.to_string().contains("reference_temperature"),
+        "{cold}"
+    );
 }
 
 #[test]
@@ -208,8 +235,66 @@ fn auto_time_step_respects_every_limit_and_the_switch_grid() {
 fn scene_round_trips_through_toml_with_defaults_written_out() {
     let sc = scene(PAPER_1C, &[]).expect("scene");
     let text = sc.to_toml();
-    for key in ["amplitude = \"paper\"", "normal = \"hard-disk\"", "radius = \"auto\"", "scheme = \"etd2\"", "per_box = 5.0"] {
+    for key in [
+        "amplitude = \"paper\"",
+        "normal = \"hard-disk\"",
+        "radius = \"auto\"",
+        "scheme = \"etd2\"",
+        "per_box = 5.0",
+    ] {
         assert!(text.contains(key), "missing `{key}` in\n{text}");
     }
     assert_eq!(Scene::from_toml(&text).expect("reparse"), sc);
+}
+
+/// MODEL.md T8.1: homogeneous fixed-rate cooling at r = 0.1 with one neighbourhood covering the
+/// box, no flow and no drag, to t = 200 tau_c. T decays about as exp(-0.45 t/tau_c), to ~1e-39
+/// of T0, so relative speeds fall below 1e-12 of the velocity scale. The run must stay finite,
+/// never divide by sum |g| = 0, and say so with a diagnostic; with `on_collapse = "stop"` it
+/// must stop with the typed error instead.
+#[test]
+fn inelastic_collapse_is_reported_not_silent() {
+    let text = "[particles]\ncount = 500\ninit = \"maxwell\"\n[flow]\nkind = \"still\"\n[drag]\ntau = inf\n\
+                [collisions]\nmodel = \"paper\"\ntau_c = 1.0\nrestitution = 0.1\nradius = 1.0\n[run]\nt_end = 200.0\n";
+    let mut sim = Simulation::new(scene(text, &[]).expect("scene")).expect("sim");
+    // The peculiar temperature, not E: momentum is conserved, so E tends to |<v>|^2.
+    let t0 = sim.particles().temperature();
+    sim.run(&mut |_, _| ControlFlow::Continue(())).expect("continues by default");
+    let t = sim.particles().temperature();
+    assert!(t.is_finite() && t >= 0.0 && t < 1e-30 * t0, "T/T0 = {}", t / t0);
+    assert!(sim.particles().vx.iter().chain(&sim.particles().vy).all(|v| v.is_finite()));
+    let kinds: Vec<_> = sim.diagnostics().iter().map(|d| d.kind).collect();
+    assert!(kinds.contains(&sandstir::sim::DiagnosticKind::VelocityCollapse), "{kinds:?}");
+    // The collision rate stayed at 1/tau_c per particle until the collapse (participation
+    // convention, no lonely particles since R covers the box).
+    assert_eq!(sim.totals().lonely, 0);
+
+    let mut sim =
+        Simulation::new(scene(text, &[("collisions.on_collapse", "stop")]).expect("scene")).expect("sim");
+    let err = sim.run(&mut |_, _| ControlFlow::Continue(())).expect_err("stops");
+    assert!(matches!(err, Error::Collapse { .. }) && err.to_string().contains("on_collapse"), "{err}");
+    assert!(sim.time() < 200.0);
+}
+
+/// Resuming from a saved state (slots, velocities, ids and step number) continues exactly as
+/// the uninterrupted run, for every collision model: nothing in the collision models carries
+/// hidden state from one step to the next except through the particles.
+#[test]
+fn resume_is_bit_identical() {
+    for model in ["paper", "hard-disk", "maxwell"] {
+        let mut ov = vec![("particles.count", "3000"), ("collisions.model", model)];
+        if model == "hard-disk" {
+            ov.push(("collisions.reference_temperature", "1.0"));
+        }
+        let sc = scene(PAPER_1C, &ov).expect("scene");
+        let mut full = Simulation::new(sc.clone()).expect("sim");
+        full.run_steps(37, &mut |_, _| ControlFlow::Continue(())).expect("run");
+        let mut first = Simulation::new(sc.clone()).expect("sim");
+        first.run_steps(21, &mut |_, _| ControlFlow::Continue(())).expect("run");
+        let mut resumed =
+            Simulation::with_state(sc, first.particles().clone(), first.step_index()).expect("resume");
+        resumed.run_steps(16, &mut |_, _| ControlFlow::Continue(())).expect("run");
+        assert_eq!(resumed.particles(), full.particles(), "model {model}");
+        assert_eq!(resumed.time(), full.time());
+    }
 }

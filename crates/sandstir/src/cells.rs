@@ -50,8 +50,10 @@ impl CellGrid {
     /// Column and row of the cell holding (x, y), for x, y in [0, L).
     #[inline(always)]
     pub fn coords(&self, x: f64, y: f64) -> (usize, usize) {
-        let cx = ((x * self.cells_per_length) as usize).min(self.n - 1);
-        let cy = ((y * self.cells_per_length) as usize).min(self.n - 1);
+        // Through i64: f64 -> i64 is one instruction on x86-64, f64 -> usize is several.
+        let top = self.n as i64 - 1;
+        let cx = ((x * self.cells_per_length) as i64).clamp(0, top) as usize;
+        let cy = ((y * self.cells_per_length) as i64).clamp(0, top) as usize;
         (cx, cy)
     }
     /// Index of the cell holding (x, y).
@@ -75,13 +77,42 @@ impl CellGrid {
         4 * (self.start.capacity() + self.counts.capacity())
     }
 
-    /// Sorts the particles by cell (stable), permuting every per-particle column.
-    /// `perm` and `scratch` are work buffers, resized as needed; on return `perm[k]` is the
-    /// old slot of the particle now in slot k.
+    /// Builds the cell index without moving particles: afterwards `order[start(c)..start(c+1)]`
+    /// lists the slots of the particles in cell c, in slot order (a stable counting sort).
+    /// `keys` is a work buffer.
+    pub fn index(&mut self, p: &Particles, order: &mut Vec<u32>, keys: &mut Vec<u32>) {
+        keys.resize(p.len(), 0);
+        self.build(p, order, keys);
+    }
+
+    /// Sorts the particles by cell (stable), permuting every per-particle column, so that
+    /// cell c holds slots `start(c)..start(c+1)`. `perm` and `scratch` are work buffers; on
+    /// return `perm[k]` is the old slot of the particle now in slot k.
     pub fn sort(&mut self, p: &mut Particles, perm: &mut Vec<u32>, scratch: &mut Vec<f64>) {
         let np = p.len();
+        scratch.resize(np, 0.0);
+        {
+            // The scratch column is idle until the gather: its first half, viewed as u32,
+            // holds the cell keys, so the sort needs no key buffer of its own.
+            // SAFETY: an f64 buffer of np elements spans 2 np properly aligned u32 values, and
+            // nothing else touches `scratch` while `keys` lives.
+            let keys = unsafe { std::slice::from_raw_parts_mut(scratch.as_mut_ptr().cast::<u32>(), np) };
+            self.build(p, perm, keys);
+        }
+        let perm: &[u32] = perm;
+        gather(&mut p.x, perm, scratch);
+        gather(&mut p.y, perm, scratch);
+        gather(&mut p.vx, perm, scratch);
+        gather(&mut p.vy, perm, scratch);
+        gather(&mut p.last_collision, perm, scratch);
+        gather_u32(&mut p.id, perm, scratch);
+    }
+
+    /// Stable counting sort of slots by cell into `order`, filling `start`.
+    fn build(&mut self, p: &Particles, order: &mut Vec<u32>, keys: &mut [u32]) {
+        let np = p.len();
         let cells = self.cells();
-        perm.resize(np, 0);
+        order.resize(np, 0);
         #[cfg(feature = "parallel")]
         let chunks = if np >= PAR_MIN { rayon::current_num_threads().max(1) } else { 1 };
         #[cfg(not(feature = "parallel"))]
@@ -91,14 +122,18 @@ impl CellGrid {
         counts.clear();
         counts.resize(chunks * cells, 0);
 
-        // 1. Per-chunk histograms.
+        // 1. Per-chunk histograms; each particle's cell is kept in `keys` for step 3.
         {
             let grid = &*self;
+            let keys = SharedMut(keys.as_mut_ptr());
             let count_chunk = |q: usize, hist: &mut [u32]| {
                 let lo = (q * chunk_len).min(np);
                 let hi = ((q + 1) * chunk_len).min(np);
                 for i in lo..hi {
-                    hist[grid.cell_of(p.x[i], p.y[i])] += 1;
+                    let c = grid.cell_of(p.x[i], p.y[i]);
+                    hist[c] += 1;
+                    // SAFETY: i < np, and chunks cover disjoint particle ranges.
+                    unsafe { *keys.get().add(i) = c as u32 };
                 }
             };
             run_chunks(&mut counts, cells, count_chunk);
@@ -115,33 +150,25 @@ impl CellGrid {
             }
         }
         self.start[cells] = running;
-        // 3. Scatter old slot numbers to their new slots. Chunks write disjoint slots: each
-        //    (cell, chunk) pair owns the slot range its cursor walks through.
+        // 3. Scatter slot numbers to their places. Chunks write disjoint places: each
+        //    (cell, chunk) pair owns the range its cursor walks through.
         {
-            let grid = &*self;
-            let dst = SharedMut(perm.as_mut_ptr());
+            let keys: &[u32] = keys;
+            let dst = SharedMut(order.as_mut_ptr());
             let scatter_chunk = |q: usize, cursor: &mut [u32]| {
                 let lo = (q * chunk_len).min(np);
                 let hi = ((q + 1) * chunk_len).min(np);
                 for i in lo..hi {
-                    let c = grid.cell_of(p.x[i], p.y[i]);
+                    let c = keys[i] as usize;
                     let k = cursor[c] as usize;
                     cursor[c] += 1;
-                    // SAFETY: k < np and no other chunk writes slot k (see above).
+                    // SAFETY: k < np and no other chunk writes place k (see above).
                     unsafe { *dst.get().add(k) = i as u32 };
                 }
             };
             run_chunks(&mut counts, cells, scatter_chunk);
         }
         self.counts = counts;
-        // 4. Gather every column through the permutation.
-        let perm: &[u32] = perm;
-        gather(&mut p.x, perm, scratch);
-        gather(&mut p.y, perm, scratch);
-        gather(&mut p.vx, perm, scratch);
-        gather(&mut p.vy, perm, scratch);
-        gather(&mut p.last_collision, perm, scratch);
-        gather_u32(&mut p.id, perm);
     }
 }
 
@@ -167,8 +194,10 @@ fn gather(col: &mut Vec<f64>, perm: &[u32], scratch: &mut Vec<f64>) {
     {
         let src: &[f64] = col;
         let fill = |out: &mut [f64], base: usize| {
-            for (k, o) in out.iter_mut().enumerate() {
-                *o = src[perm[base + k] as usize];
+            for (o, &from) in out.iter_mut().zip(&perm[base..]) {
+                debug_assert!((from as usize) < src.len());
+                // SAFETY: `perm` is a permutation of 0..len built by the scatter pass.
+                *o = unsafe { *src.get_unchecked(from as usize) };
             }
         };
         #[cfg(feature = "parallel")]
@@ -185,12 +214,18 @@ fn gather(col: &mut Vec<f64>, perm: &[u32], scratch: &mut Vec<f64>) {
     std::mem::swap(col, scratch);
 }
 
-fn gather_u32(col: &mut Vec<u32>, perm: &[u32]) {
+/// col <- col[perm] for a u32 column, through the f64 scratch column (no allocation).
+fn gather_u32(col: &mut [u32], perm: &[u32], scratch: &mut Vec<f64>) {
     if col.is_empty() {
         return;
     }
-    let new: Vec<u32> = perm.iter().map(|&k| col[k as usize]).collect();
-    *col = new;
+    scratch.resize(col.len(), 0.0);
+    for (o, &from) in scratch.iter_mut().zip(perm) {
+        *o = f64::from_bits(col[from as usize] as u64);
+    }
+    for (c, s) in col.iter_mut().zip(scratch.iter()) {
+        *c = s.to_bits() as u32;
+    }
 }
 
 /// A raw pointer that may be shared between rayon tasks which write provably disjoint
@@ -213,6 +248,38 @@ impl<T> SharedMut<T> {
 mod tests {
     use super::*;
     use crate::rng::{Purpose, stream};
+    use proptest::prelude::*;
+
+    proptest! {
+        // The cell of a point contains it: cx * side <= x < (cx + 1) * side, up to the
+        // rounding of x * n / L at the upper edge (one ulp of the cell index).
+        #[test]
+        fn cell_lookup_contains_the_point(n in 1usize..500, l in 0.1f64..10.0, fx in 0.0f64..1.0, fy in 0.0f64..1.0) {
+            let g = CellGrid::new(n, l);
+            let (x, y) = (fx * l, fy * l);
+            prop_assume!(x < l && y < l);
+            let (cx, cy) = g.coords(x, y);
+            prop_assert!(cx < n && cy < n);
+            let side = g.side();
+            let slack = 1e-12 * l;
+            prop_assert!(cx as f64 * side <= x + slack && x < (cx + 1) as f64 * side + slack);
+            prop_assert!(cy as f64 * side <= y + slack && y < (cy + 1) as f64 * side + slack);
+            prop_assert_eq!(g.cell_of(x, y), cy * n + cx);
+        }
+    }
+
+    #[test]
+    fn index_and_sort_agree() {
+        let mut p = random_particles(20_000, 5);
+        let mut g = CellGrid::new(30, 2.0);
+        let (mut order, mut keys) = (Vec::new(), Vec::new());
+        g.index(&p, &mut order, &mut keys);
+        let by_index: Vec<u32> = order.iter().map(|&k| p.id[k as usize]).collect();
+        let (mut perm, mut scratch) = (Vec::new(), Vec::new());
+        g.sort(&mut p, &mut perm, &mut scratch);
+        assert_eq!(by_index, p.id, "the index lists the slots in the order the sort puts them");
+        assert_eq!(order, perm);
+    }
 
     fn random_particles(n: usize, seed: u64) -> Particles {
         let mut r = stream(seed, Purpose::Analysis, 0, 0);
