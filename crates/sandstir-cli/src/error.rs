@@ -83,8 +83,7 @@ pub fn one_line(msg: &str) -> String {
         let digits = t.trim_start_matches(|c: char| c.is_ascii_digit());
         t.starts_with('|') || (digits.len() < t.len() && digits.trim_start().starts_with('|'))
     };
-    let parts: Vec<&str> =
-        msg.lines().map(str::trim).filter(|l| !l.is_empty() && !is_snippet(l)).collect();
+    let parts: Vec<&str> = msg.lines().map(str::trim).filter(|l| !l.is_empty() && !is_snippet(l)).collect();
     let mut out = String::new();
     for p in parts {
         if !out.is_empty() {

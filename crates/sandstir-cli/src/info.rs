@@ -16,13 +16,23 @@ pub fn info(path: &Path) -> CliResult<String> {
     let _ = writeln!(o, "file        {} ({}), written by sandstir {version}", path.display(), bytes(size));
     let name = rf.str_attr("scene_name").unwrap_or_default();
     let desc = rf.str_attr("description").unwrap_or_default();
-    let _ = writeln!(o, "scene       {}{}", if name.is_empty() { "(unnamed)" } else { &name }, if desc.is_empty() { String::new() } else { format!(": {desc}") });
+    let _ = writeln!(
+        o,
+        "scene       {}{}",
+        if name.is_empty() { "(unnamed)" } else { &name },
+        if desc.is_empty() { String::new() } else { format!(": {desc}") }
+    );
     let overrides = rf.str_attr("overrides").unwrap_or_default();
     if !overrides.is_empty() {
         let _ = writeln!(o, "overrides   {}", overrides.lines().collect::<Vec<_>>().join(", "));
     }
     let n = rf.u64_attr_opt("particles").unwrap_or(0);
-    let _ = writeln!(o, "model       N = {n}; flow {}; collisions {}", rf.str_attr("flow")?, rf.str_attr("collisions")?);
+    let _ = writeln!(
+        o,
+        "model       N = {n}; flow {}; collisions {}",
+        rf.str_attr("flow")?,
+        rf.str_attr("collisions")?
+    );
     let t_end = rf.f64_attr("t_end")?;
     let t = rf.f64_attr("t_reached").unwrap_or(f64::NAN);
     let complete = rf.u64_attr_opt("complete").unwrap_or(0) != 0
@@ -48,8 +58,10 @@ pub fn info(path: &Path) -> CliResult<String> {
     let snaps = rf.snapshots()?;
     match (snaps.first(), snaps.last()) {
         (Some(a), Some(b)) => {
-            let what = if snaps.iter().any(|s| s.velocities) { "positions and velocities" } else { "positions" };
-            let _ = writeln!(o, "snapshots   {} from t = {} to t = {} ({what})", snaps.len(), num(a.t), num(b.t));
+            let what =
+                if snaps.iter().any(|s| s.velocities) { "positions and velocities" } else { "positions" };
+            let _ =
+                writeln!(o, "snapshots   {} from t = {} to t = {} ({what})", snaps.len(), num(a.t), num(b.t));
         }
         _ => {
             let _ = writeln!(o, "snapshots   none");

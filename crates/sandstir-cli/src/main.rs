@@ -47,7 +47,10 @@ fn main() {
             .or_else(|| info.payload().downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "unknown panic".into());
         let place = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
-        eprintln!("error: internal error{place}: {}; this is a bug in sandstir, please report it", msg.replace('\n', " "));
+        eprintln!(
+            "error: internal error{place}: {}; this is a bug in sandstir, please report it",
+            msg.replace('\n', " ")
+        );
     }));
     let cli = Cli::parse();
     let code = match std::panic::catch_unwind(|| dispatch(cli)) {

@@ -29,8 +29,10 @@ fn pe<E: std::fmt::Display>(e: E) -> crate::error::Fail {
 pub fn plot(args: &PlotArgs) -> CliResult<String> {
     let rf = RunFile::open(&args.file)?;
     let dir = args.out.clone().unwrap_or_else(|| default_dir(&args.file));
-    std::fs::create_dir_all(&dir).map_err(|e| input(format!("cannot create folder `{}`: {e}", dir.display())))?;
-    plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).map_err(|_| runtime("the embedded font is unreadable"))?;
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| input(format!("cannot create folder `{}`: {e}", dir.display())))?;
+    plotters::style::register_font(FAMILY, FontStyle::Normal, FONT)
+        .map_err(|_| runtime("the embedded font is unreadable"))?;
     let title = title(&rf);
     let mut written = Vec::new();
     let snaps: Vec<SnapMeta> = rf.snapshots()?.into_iter().filter(|s| s.positions).collect();
@@ -94,7 +96,13 @@ fn positions(rf: &RunFile, chosen: &[SnapMeta], title: &str, path: &Path) -> Cli
     let panels = body.split_evenly((1, chosen.len()));
     for (snap, panel) in chosen.iter().zip(panels.iter()) {
         let (xy, n) = rf.pairs(&format!("snapshots/{}/positions", snap.name))?;
-        let radius = if n > 20_000 { 0 } else if n > 2_000 { 1 } else { 2 };
+        let radius = if n > 20_000 {
+            0
+        } else if n > 2_000 {
+            1
+        } else {
+            2
+        };
         let mut chart = ChartBuilder::on(panel)
             .caption(format!("t = {}", num(snap.t)), (FAMILY, 18))
             .margin(8)
@@ -109,7 +117,10 @@ fn positions(rf: &RunFile, chosen: &[SnapMeta], title: &str, path: &Path) -> Cli
             .x_labels(5)
             .y_labels(5)
             .x_label_formatter(&|v| num(*v))
-            .y_label_formatter(&|v| num(*v)).label_style((FAMILY, 13)).draw().map_err(pe)?;
+            .y_label_formatter(&|v| num(*v))
+            .label_style((FAMILY, 13))
+            .draw()
+            .map_err(pe)?;
         chart
             .draw_series(xy.chunks_exact(2).map(|c| Circle::new((c[0], c[1]), radius, BLACK.filled())))
             .map_err(pe)?;
@@ -176,7 +187,10 @@ fn pm(rf: &RunFile, snaps: &[SnapMeta], title: &str, dir: &Path) -> CliResult<Op
     chart
         .draw_series(LineSeries::new(line(&fin.poisson), GREY.stroke_width(2)))
         .map_err(pe)?
-        .label(format!("Poisson, mean {}", num(fin.poisson.iter().enumerate().map(|(m, p)| m as f64 * p).sum())))
+        .label(format!(
+            "Poisson, mean {}",
+            num(fin.poisson.iter().enumerate().map(|(m, p)| m as f64 * p).sum())
+        ))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREY.stroke_width(2)));
     chart
         .draw_series(LineSeries::new(line(&fin.binomial), GREY.mix(0.5).stroke_width(1)))
@@ -216,7 +230,10 @@ fn pm(rf: &RunFile, snaps: &[SnapMeta], title: &str, dir: &Path) -> CliResult<Op
 fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
     let s = rf.series()?;
     if s.len() < 2 {
-        return Err(input(format!("`{}` holds fewer than two records: nothing to draw", rf.path().display())));
+        return Err(input(format!(
+            "`{}` holds fewer than two records: nothing to draw",
+            rf.path().display()
+        )));
     }
     let t0 = s.t[0];
     let t1 = s.t[s.len() - 1].max(t0 + f64::MIN_POSITIVE);
@@ -237,7 +254,16 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
             .y_label_area_size(70)
             .build_cartesian_2d(t0..t1, (emin * 0.8..emax * 1.25).log_scale())
             .map_err(pe)?;
-        chart.configure_mesh().light_line_style(WHITE).x_label_formatter(&|v| num(*v)).x_desc("t").y_desc("E (log scale)").label_style((FAMILY, 14)).axis_desc_style((FAMILY, 16)).draw().map_err(pe)?;
+        chart
+            .configure_mesh()
+            .light_line_style(WHITE)
+            .x_label_formatter(&|v| num(*v))
+            .x_desc("t")
+            .y_desc("E (log scale)")
+            .label_style((FAMILY, 14))
+            .axis_desc_style((FAMILY, 16))
+            .draw()
+            .map_err(pe)?;
         chart.draw_series(LineSeries::new(e_points, BLUE.stroke_width(2))).map_err(pe)?;
     } else {
         let hi = if emax > 0.0 { emax * 1.1 } else { 1.0 };
@@ -249,7 +275,17 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
             .y_label_area_size(70)
             .build_cartesian_2d(t0..t1, lo..hi)
             .map_err(pe)?;
-        chart.configure_mesh().light_line_style(WHITE).x_label_formatter(&|v| num(*v)).y_label_formatter(&|v| num(*v)).x_desc("t").y_desc("E").label_style((FAMILY, 14)).axis_desc_style((FAMILY, 16)).draw().map_err(pe)?;
+        chart
+            .configure_mesh()
+            .light_line_style(WHITE)
+            .x_label_formatter(&|v| num(*v))
+            .y_label_formatter(&|v| num(*v))
+            .x_desc("t")
+            .y_desc("E")
+            .label_style((FAMILY, 14))
+            .axis_desc_style((FAMILY, 16))
+            .draw()
+            .map_err(pe)?;
         chart.draw_series(LineSeries::new(e_points, BLUE.stroke_width(2))).map_err(pe)?;
     }
     let dmax = s.dispersion.iter().copied().filter(|d| d.is_finite()).fold(1.5f64, f64::max) * 1.1;
@@ -260,7 +296,17 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
         .y_label_area_size(70)
         .build_cartesian_2d(t0..t1, 0.0..dmax)
         .map_err(pe)?;
-    chart.configure_mesh().light_line_style(WHITE).x_label_formatter(&|v| num(*v)).y_label_formatter(&|v| num(*v)).x_desc("t").y_desc("D").label_style((FAMILY, 14)).axis_desc_style((FAMILY, 16)).draw().map_err(pe)?;
+    chart
+        .configure_mesh()
+        .light_line_style(WHITE)
+        .x_label_formatter(&|v| num(*v))
+        .y_label_formatter(&|v| num(*v))
+        .x_desc("t")
+        .y_desc("D")
+        .label_style((FAMILY, 14))
+        .axis_desc_style((FAMILY, 16))
+        .draw()
+        .map_err(pe)?;
     chart.draw_series(LineSeries::new(vec![(t0, 1.0), (t1, 1.0)], GREY.stroke_width(1))).map_err(pe)?;
     chart
         .draw_series(LineSeries::new(

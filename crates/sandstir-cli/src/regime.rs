@@ -55,7 +55,9 @@ pub fn describe(scene: &Scene, plan: &Plan) -> String {
                  strains more than it rotates (like figure 3a)"
             )
         } else {
-            format!("{inertia}, no collisions: between homogeneous mixing (figure 1a) and preferential concentration (figure 3a)")
+            format!(
+                "{inertia}, no collisions: between homogeneous mixing (figure 1a) and preferential concentration (figure 3a)"
+            )
         };
     };
     if tau_c > tau_f {
@@ -65,7 +67,9 @@ pub fn describe(scene: &Scene, plan: &Plan) -> String {
              homogeneous (like figures 1d and 3d)"
         );
     }
-    let fast = format!("collisions are faster than the flow's stretching (tau_c = {tau_c:.3} < 1/lambda = {tau_f:.3})");
+    let fast = format!(
+        "collisions are faster than the flow's stretching (tau_c = {tau_c:.3} < 1/lambda = {tau_f:.3})"
+    );
     if st <= HEAVY {
         format!(
             "{inertia}; {fast}, so inelastic collisions cool neighbours faster than the flow pulls \

@@ -63,7 +63,9 @@ pub fn scenes() -> CliResult<String> {
         let s = scene::bundled(name)?;
         let _ = writeln!(out, "{name:width$}  {}", s.description);
     }
-    out.push_str("\nRun one with `sandstir run NAME`; print one with its time scales with `sandstir check NAME`.\n");
+    out.push_str(
+        "\nRun one with `sandstir run NAME`; print one with its time scales with `sandstir check NAME`.\n",
+    );
     Ok(out)
 }
 
@@ -87,7 +89,9 @@ pub fn flow_line(scene: &Scene, plan: &Plan) -> String {
             num(*omega)
         ),
         FlowSpec::Still {} => "still (fluid at rest)".into(),
-        FlowSpec::Uniform { velocity } => format!("uniform, u = ({}, {})", num(velocity[0]), num(velocity[1])),
+        FlowSpec::Uniform { velocity } => {
+            format!("uniform, u = ({}, {})", num(velocity[0]), num(velocity[1]))
+        }
     }
 }
 
@@ -127,7 +131,8 @@ pub fn output_bytes(scene: &Scene, plan: &Plan) -> f64 {
     let snaps = (plan.steps / plan.snapshot_every + 1) as f64;
     let per = 8.0
         * n
-        * (2.0 * f64::from(u8::from(scene.output.positions)) + 2.0 * f64::from(u8::from(scene.output.velocities)));
+        * (2.0 * f64::from(u8::from(scene.output.positions))
+            + 2.0 * f64::from(u8::from(scene.output.velocities)));
     let records = (plan.steps / plan.record_every + 2) as f64;
     snaps * per + records * 6.0 * 8.0 + n * 36.0
 }
@@ -164,15 +169,22 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
         }
     );
     let _ = writeln!(o, "flow         {}", flow_line(scene, plan));
-    let scheme = toml::Value::try_from(scene.drag.scheme).map(|v| v.as_str().unwrap_or("?").to_owned()).unwrap_or_default();
+    let scheme = toml::Value::try_from(scene.drag.scheme)
+        .map(|v| v.as_str().unwrap_or("?").to_owned())
+        .unwrap_or_default();
     let _ = writeln!(o, "drag         tau = {}, free-flight scheme \"{scheme}\"", num(scene.drag.tau));
     let _ = writeln!(o, "collisions   {}", collisions_line(scene, plan));
     let _ = writeln!(o, "seed         {}", scene.run.seed);
     o.push_str("\ntime scales\n");
     let _ = writeln!(o, "  tau        {:<12} Stokes (drag) time", num(ts.tau));
-    let _ = writeln!(o, "  tau_c      {:<12} mean time between two collisions of one particle", opt(ts.tau_c));
+    let _ =
+        writeln!(o, "  tau_c      {:<12} mean time between two collisions of one particle", opt(ts.tau_c));
     let _ = writeln!(o, "  T          {:<12} flow period", opt(ts.period));
-    let _ = writeln!(o, "  1/lambda   {:<12} Lyapunov time of the flow (fit lambda T = 1.96 ln(3.35 alpha'))", opt(ts.tau_f()));
+    let _ = writeln!(
+        o,
+        "  1/lambda   {:<12} Lyapunov time of the flow (fit lambda T = 1.96 ln(3.35 alpha'))",
+        opt(ts.tau_f())
+    );
     let _ = writeln!(o, "  St         {:<12} Stokes number tau lambda", opt(ts.stokes()));
     let _ = writeln!(o, "  tau/tau_c  {:<12} collisions per drag time", opt(ts.tau_over_tau_c()));
     o.push_str("\ntime step\n");
@@ -222,6 +234,9 @@ mod tests {
         assert_eq!(num(5e-4), "0.0005");
         assert_eq!(wrap("ab ", "one two"), "ab one two\n");
         let long = wrap("x  ", &"word ".repeat(40));
-        assert!(long.lines().all(|l| l.len() <= 100 && (l.starts_with("x  ") || l.starts_with("   "))), "{long}");
+        assert!(
+            long.lines().all(|l| l.len() <= 100 && (l.starts_with("x  ") || l.starts_with("   "))),
+            "{long}"
+        );
     }
 }

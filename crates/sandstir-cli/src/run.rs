@@ -3,7 +3,7 @@
 use crate::cli::RunArgs;
 use crate::error::{CliResult, EXIT_INTERRUPTED, Fail, input, runtime};
 use crate::output::read::RunFile;
-use crate::output::write::{Meta, Writer, add_totals};
+use crate::output::write::{Meta, Writer};
 use crate::report::num;
 use crate::scene_arg;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -116,8 +116,9 @@ fn resume(args: &RunArgs, from: &Path) -> CliResult<Start> {
     }
     let scene = Scene::from_table(table).map_err(|e| Fail::from(e).context(from.display()))?;
     let t_end = scene.run.t_end;
-    let sim = Simulation::with_state(scene, fin.particles, fin.step)
+    let mut sim = Simulation::with_state(scene, fin.particles, fin.step)
         .map_err(|e| Fail::from(e).context(format!("resuming {}", from.display())))?;
+    sim.set_totals(fin.totals);
     if sim.step_index() >= sim.plan().steps {
         return Err(input(format!(
             "the run in `{}` already reached t_end = {}; extend it with --set run.t_end=T",
@@ -140,17 +141,17 @@ fn resume(args: &RunArgs, from: &Path) -> CliResult<Start> {
     prefix.truncate(keep);
     let keep_snaps: Vec<_> = rf.snapshots()?.into_iter().filter(|s| s.step <= fin.step).collect();
     let scene_name = rf.str_attr("scene_name").unwrap_or_default();
-    let mut overrides: Vec<String> = rf.str_attr("overrides").unwrap_or_default().lines().map(str::to_owned).collect();
+    let mut overrides: Vec<String> =
+        rf.str_attr("overrides").unwrap_or_default().lines().map(str::to_owned).collect();
     overrides.extend(args.set.iter().cloned());
     drop(rf);
     let writer = match &args.out {
         Some(out) if !same_file(out, from) => {
             let mut w = Writer::create(out, args.force)?;
             w.prefix = prefix;
-            w.offset = fin.totals;
             w
         }
-        _ => Writer::reopen(from, &keep_snaps, prefix, fin.totals)?,
+        _ => Writer::reopen(from, &keep_snaps, prefix)?,
     };
     Ok(Start { sim, writer, scene_name, overrides })
 }
@@ -171,7 +172,8 @@ pub fn run(args: RunArgs) -> CliResult<i32> {
         (None, None) => return Err(input("give a SCENE or --resume FILE.h5")),
     };
     let command: Vec<String> = std::env::args().collect();
-    writer.header(&sim, &Meta { scene_name: &scene_name, command: command.join(" "), overrides: &overrides })?;
+    writer
+        .header(&sim, &Meta { scene_name: &scene_name, command: command.join(" "), overrides: &overrides })?;
     if sim.step_index() == 0 {
         writer.snapshot(&sim)?;
     }
@@ -218,10 +220,9 @@ pub fn run(args: RunArgs) -> CliResult<i32> {
     writer.checkpoint(&sim, complete)?;
     let path = writer.path().to_owned();
     let snaps = writer.snapshots();
-    let offset = writer.offset;
     writer.close()?;
     if !args.quiet {
-        let totals = add_totals(&offset, sim.totals());
+        let totals = sim.totals();
         let s = sim.series();
         eprintln!(
             "{} {}: t = {}, {} snapshots, E = {}, D = {}, {} collisions",

@@ -54,7 +54,8 @@ pub fn build(text: &str, sets: &[String], seed: Option<u64>) -> CliResult<Scene>
         scene::apply_override(&mut table, k, v).map_err(|e| Fail::from(e).context(format!("--set {kv}")))?;
     }
     if let Some(s) = seed {
-        let s = i64::try_from(s).map_err(|_| input(format!("--seed {s} is too large: the largest seed is {}", i64::MAX)))?;
+        let s = i64::try_from(s)
+            .map_err(|_| input(format!("--seed {s} is too large: the largest seed is {}", i64::MAX)))?;
         scene::apply_override(&mut table, "run.seed", &s.to_string())?;
     }
     match Scene::from_table(table.clone()) {

@@ -81,7 +81,9 @@ fn check_reports_time_scales_and_regime() {
     let out = sandstir(&d, &["check", "paper/fig1b"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let s = text(&out.stdout);
-    for needle in ["tau_c", "1/lambda", "St ", "tau/tau_c", "dt ", "steps", "memory", "regime", "figures 1b and 1c"] {
+    for needle in
+        ["tau_c", "1/lambda", "St ", "tau/tau_c", "dt ", "steps", "memory", "regime", "figures 1b and 1c"]
+    {
         assert!(s.contains(needle), "`{needle}` missing from\n{s}");
     }
     // The engine's memory depends on its internals; everything else is the scene's.
@@ -98,8 +100,11 @@ fn bad_input_gives_one_line_errors() {
     let d = tmp("errors");
     std::fs::write(d.join("malformed.toml"), "[particles]\ncount = \n").expect("write");
     std::fs::write(d.join("wrong_type.toml"), "[particles]\ncount = \"many\"\n").expect("write");
-    std::fs::write(d.join("unknown.toml"), "[collisions]\nmodel = \"paper\"\ntau_c = 0.1\nrestitutoin = 0.9\n")
-        .expect("write");
+    std::fs::write(
+        d.join("unknown.toml"),
+        "[collisions]\nmodel = \"paper\"\ntau_c = 0.1\nrestitutoin = 0.9\n",
+    )
+    .expect("write");
     std::fs::write(d.join("notes.txt"), "not hdf5").expect("write");
     let cases: Vec<(&str, Vec<&str>)> = vec![
         ("err_missing_file", vec!["check", "nope.toml"]),
@@ -203,7 +208,7 @@ fn resume_is_bit_identical() {
     // keeps from its first part, so the series can be compared too.
     for (scene, extra) in [
         ("paper/fig1b", vec![]),
-        ("paper/fig3c", vec!["--set", "collisions.model=hard-disk", "--set", "collisions.on_collapse=stop"]),
+        ("paper/fig3c", vec!["--set", "collisions.model=hard-disk"]),
         ("paper/fig1c", vec!["--set", "collisions.tc=0.005"]),
     ] {
         let cadence = ["--set", "output.every=0.01", "--set", "output.snapshot_every=0.1"];
@@ -237,18 +242,22 @@ fn ctrl_c_leaves_a_valid_file() {
         .spawn()
         .expect("spawn");
     let start = Instant::now();
-    // Wait until the run is under way (the file exists and a few snapshots were flushed).
+    // Wait until the run is under way: `info` reads the file while it is being written.
     while start.elapsed() < Duration::from_secs(60) {
-        let snaps = hdf5::File::open(d.join("long.h5"))
-            .and_then(|f| f.group("snapshots"))
-            .and_then(|g| g.member_names())
-            .map(|m| m.len())
+        let info = sandstir(&d, &["info", "long.h5"]);
+        let s = text(&info.stdout);
+        let snaps = s
+            .lines()
+            .find_map(|l| l.strip_prefix("snapshots   "))
+            .and_then(|l| l.split_whitespace().next())
+            .and_then(|n| n.parse::<usize>().ok())
             .unwrap_or(0);
         if snaps >= 3 {
             break;
         }
         std::thread::sleep(Duration::from_millis(100));
     }
+    assert!(start.elapsed() < Duration::from_secs(60), "the run never showed 3 snapshots");
     let pid = child.id().to_string();
     let killed = Command::new("kill").args(["-INT", &pid]).status().expect("kill");
     assert!(killed.success());

@@ -22,7 +22,8 @@ fn section_of<'a>(doc: &'a str, section: &str) -> &'a str {
 
 #[test]
 fn every_scene_field_is_documented_in_its_section() {
-    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/scenes.md")).expect("docs/scenes.md");
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/scenes.md"))
+        .expect("docs/scenes.md");
     let mut checked = 0;
     for text in VARIANTS {
         let scene = Scene::from_toml(text).expect("valid variant");

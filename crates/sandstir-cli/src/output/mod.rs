@@ -8,8 +8,8 @@ pub mod read;
 pub mod write;
 pub mod xdmf;
 
-use hdf5::types::VarLenUnicode;
 use hdf5::Location;
+use hdf5::types::VarLenUnicode;
 
 /// Version of the file layout, stored as the root attribute `sandstir_format`.
 pub const FORMAT: u32 = 1;

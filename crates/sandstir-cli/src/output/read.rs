@@ -26,7 +26,12 @@ pub struct SnapMeta {
 
 impl SnapMeta {
     pub(super) fn to_xdmf(&self) -> xdmf::Snap {
-        xdmf::Snap { name: self.name.clone(), t: self.t, positions: self.positions, velocities: self.velocities }
+        xdmf::Snap {
+            name: self.name.clone(),
+            t: self.t,
+            positions: self.positions,
+            velocities: self.velocities,
+        }
     }
 }
 
@@ -82,7 +87,11 @@ impl RunFile {
         if path.is_dir() {
             return Err(input(format!("`{}` is a directory, not an HDF5 file", path.display())));
         }
-        let file = File::open(path)
+        // Without file locking, so that a file still being written by a run (which holds the
+        // lock) can be looked at; the writer flushes after every snapshot.
+        let file = File::with_options()
+            .with_fapl(|p| p.file_locking(false))
+            .open(path)
             .map_err(|_| input(format!("`{}` is not a readable HDF5 file", path.display())))?;
         let rf = RunFile { file, path: path.to_owned() };
         match rf.u64_attr_opt("sandstir_format") {
@@ -91,7 +100,9 @@ impl RunFile {
                 "`{}` has file layout {v}, but this sandstir reads layout {FORMAT}",
                 path.display()
             ))),
-            None => Err(input(format!("`{}` is an HDF5 file but not a sandstir output file", path.display()))),
+            None => {
+                Err(input(format!("`{}` is an HDF5 file but not a sandstir output file", path.display())))
+            }
         }
     }
 
@@ -106,7 +117,10 @@ impl RunFile {
     }
 
     fn missing(&self, what: &str) -> Fail {
-        input(format!("`{}` has no {what} (the file is damaged or was not written by sandstir)", self.path.display()))
+        input(format!(
+            "`{}` has no {what} (the file is damaged or was not written by sandstir)",
+            self.path.display()
+        ))
     }
 
     /// A string attribute of the root.
@@ -127,7 +141,9 @@ impl RunFile {
     pub fn series(&self) -> CliResult<SeriesData> {
         let g = self.file.group("series").map_err(|_| self.missing("/series"))?;
         let f = |name: &str| -> CliResult<Vec<f64>> {
-            g.dataset(name).and_then(|d| d.read_raw::<f64>()).map_err(|_| self.missing(&format!("/series/{name}")))
+            g.dataset(name)
+                .and_then(|d| d.read_raw::<f64>())
+                .map_err(|_| self.missing(&format!("/series/{name}")))
         };
         let collisions = g
             .dataset("collisions")
@@ -157,7 +173,8 @@ impl RunFile {
         let mut out = Vec::new();
         for name in g.member_names()? {
             let s = g.group(&name)?;
-            let (Some(t), Some(step)) = (num_attr(&s, "t"), s.attr("step").and_then(|a| a.read_scalar::<u64>()).ok())
+            let (Some(t), Some(step)) =
+                (num_attr(&s, "t"), s.attr("step").and_then(|a| a.read_scalar::<u64>()).ok())
             else {
                 continue;
             };
@@ -197,14 +214,17 @@ impl RunFile {
             (Vec::new(), Vec::new())
         };
         let (x, y) = unzip(&pos);
-        let id = g.dataset("ids").and_then(|d| d.read_raw::<u32>()).map_err(|_| self.missing("/final/ids"))?;
+        let id =
+            g.dataset("ids").and_then(|d| d.read_raw::<u32>()).map_err(|_| self.missing("/final/ids"))?;
         let last_collision = if g.link_exists("last_collision") {
             g.dataset("last_collision")?.read_raw::<f64>()?
         } else {
             Vec::new()
         };
         let u = |name: &str| -> CliResult<u64> {
-            g.attr(name).and_then(|a| a.read_scalar::<u64>()).map_err(|_| self.missing(&format!("/final attribute `{name}`")))
+            g.attr(name)
+                .and_then(|a| a.read_scalar::<u64>())
+                .map_err(|_| self.missing(&format!("/final attribute `{name}`")))
         };
         let f = |name: &str| -> CliResult<f64> {
             num_attr(&g, name).ok_or_else(|| self.missing(&format!("/final attribute `{name}`")))
@@ -217,7 +237,8 @@ impl RunFile {
             tc_elastic: u("tc_elastic")?,
             dissipated: f("dissipated")?,
         };
-        let complete = g.attr("complete").and_then(|a| a.read_scalar::<u8>()).map(|c| c != 0).unwrap_or(false);
+        let complete =
+            g.attr("complete").and_then(|a| a.read_scalar::<u8>()).map(|c| c != 0).unwrap_or(false);
         Ok(FinalState {
             particles: Particles { length: self.f64_attr("box_length")?, x, y, vx, vy, id, last_collision },
             step: u("step")?,

@@ -4,7 +4,7 @@ use super::{FORMAT, SERIES, set_attr, set_str, set_vec, snapshot_name, xdmf};
 use crate::error::{CliResult, Fail, input};
 use hdf5::{Extent, File, Group, Location};
 use sandstir::scene::Scene;
-use sandstir::sim::{Simulation, Totals};
+use sandstir::sim::Simulation;
 use sandstir::state::Particles;
 use std::path::{Path, PathBuf};
 
@@ -26,14 +26,14 @@ pub struct SeriesData {
 }
 
 impl SeriesData {
-    /// Appends the engine's series, shifting the cumulative counters by `offset`.
-    pub fn extend_from(&mut self, s: &sandstir::sim::Series, offset: &Totals) {
+    /// Appends the engine's series.
+    pub fn extend_from(&mut self, s: &sandstir::sim::Series) {
         self.t.extend_from_slice(&s.t);
         self.energy.extend_from_slice(&s.energy);
         self.temperature.extend_from_slice(&s.temperature);
         self.dispersion.extend_from_slice(&s.dispersion);
-        self.collisions.extend(s.collisions.iter().map(|c| c + offset.collisions));
-        self.dissipated.extend(s.dissipated.iter().map(|d| d + offset.dissipated));
+        self.collisions.extend_from_slice(&s.collisions);
+        self.dissipated.extend_from_slice(&s.dissipated);
     }
     /// Keeps the first `n` records.
     pub fn truncate(&mut self, n: usize) {
@@ -47,18 +47,6 @@ impl SeriesData {
     /// Number of records.
     pub fn len(&self) -> usize {
         self.t.len()
-    }
-}
-
-/// Counters since t = 0: `a` (before a resume) plus `b` (since it).
-pub fn add_totals(a: &Totals, b: &Totals) -> Totals {
-    Totals {
-        collisions: a.collisions + b.collisions,
-        initiations: a.initiations + b.initiations,
-        lonely: a.lonely + b.lonely,
-        still: a.still + b.still,
-        tc_elastic: a.tc_elastic + b.tc_elastic,
-        dissipated: a.dissipated + b.dissipated,
     }
 }
 
@@ -83,8 +71,6 @@ pub struct Writer {
     last_snapshot_step: Option<u64>,
     /// Series recorded before a resume (empty for a fresh run).
     pub prefix: SeriesData,
-    /// Counters before a resume.
-    pub offset: Totals,
     compress: bool,
 }
 
@@ -132,14 +118,17 @@ impl Writer {
             snaps: Vec::new(),
             last_snapshot_step: None,
             prefix: SeriesData::default(),
-            offset: Totals::default(),
             compress: hdf5::filters::deflate_available(),
         })
     }
 
     /// Reopens an existing run file to continue it in place; `keep` lists the snapshots that
     /// stay (those not after the resumed state), the others are removed.
-    pub fn reopen(path: &Path, keep: &[super::read::SnapMeta], prefix: SeriesData, offset: Totals) -> CliResult<Writer> {
+    pub fn reopen(
+        path: &Path,
+        keep: &[super::read::SnapMeta],
+        prefix: SeriesData,
+    ) -> CliResult<Writer> {
         let file = File::open_rw(path).map_err(|e| Fail::from(e).context(path.display()))?;
         let snaps_group = file.group("snapshots")?;
         for name in snaps_group.member_names()? {
@@ -155,7 +144,6 @@ impl Writer {
             snaps: keep.iter().map(|k| k.to_xdmf()).collect(),
             last_snapshot_step: keep.last().map(|k| k.step),
             prefix,
-            offset,
             compress: hdf5::filters::deflate_available(),
         })
     }
@@ -244,7 +232,8 @@ impl Writer {
                 toml::Value::Float(f) => set_attr(&g, &key, f)?,
                 toml::Value::Boolean(b) => set_attr(&g, &key, b)?,
                 toml::Value::Array(a) => {
-                    let nums: Vec<f64> = a.iter().filter_map(|x| x.as_float().or(x.as_integer().map(|i| i as f64))).collect();
+                    let nums: Vec<f64> =
+                        a.iter().filter_map(|x| x.as_float().or(x.as_integer().map(|i| i as f64))).collect();
                     set_vec(&g, &key, &nums)?
                 }
                 other => set_str(&g, &key, &other.to_string())?,
@@ -297,7 +286,7 @@ impl Writer {
     /// file is complete up to the simulation's current time and can be resumed from it.
     pub fn checkpoint(&mut self, sim: &Simulation, complete: bool) -> CliResult<()> {
         let mut series = self.prefix.clone();
-        series.extend_from(sim.series(), &self.offset);
+        series.extend_from(sim.series());
         self.write_series(&series)?;
         self.write_final(sim, complete)?;
         self.write_pm(sim)?;
@@ -342,10 +331,18 @@ impl Writer {
     fn write_final(&self, sim: &Simulation, complete: bool) -> CliResult<()> {
         let p = sim.particles();
         let n = p.len();
-        let g = if self.file.link_exists("final") { self.file.group("final")? } else { self.file.create_group("final")? };
+        let g = if self.file.link_exists("final") {
+            self.file.group("final")?
+        } else {
+            self.file.create_group("final")?
+        };
         let put_pairs = |name: &str, a: &[f64], b: &[f64]| -> CliResult<()> {
             let data: Vec<f64> = a.iter().zip(b).flat_map(|(x, y)| [*x, *y]).collect();
-            let ds = if g.link_exists(name) { g.dataset(name)? } else { g.new_dataset::<f64>().shape((n, 2)).create(name)? };
+            let ds = if g.link_exists(name) {
+                g.dataset(name)?
+            } else {
+                g.new_dataset::<f64>().shape((n, 2)).create(name)?
+            };
             ds.write_raw(data.as_slice())?;
             Ok(())
         };
@@ -353,7 +350,11 @@ impl Writer {
         if !p.vx.is_empty() {
             put_pairs("velocities", &p.vx, &p.vy)?;
         }
-        let ids = if g.link_exists("ids") { g.dataset("ids")? } else { g.new_dataset::<u32>().shape(n).create("ids")? };
+        let ids = if g.link_exists("ids") {
+            g.dataset("ids")?
+        } else {
+            g.new_dataset::<u32>().shape(n).create("ids")?
+        };
         ids.write_raw(p.id.as_slice())?;
         if !p.last_collision.is_empty() {
             let lc = if g.link_exists("last_collision") {
@@ -363,7 +364,7 @@ impl Writer {
             };
             lc.write_raw(p.last_collision.as_slice())?;
         }
-        let tot = add_totals(&self.offset, sim.totals());
+        let tot = sim.totals();
         set_attr(&g, "step", &sim.step_index())?;
         set_attr(&g, "t", &sim.time())?;
         set_attr(&g, "dt", &sim.plan().dt)?;

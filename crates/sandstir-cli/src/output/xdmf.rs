@@ -37,8 +37,15 @@ pub fn text(h5_name: &str, snaps: &[Snap], n: usize) -> String {
         let base = format!("/snapshots/{}", snap.name);
         let _ = writeln!(s, "   <Grid Name=\"{}\" GridType=\"Uniform\">", snap.name);
         let _ = writeln!(s, "    <Time Value=\"{:e}\"/>", snap.t);
-        let _ = writeln!(s, "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\"/>");
-        let _ = writeln!(s, "    <Geometry GeometryType=\"XY\">\n     {}\n    </Geometry>", item(&format!("{base}/positions")));
+        let _ = writeln!(
+            s,
+            "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\"/>"
+        );
+        let _ = writeln!(
+            s,
+            "    <Geometry GeometryType=\"XY\">\n     {}\n    </Geometry>",
+            item(&format!("{base}/positions"))
+        );
         if snap.velocities {
             let _ = writeln!(
                 s,

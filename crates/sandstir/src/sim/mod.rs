@@ -150,6 +150,11 @@ impl Simulation {
     pub fn totals(&self) -> &Totals {
         &self.totals
     }
+    /// Restores the counters of the steps before a resume, so that the cumulative counters
+    /// (and the recorded series) continue exactly as in a run that never stopped.
+    pub fn set_totals(&mut self, totals: Totals) {
+        self.totals = totals;
+    }
     /// Measured mean time between two collisions of one particle since the start,
     /// N t / (2 collisions); `None` before the first collision.
     pub fn mean_collision_time(&self) -> Option<f64> {
