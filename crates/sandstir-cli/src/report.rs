@@ -227,7 +227,7 @@ mod tests {
         assert_eq!(num(0.1), "0.1");
         assert_eq!(num(10.0), "10");
         assert_eq!(num(1.0 / 3.0), "0.3333");
-        assert_eq!(num(6.283185), "6.283");
+        assert_eq!(num(std::f64::consts::TAU), "6.283");
         assert_eq!(num(1e-5), "1.000e-5");
         assert_eq!(num(f64::INFINITY), "inf");
         assert_eq!(bytes(2048.0), "2.0 KiB");

@@ -134,7 +134,7 @@ fn resume(args: &RunArgs, from: &Path) -> CliResult<Start> {
     let mut keep = prefix.t.iter().take_while(|&&t| t <= fin.t * (1.0 + 1e-12) + 1e-300).count();
     if keep > 1 {
         let last_step = (prefix.t[keep - 1] / dt).round() as u64;
-        if last_step % every != 0 && last_step != 0 {
+        if !last_step.is_multiple_of(every) && last_step != 0 {
             keep -= 1;
         }
     }

@@ -234,7 +234,7 @@ fn resume_is_bit_identical() {
 #[test]
 fn ctrl_c_leaves_a_valid_file() {
     let d = tmp("sigint");
-    let mut child = Command::new(BIN)
+    let child = Command::new(BIN)
         .args(["run", "paper/fig1b", "--out", "long.h5", "--set", "output.snapshot_every=0.05"])
         .current_dir(&d)
         .stdout(Stdio::null())
@@ -271,4 +271,32 @@ fn ctrl_c_leaves_a_valid_file() {
     assert!(s.contains("stopped early"), "{s}");
     let plot = sandstir(&d, &["plot", "long.h5"]);
     assert!(plot.status.success(), "{}", text(&plot.stderr));
+}
+
+#[test]
+fn a_runtime_failure_exits_1_and_keeps_the_file() {
+    // MODEL.md T8.1 with on_collapse = "stop": the run ends on the collapse diagnostic.
+    let d = tmp("collapse");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/collapse.toml");
+    let out = sandstir(&d, &["run", scene, "--out", "c.h5", "--quiet"]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.starts_with("error: inelastic collapse at t = ") && err.lines().count() == 1, "{err}");
+    let info = sandstir(&d, &["info", "c.h5"]);
+    assert!(info.status.success(), "{}", text(&info.stderr));
+    let s = text(&info.stdout);
+    assert!(s.contains("stopped early") && s.contains("VelocityCollapse"), "{s}");
+}
+
+#[test]
+fn thread_count_does_not_change_the_file_contents() {
+    let d = tmp("threads");
+    for (name, threads) in [("one", "1"), ("two", "2")] {
+        // Enough particles that the engine splits its work across threads.
+        let extra = ["--threads", threads, "--set", "particles.count=20000", "--set", "run.t_end=0.1"];
+        let out = short_run(&d, "paper/fig1c", name, &extra);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+    }
+    assert_eq!(read_final(&d.join("one.h5")), read_final(&d.join("two.h5")));
+    assert_eq!(read_series(&d.join("one.h5")), read_series(&d.join("two.h5")));
 }

@@ -124,11 +124,7 @@ impl Writer {
 
     /// Reopens an existing run file to continue it in place; `keep` lists the snapshots that
     /// stay (those not after the resumed state), the others are removed.
-    pub fn reopen(
-        path: &Path,
-        keep: &[super::read::SnapMeta],
-        prefix: SeriesData,
-    ) -> CliResult<Writer> {
+    pub fn reopen(path: &Path, keep: &[super::read::SnapMeta], prefix: SeriesData) -> CliResult<Writer> {
         let file = File::open_rw(path).map_err(|e| Fail::from(e).context(path.display()))?;
         let snaps_group = file.group("snapshots")?;
         for name in snaps_group.member_names()? {

@@ -1,0 +1,93 @@
+"""A file written by `sandstir run` reads back with h5py, with the layout of docs/output.md.
+
+The binary is taken from $SANDSTIR_BIN (scripts/test.sh sets it after the Rust tests built it),
+else from target/debug/sandstir.
+"""
+
+import os
+import subprocess
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+h5py = pytest.importorskip("h5py")
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def binary() -> Path:
+    p = Path(os.environ.get("SANDSTIR_BIN", ROOT / "target" / "debug" / "sandstir"))
+    if not p.exists():
+        pytest.skip(f"no sandstir binary at {p}; build it with `cargo build -p sandstir-cli`")
+    return p
+
+
+@pytest.fixture(scope="module")
+def run_file(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("h5py")
+    out = d / "fig1d.h5"
+    subprocess.run(
+        [binary(), "run", "paper/fig1d", "--out", out, "--quiet",
+         "--set", "run.t_end=0.5", "--set", "output.velocities=true"],
+        check=True, capture_output=True,
+    )
+    return out
+
+
+def test_layout_and_shapes(run_file):
+    with h5py.File(run_file, "r") as f:
+        assert f.attrs["sandstir_format"] == 1
+        assert f.attrs["complete"] == 1
+        n = int(f.attrs["particles"])
+        assert n == 200
+        lengths = {k: f["series"][k].shape for k in
+                   ["t", "energy", "temperature", "dispersion", "collisions", "dissipated"]}
+        assert len(set(lengths.values())) == 1, lengths
+        t = f["series/t"][:]
+        assert t[0] == 0.0 and np.all(np.diff(t) > 0)
+        assert np.isclose(t[-1], f.attrs["t_reached"])
+        snaps = sorted(f["snapshots"])
+        assert snaps[0] == "0000" and len(snaps) >= 2
+        for name in snaps:
+            g = f["snapshots"][name]
+            pos = g["positions"][:]
+            assert pos.shape == (n, 2) and g["velocities"].shape == (n, 2)
+            assert np.all((pos >= 0) & (pos < f.attrs["box_length"]))
+            assert g["positions"].chunks is not None and g["positions"].compression == "gzip"
+        fin = f["final"]
+        assert sorted(fin["ids"][:].tolist()) == list(range(n))
+        assert fin.attrs["step"] == f.attrs["steps"]
+
+
+def test_pm_and_references(run_file):
+    with h5py.File(run_file, "r") as f:
+        pm = f["pm"]
+        frac = pm["fraction"][:]
+        assert np.isclose(frac.sum(), 1.0)
+        assert np.array_equal(pm["m"][:], np.arange(len(frac)))
+        assert pm["boxes_with"][:].sum() == pm.attrs["boxes"] == pm.attrs["kx"] * pm.attrs["ky"]
+        # The references are pmfs of mean N/M; over 0..max m they hold most of their mass.
+        m = pm["m"][:]
+        assert 0.5 < pm["poisson"][:].sum() <= 1.0 + 1e-12
+        assert np.isclose((frac * m).sum(), pm.attrs["mean_per_box"])
+
+
+def test_scene_text_and_typed_attributes_agree(run_file):
+    with h5py.File(run_file, "r") as f:
+        scene = tomllib.loads(f.attrs["scene_toml"])
+        typed = f["scene"].attrs
+        assert typed["collisions.restitution"] == scene["collisions"]["restitution"] == 0.1
+        assert typed["particles.count"] == scene["particles"]["count"] == 200
+        assert typed["flow.kind"] == "sine"
+        assert bool(typed["output.velocities"]) is True
+        assert scene["run"]["t_end"] == 0.5
+        assert f.attrs["amplitude"] == "paper"
+
+
+def test_xdmf_sidecar_points_into_the_file(run_file):
+    xmf = run_file.with_suffix(".xmf").read_text()
+    with h5py.File(run_file, "r") as f:
+        for name in f["snapshots"]:
+            assert f"{run_file.name}:/snapshots/{name}/positions" in xmf
