@@ -1,0 +1,200 @@
+//! Scenes from Python: a bundled name, a path or a dict, plus overrides; and TOML values to
+//! Python objects for `Simulation.scene`.
+
+use crate::errors::{IntoPyResult, SceneError, SceneNotFoundError};
+use pyo3::exceptions::{PyMemoryError, PyOSError, PyTypeError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use sandstir::scene::{self, Scene};
+use std::path::PathBuf;
+
+/// A scene resolved from Python arguments, with a short label for `repr`.
+pub struct Resolved {
+    /// The validated scene.
+    pub scene: Scene,
+    /// Bundled name, path, or `<dict>`.
+    pub label: String,
+}
+
+/// Reads the `scene` argument (bundled name, path or dict), applies `overrides` (a mapping of
+/// dotted keys) and then `kwargs` (double underscores standing for dots), and validates.
+pub fn resolve(
+    scene: &Bound<'_, PyAny>,
+    overrides: Option<&Bound<'_, PyAny>>,
+    kwargs: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Resolved> {
+    let (mut table, label) = base_table(scene)?;
+    if let Some(o) = overrides {
+        if !o.is_none() {
+            let o = o.cast::<PyDict>().map_err(|_| {
+                PyTypeError::new_err("overrides must be a dict of dotted keys, e.g. {\"collisions.restitution\": 0.8}")
+            })?;
+            for (k, v) in o.iter() {
+                let key: String = k.extract().map_err(|_| SceneError::new_err("override keys must be strings"))?;
+                apply(&mut table, &key.replace("__", "."), &v)?;
+            }
+        }
+    }
+    if let Some(kw) = kwargs {
+        for (k, v) in kw.iter() {
+            let key: String = k.extract()?;
+            apply(&mut table, &key.replace("__", "."), &v)?;
+        }
+    }
+    let scene = Scene::from_table(table).py_err()?;
+    Ok(Resolved { scene, label })
+}
+
+fn apply(table: &mut toml::Table, key: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+    let v = to_toml(value, key)?;
+    // The core reads override values as TOML literals (the CLI's `--set key=value`); a
+    // converted value printed as a literal reads back as the same value.
+    scene::apply_override(table, key, &v.to_string()).py_err()
+}
+
+fn base_table(scene: &Bound<'_, PyAny>) -> PyResult<(toml::Table, String)> {
+    if let Ok(d) = scene.cast::<PyDict>() {
+        return match to_toml(d.as_any(), "scene")? {
+            toml::Value::Table(t) => Ok((t, "<dict>".into())),
+            _ => Err(SceneError::new_err("scene dict did not convert to a table")),
+        };
+    }
+    if let Ok(s) = scene.cast::<PyString>() {
+        let name = s.to_str()?;
+        if let Ok(text) = scene::bundled_text(name) {
+            return Ok((scene::parse_toml(text).py_err()?, name.to_owned()));
+        }
+    }
+    let path: PathBuf = scene.extract().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "scene must be a bundled scene name, a path or a dict, not {}",
+            scene.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+        ))
+    })?;
+    let label = path.display().to_string();
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let names: Vec<&str> = scene::BUNDLED.iter().map(|(n, _)| *n).collect();
+            return Err(SceneNotFoundError::new_err(format!(
+                "no scene file `{label}`, and it is not a bundled scene ({})",
+                names.join(", ")
+            )));
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
+            return Err(SceneError::new_err(format!("scene file `{label}` is not UTF-8 text: {e}")));
+        }
+        Err(e) => return Err(PyOSError::new_err(format!("cannot read scene file `{label}`: {e}"))),
+    };
+    let table = scene::parse_toml(&text).map_err(|e| SceneError::new_err(format!("{label}: {e}")))?;
+    Ok((table, label))
+}
+
+/// A Python value as a TOML value; `key` names it in error messages.
+pub fn to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
+    if let Ok(b) = obj.cast::<PyBool>() {
+        return Ok(toml::Value::Boolean(b.is_true()));
+    }
+    if obj.is_instance_of::<PyInt>() {
+        let i: i64 = obj
+            .extract()
+            .map_err(|_| SceneError::new_err(format!("{key}: integer {obj} does not fit in 64 bits")))?;
+        return Ok(toml::Value::Integer(i));
+    }
+    if obj.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(obj.extract()?));
+    }
+    if let Ok(s) = obj.cast::<PyString>() {
+        return Ok(toml::Value::String(s.to_str()?.to_owned()));
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        let mut t = toml::Table::new();
+        for (k, v) in d.iter() {
+            let k: String = k
+                .extract()
+                .map_err(|_| SceneError::new_err(format!("{key}: table keys must be strings, not {k}")))?;
+            let sub = format!("{key}.{k}");
+            t.insert(k, to_toml(&v, &sub)?);
+        }
+        return Ok(toml::Value::Table(t));
+    }
+    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+        let mut items = Vec::new();
+        for (i, v) in obj.try_iter()?.enumerate() {
+            items.push(to_toml(&v?, &format!("{key}[{i}]"))?);
+        }
+        return Ok(toml::Value::Array(items));
+    }
+    // NumPy scalars and arrays: integers through __index__, floats through __float__, arrays
+    // through tolist().
+    if obj.hasattr("dtype")? {
+        if obj.hasattr("shape")? && obj.getattr("shape")?.len()? > 0 {
+            return to_toml(&obj.call_method0("tolist")?, key);
+        }
+        return to_toml(&obj.call_method0("item")?, key);
+    }
+    Err(SceneError::new_err(format!(
+        "{key}: a {} is not a scene value (use bool, int, float, str, list or dict)",
+        obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+    )))
+}
+
+/// A TOML value as a Python object (tables become dicts, arrays lists, datetimes strings).
+pub fn to_py<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        toml::Value::String(s) => PyString::new(py, s).into_any(),
+        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
+        toml::Value::Float(f) => PyFloat::new(py, *f).into_any(),
+        toml::Value::Boolean(b) => PyBool::new(py, *b).to_owned().into_any(),
+        toml::Value::Datetime(d) => PyString::new(py, &d.to_string()).into_any(),
+        toml::Value::Array(a) => {
+            let items = a.iter().map(|x| to_py(py, x)).collect::<PyResult<Vec<_>>>()?;
+            PyList::new(py, items)?.into_any()
+        }
+        toml::Value::Table(t) => table_to_py(py, t)?.into_any(),
+    })
+}
+
+/// A TOML table as a dict.
+pub fn table_to_py<'py>(py: Python<'py>, t: &toml::Table) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (k, v) in t {
+        d.set_item(k, to_py(py, v)?)?;
+    }
+    Ok(d)
+}
+
+/// The scene with every default written out, as a TOML table.
+pub fn scene_table(scene: &Scene) -> PyResult<toml::Table> {
+    toml::Table::try_from(scene).map_err(|e| SceneError::new_err(format!("scene could not be serialised: {e}")))
+}
+
+/// Engine bytes per particle, an upper estimate: positions and velocities (32), identity (4),
+/// cell-sort permutation and gather buffer (12), TC times (8), and slack for cell tables.
+const BYTES_PER_PARTICLE: u64 = 80;
+
+/// Refuses scenes whose state would not fit in the memory available now, before the engine
+/// allocates anything: an allocation that large would otherwise abort the interpreter.
+pub fn check_memory(scene: &Scene) -> PyResult<()> {
+    let n = scene.particles.count as u64;
+    let need = n.saturating_mul(BYTES_PER_PARTICLE);
+    if let Some(avail) = available_memory() {
+        if need > avail {
+            return Err(PyMemoryError::new_err(format!(
+                "particles.count = {n} needs about {:.1} GiB of engine memory, but only {:.1} GiB \
+                 are available",
+                need as f64 / (1u64 << 30) as f64,
+                avail as f64 / (1u64 << 30) as f64
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// MemAvailable from /proc/meminfo (Linux); None elsewhere.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib.saturating_mul(1024))
+}

@@ -1,0 +1,42 @@
+//! Python bindings of sandstir: the extension module `sandstir._core`.
+//!
+//! Thin wrappers only: arguments are converted and checked here, the physics runs in the core
+//! crate with the GIL released, and results come back as NumPy arrays (views of the engine's
+//! memory where the layout allows it, see [`views`]). Errors map to the exception classes of
+//! `sandstir.exceptions` ([`errors`]). The Python-facing documentation lives in
+//! `python/sandstir/_core.pyi`, which a test checks against this module.
+
+mod analysis;
+mod convert;
+mod errors;
+mod run;
+mod simulation;
+mod views;
+
+use pyo3::prelude::*;
+
+/// Names of the bundled scenes (e.g. "paper/fig1b"), usable wherever a scene is expected.
+#[pyfunction]
+fn scenes() -> Vec<&'static str> {
+    sandstir::scene::BUNDLED.iter().map(|(n, _)| *n).collect()
+}
+
+/// The TOML text of a bundled scene.
+#[pyfunction]
+fn scene_text(name: &str) -> PyResult<&'static str> {
+    use errors::IntoPyResult;
+    sandstir::scene::bundled_text(name).py_err()
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<simulation::PySimulation>()?;
+    m.add_class::<analysis::Dispersion>()?;
+    m.add_class::<analysis::Histogram>()?;
+    m.add_class::<views::StateKeeper>()?;
+    m.add_function(wrap_pyfunction!(scenes, m)?)?;
+    m.add_function(wrap_pyfunction!(scene_text, m)?)?;
+    m.add_function(wrap_pyfunction!(analysis::lyapunov, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,527 @@
+//! `sandstir.Simulation`: construction, state, stepping and analysis of one run.
+//!
+//! Every method is written in three phases: extract and check the Python arguments, run the
+//! core with the GIL released, convert the results.
+
+use crate::convert;
+use crate::errors::{IntoPyResult, ParameterError, SandstirWarning, StateError};
+use crate::run::{self, Until};
+use crate::views::{self, Views};
+use numpy::ndarray::Array2;
+use numpy::{PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use sandstir::analysis::boxcount::BoxGrid;
+use sandstir::scene::{CollisionSpec, FlowSpec};
+use sandstir::sim::{DiagnosticKind, Simulation};
+use std::ffi::CString;
+
+/// A running simulation of one scene (see the class docstring in `_core.pyi`).
+#[pyclass(module = "sandstir._core", name = "Simulation")]
+#[derive(Debug)]
+pub struct PySimulation {
+    pub(crate) engine: Box<Simulation>,
+    pub(crate) label: String,
+    pub(crate) views: Views,
+    positions: Option<Py<PyArray2<f64>>>,
+    velocities: Option<Py<PyArray2<f64>>>,
+}
+
+impl PySimulation {
+    /// Must be called before anything changes the engine's state (see `views`).
+    pub(crate) fn before_mutation(&mut self, py: Python<'_>) {
+        self.positions = None;
+        self.velocities = None;
+        self.views.before_mutation(py, &mut self.engine);
+    }
+
+    /// Steps needed to reach time `t` on the step grid (the plan's rule for t_end).
+    fn steps_to(&self, t: f64) -> PyResult<u64> {
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(ParameterError::new_err(format!("t_end = {t} is invalid: must be a finite number >= 0")));
+        }
+        let dt = self.engine.plan().dt;
+        let steps = ((t / dt) * (1.0 - 1e-12)).ceil();
+        if steps >= u64::MAX as f64 {
+            return Err(ParameterError::new_err(format!("t_end = {t} is invalid: needs more than 2^64 steps of dt = {dt}")));
+        }
+        Ok(steps.max(0.0) as u64)
+    }
+
+    /// (N, 2) array of two columns, copied once per state and cached.
+    fn pairs<'py>(py: Python<'py>, a: &[f64], b: &[f64]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = a.len();
+        let mut out = Vec::new();
+        out.try_reserve_exact(2 * n).map_err(|_| pyo3::exceptions::PyMemoryError::new_err("cannot allocate the (N, 2) copy"))?;
+        for i in 0..n {
+            out.push(a[i]);
+            out.push(b[i]);
+        }
+        let arr = Array2::from_shape_vec((n, 2), out).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        views::readonly(PyArray2::from_owned_array(py, arr))
+    }
+
+    fn grid(&self, per_box: Option<f64>) -> PyResult<BoxGrid> {
+        match per_box {
+            None => Ok(*self.engine.box_grid()),
+            Some(pb) => BoxGrid::for_particles(self.engine.particles().len(), pb).py_err(),
+        }
+    }
+}
+
+/// (N, 2) float64 array from a Python argument, checked: an ndarray, float64, shape (n, 2),
+/// finite entries.
+fn state_array(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<(Vec<f64>, Vec<f64>)> {
+    let untyped = obj.cast::<PyUntypedArray>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{name} must be a numpy.ndarray of float64 with shape ({n}, 2), not {}",
+            obj.get_type().name().map(|s| s.to_string()).unwrap_or_default()
+        ))
+    })?;
+    let dtype = untyped.dtype();
+    if !dtype.is_equiv_to(&numpy::dtype::<f64>(obj.py())) {
+        return Err(PyTypeError::new_err(format!(
+            "{name} must have dtype float64, not {} (convert explicitly with .astype(np.float64))",
+            dtype.str().map(|s| s.to_string()).unwrap_or_default()
+        )));
+    }
+    if untyped.shape() != [n, 2] {
+        return Err(StateError::new_err(format!("{name} must have shape ({n}, 2), not {:?}", untyped.shape())));
+    }
+    let arr = obj.cast::<PyArray2<f64>>().map_err(|e| PyTypeError::new_err(e.to_string()))?;
+    let ro = arr.try_readonly().map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let a = ro.as_array();
+    let (c0, c1): (Vec<f64>, Vec<f64>) = a.rows().into_iter().map(|r| (r[0], r[1])).unzip();
+    for (j, v) in [&c0, &c1].into_iter().enumerate() {
+        if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(StateError::new_err(format!("{name}[{i}, {j}] = {x} is not finite")));
+        }
+    }
+    Ok((c0, c1))
+}
+
+fn opt_f64(py: Python<'_>, v: Option<f64>) -> PyResult<Bound<'_, PyAny>> {
+    Ok(v.into_pyobject(py)?.into_any())
+}
+
+#[pymethods]
+impl PySimulation {
+    #[new]
+    #[pyo3(signature = (scene, overrides = None, **kwargs))]
+    fn new(
+        py: Python<'_>,
+        scene: &Bound<'_, PyAny>,
+        overrides: Option<&Bound<'_, PyAny>>,
+        kwargs: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let resolved = convert::resolve(scene, overrides, kwargs)?;
+        convert::check_memory(&resolved.scene)?;
+        let engine = py.detach(|| Simulation::new(resolved.scene)).py_err()?;
+        let category = py.get_type::<SandstirWarning>();
+        for w in &engine.plan().warnings {
+            let msg = CString::new(format!("{}: {w}", resolved.label)).unwrap_or_default();
+            PyErr::warn(py, category.as_any(), &msg, 2)?;
+        }
+        Ok(PySimulation {
+            engine: Box::new(engine),
+            label: resolved.label,
+            views: Views::default(),
+            positions: None,
+            velocities: None,
+        })
+    }
+
+    /// Where the scene came from: a bundled name, a path, or "<dict>".
+    #[getter]
+    fn source(&self) -> &str {
+        &self.label
+    }
+
+    /// The resolved scene, every default written out, as a dict in the TOML schema.
+    #[getter]
+    fn scene<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        convert::table_to_py(py, &convert::scene_table(self.engine.scene())?)
+    }
+
+    /// The resolved scene as TOML text.
+    fn to_toml(&self) -> String {
+        self.engine.scene().to_toml()
+    }
+
+    /// Simulated time.
+    #[getter]
+    fn t(&self) -> f64 {
+        self.engine.time()
+    }
+    /// Time step.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.engine.plan().dt
+    }
+    /// The scene's end time, run.t_end.
+    #[getter]
+    fn t_end(&self) -> f64 {
+        self.engine.scene().run.t_end
+    }
+    /// Steps done so far.
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.engine.step_index()
+    }
+    /// Number of particles.
+    #[getter]
+    fn n(&self) -> usize {
+        self.engine.particles().len()
+    }
+    /// E = <|v|^2> (for tracers, of the fluid velocity at the particles).
+    #[getter]
+    fn energy(&self, py: Python<'_>) -> f64 {
+        let e = &self.engine;
+        py.detach(|| e.energy())
+    }
+    /// Granular temperature <|v - <v>|^2>/2 (0 for tracers).
+    #[getter]
+    fn temperature(&self) -> f64 {
+        self.engine.particles().temperature()
+    }
+    /// Total momentum (sum of velocities, unit mass), or None for tracers.
+    #[getter]
+    fn momentum(&self) -> Option<(f64, f64)> {
+        let p = self.engine.particles();
+        if p.vx.is_empty() {
+            return None;
+        }
+        let [a, b] = p.momentum();
+        Some((a, b))
+    }
+    /// Collisions performed so far.
+    #[getter]
+    fn collisions(&self) -> u64 {
+        self.engine.totals().collisions
+    }
+    /// Every collision counter (collisions, initiations, lonely, still, tc_elastic, dissipated).
+    #[getter]
+    fn totals<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let t = self.engine.totals();
+        let d = PyDict::new(py);
+        d.set_item("collisions", t.collisions)?;
+        d.set_item("initiations", t.initiations)?;
+        d.set_item("lonely", t.lonely)?;
+        d.set_item("still", t.still)?;
+        d.set_item("tc_elastic", t.tc_elastic)?;
+        d.set_item("dissipated", t.dissipated)?;
+        Ok(d)
+    }
+
+    /// x coordinates in slot order: a read-only view of the engine's memory.
+    #[getter]
+    fn x<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let keeper = slf.borrow_mut().views.keeper(slf.as_any())?;
+        let me = slf.borrow();
+        // SAFETY: the column lives in the engine that `keeper` guards (module `views`).
+        unsafe { views::view(&me.engine.particles().x, keeper) }
+    }
+    /// y coordinates in slot order: a read-only view of the engine's memory.
+    #[getter]
+    fn y<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let keeper = slf.borrow_mut().views.keeper(slf.as_any())?;
+        let me = slf.borrow();
+        // SAFETY: as in `x`.
+        unsafe { views::view(&me.engine.particles().y, keeper) }
+    }
+    /// x velocities in slot order (read-only view), or None for tracers.
+    #[getter]
+    fn vx<'py>(slf: &Bound<'py, Self>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
+        if slf.borrow().engine.particles().vx.is_empty() {
+            return Ok(None);
+        }
+        let keeper = slf.borrow_mut().views.keeper(slf.as_any())?;
+        let me = slf.borrow();
+        // SAFETY: as in `x`.
+        unsafe { views::view(&me.engine.particles().vx, keeper).map(Some) }
+    }
+    /// y velocities in slot order (read-only view), or None for tracers.
+    #[getter]
+    fn vy<'py>(slf: &Bound<'py, Self>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
+        if slf.borrow().engine.particles().vy.is_empty() {
+            return Ok(None);
+        }
+        let keeper = slf.borrow_mut().views.keeper(slf.as_any())?;
+        let me = slf.borrow();
+        // SAFETY: as in `x`.
+        unsafe { views::view(&me.engine.particles().vy, keeper).map(Some) }
+    }
+    /// Identity of the particle in each slot (uint32, read-only view).
+    #[getter]
+    fn ids<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<u32>>> {
+        let keeper = slf.borrow_mut().views.keeper(slf.as_any())?;
+        let me = slf.borrow();
+        // SAFETY: as in `x`.
+        unsafe { views::view(&me.engine.particles().id, keeper) }
+    }
+    /// (N, 2) positions in slot order, read-only; one copy per state, then cached.
+    #[getter]
+    fn positions<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        if let Some(a) = &self.positions {
+            return Ok(a.bind(py).clone());
+        }
+        let p = self.engine.particles();
+        let a = Self::pairs(py, &p.x, &p.y)?;
+        self.positions = Some(a.clone().unbind());
+        Ok(a)
+    }
+    /// (N, 2) velocities in slot order, read-only (one copy per state, cached), or None for
+    /// tracers.
+    #[getter]
+    fn velocities<'py>(&mut self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        if self.engine.particles().vx.is_empty() {
+            return Ok(None);
+        }
+        if let Some(a) = &self.velocities {
+            return Ok(Some(a.bind(py).clone()));
+        }
+        let p = self.engine.particles();
+        let a = Self::pairs(py, &p.vx, &p.vy)?;
+        self.velocities = Some(a.clone().unbind());
+        Ok(Some(a))
+    }
+
+    /// Replaces the state at the current time; see `_core.pyi`.
+    #[pyo3(signature = (positions, velocities = None))]
+    fn set_state(
+        &mut self,
+        py: Python<'_>,
+        positions: &Bound<'_, PyAny>,
+        velocities: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let n = self.engine.particles().len();
+        let tracer = self.engine.particles().vx.is_empty();
+        let (x, y) = state_array(positions, "positions", n)?;
+        let (vx, vy) = match (velocities, tracer) {
+            (Some(v), false) if !v.is_none() => state_array(v, "velocities", n)?,
+            (None, true) => (Vec::new(), Vec::new()),
+            (Some(v), true) if v.is_none() => (Vec::new(), Vec::new()),
+            (_, true) => {
+                return Err(StateError::new_err(
+                    "tracers (drag.tau = 0) move with the fluid and carry no velocities; pass velocities=None",
+                ));
+            }
+            (_, false) => {
+                return Err(StateError::new_err(format!(
+                    "particles with inertia need velocities of shape ({n}, 2)"
+                )));
+            }
+        };
+        self.before_mutation(py);
+        let e = &mut self.engine;
+        py.detach(|| e.set_state(x, y, vx, vy)).py_err()
+    }
+
+    /// Advances `n` steps (the GIL is released; Ctrl-C stops at a step boundary).
+    #[pyo3(signature = (n = 1))]
+    fn step(slf: &Bound<'_, Self>, n: u64) -> PyResult<()> {
+        let target = slf.borrow().engine.step_index().saturating_add(n);
+        run::advance(slf, Until { target, final_record: false }, None, None, false)
+    }
+
+    /// Runs to `t_end` (default: the scene's run.t_end); see `_core.pyi`.
+    #[pyo3(signature = (t_end = None, *, progress = false, callback = None, every = None))]
+    fn run(
+        slf: &Bound<'_, Self>,
+        t_end: Option<f64>,
+        progress: bool,
+        callback: Option<Bound<'_, PyAny>>,
+        every: Option<f64>,
+    ) -> PyResult<()> {
+        let (target, every_steps) = {
+            let me = slf.borrow();
+            let target = match t_end {
+                None => me.engine.plan().steps,
+                Some(t) => me.steps_to(t)?,
+            };
+            let every_steps = match every {
+                None => None,
+                Some(e) if e.is_finite() && e > 0.0 => Some(((e / me.engine.plan().dt).round() as u64).max(1)),
+                Some(e) => {
+                    return Err(ParameterError::new_err(format!("every = {e} is invalid: must be a finite number > 0")));
+                }
+            };
+            (target, every_steps)
+        };
+        if let Some(cb) = &callback {
+            if !cb.is_callable() {
+                return Err(PyTypeError::new_err("callback must be callable as callback(sim)"));
+            }
+        }
+        run::advance(slf, Until { target, final_record: true }, callback, every_steps, progress)
+    }
+
+    /// Box counts on the grid for `per_box` particles per box (default: analysis.per_box), as
+    /// a (ky, kx) uint32 array: entry [iy, ix] counts box [ix L/kx, (ix+1) L/kx) x [iy L/ky, ...).
+    #[pyo3(signature = (per_box = None))]
+    fn box_counts<'py>(&self, py: Python<'py>, per_box: Option<f64>) -> PyResult<Bound<'py, PyArray2<u32>>> {
+        let grid = self.grid(per_box)?;
+        let p = self.engine.particles();
+        let counts = py.detach(|| grid.counts(&p.x, &p.y, p.length)).py_err()?;
+        let arr = Array2::from_shape_vec((grid.ky(), grid.kx()), counts).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(PyArray2::from_owned_array(py, arr))
+    }
+
+    /// The index of dispersion of the current positions with its null reference.
+    #[pyo3(signature = (per_box = None))]
+    fn dispersion(&self, py: Python<'_>, per_box: Option<f64>) -> PyResult<crate::analysis::Dispersion> {
+        let grid = self.grid(per_box)?;
+        let p = self.engine.particles();
+        let d = py.detach(|| grid.dispersion(&p.x, &p.y, p.length)).py_err()?;
+        Ok(d.into())
+    }
+
+    /// The occupation histogram P(m) beside its Poisson and binomial references.
+    #[pyo3(signature = (per_box = None))]
+    fn pm(&self, py: Python<'_>, per_box: Option<f64>) -> PyResult<crate::analysis::Histogram> {
+        let grid = self.grid(per_box)?;
+        let p = self.engine.particles();
+        let h = py.detach(|| grid.histogram(&p.x, &p.y, p.length)).py_err()?;
+        crate::analysis::Histogram::new(py, h)
+    }
+
+    /// The time series recorded so far, as a dict of 1-D arrays (copies).
+    #[getter]
+    fn series<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.engine.series();
+        let d = PyDict::new(py);
+        d.set_item("t", PyArray1::from_slice(py, &s.t))?;
+        d.set_item("energy", PyArray1::from_slice(py, &s.energy))?;
+        d.set_item("temperature", PyArray1::from_slice(py, &s.temperature))?;
+        d.set_item("dispersion", PyArray1::from_slice(py, &s.dispersion))?;
+        d.set_item("collisions", PyArray1::from_slice(py, &s.collisions))?;
+        d.set_item("dissipated", PyArray1::from_slice(py, &s.dissipated))?;
+        Ok(d)
+    }
+
+    /// Collapse and crowding diagnostics raised so far, as dicts (t, step, kind, detail).
+    #[getter]
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let out = PyList::empty(py);
+        for diag in self.engine.diagnostics() {
+            let d = PyDict::new(py);
+            d.set_item("t", diag.t)?;
+            d.set_item("step", diag.step)?;
+            let kind = match diag.kind {
+                DiagnosticKind::Crowding => "crowding",
+                DiagnosticKind::VelocityCollapse => "velocity-collapse",
+            };
+            d.set_item("kind", kind)?;
+            d.set_item("detail", &diag.detail)?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+
+    /// Accuracy warnings of the plan (also issued as SandstirWarning on construction).
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.engine.plan().warnings.clone()
+    }
+
+    /// The derived run parameters: dt and why, steps, record cadence, collision constants.
+    #[getter]
+    fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.engine.plan();
+        let d = PyDict::new(py);
+        d.set_item("dt", p.dt)?;
+        d.set_item("dt_reason", &p.dt_reason)?;
+        d.set_item("steps", p.steps)?;
+        d.set_item("record_every", p.record_every as f64 * p.dt)?;
+        d.set_item("snapshot_every", p.snapshot_every as f64 * p.dt)?;
+        d.set_item("radius", opt_f64(py, p.radius)?)?;
+        d.set_item("cells", p.cells)?;
+        d.set_item("diameter", opt_f64(py, p.diameter)?)?;
+        d.set_item("maxwell_k", opt_f64(py, p.maxwell_k)?)?;
+        d.set_item("reference_temperature", opt_f64(py, p.reference_temperature)?)?;
+        d.set_item("collision_probability", opt_f64(py, p.collision_probability)?)?;
+        d.set_item("warnings", p.warnings.clone())?;
+        Ok(d)
+    }
+
+    /// The physical time scales (tau, tau_c, period, lyapunov, tau_f, stokes, ...).
+    #[getter]
+    fn timescales<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = &self.engine.plan().timescales;
+        let d = PyDict::new(py);
+        d.set_item("tau", s.tau)?;
+        d.set_item("tau_c", opt_f64(py, s.tau_c)?)?;
+        d.set_item("period", opt_f64(py, s.period)?)?;
+        d.set_item("lyapunov", opt_f64(py, s.lyapunov)?)?;
+        d.set_item("tau_f", opt_f64(py, s.tau_f())?)?;
+        d.set_item("stokes", opt_f64(py, s.stokes())?)?;
+        d.set_item("tau_over_tau_c", opt_f64(py, s.tau_over_tau_c())?)?;
+        d.set_item("max_speed", s.max_speed)?;
+        d.set_item("max_gradient", s.max_gradient)?;
+        d.set_item("initial_temperature", s.initial_temperature)?;
+        Ok(d)
+    }
+
+    /// An independent deep copy (same state, counters and series; continues identically).
+    fn copy(&self, py: Python<'_>) -> Self {
+        let e: &Simulation = &self.engine;
+        let engine = py.detach(|| Box::new(e.clone()));
+        PySimulation {
+            engine,
+            label: self.label.clone(),
+            views: Views::default(),
+            positions: None,
+            velocities: None,
+        }
+    }
+    fn __copy__(&self, py: Python<'_>) -> Self {
+        self.copy(py)
+    }
+    fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> Self {
+        self.copy(py)
+    }
+
+    fn __repr__(&self) -> String {
+        let e = &self.engine;
+        let s = e.scene();
+        let p = e.plan();
+        let flow = match &s.flow {
+            FlowSpec::Sine { alpha, period, .. } => format!("sine(alpha={alpha}, T={period})"),
+            FlowSpec::Cellular { speed, cells, oscillation, omega } => {
+                format!("cellular(U={speed}, cells={cells}, b={oscillation}, omega={omega})")
+            }
+            FlowSpec::Still {} => "still".into(),
+            FlowSpec::Uniform { velocity } => format!("uniform({}, {})", velocity[0], velocity[1]),
+        };
+        let coll = match &s.collisions {
+            CollisionSpec::None {} => "none".to_owned(),
+            CollisionSpec::Paper { tau_c, restitution, .. } => format!("paper(tau_c={tau_c}, r={restitution})"),
+            CollisionSpec::HardDisk { restitution, .. } => {
+                format!("hard-disk(tau_c={}, r={restitution})", fmt_opt(p.timescales.tau_c))
+            }
+            CollisionSpec::Maxwell { tau_c, restitution, .. } => format!("maxwell(tau_c={tau_c}, r={restitution})"),
+        };
+        let ts = &p.timescales;
+        format!(
+            "Simulation({:?}, N={}, t={:.6}/{}, dt={:.4e}, flow={flow}, tau={}, collisions={coll}; \
+             tau_f={}, St={}, tau/tau_c={})",
+            self.label,
+            e.particles().len(),
+            e.time(),
+            s.run.t_end,
+            p.dt,
+            ts.tau,
+            fmt_opt(ts.tau_f()),
+            fmt_opt(ts.stokes()),
+            fmt_opt(ts.tau_over_tau_c()),
+        )
+    }
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    match v {
+        Some(x) => format!("{x:.4}"),
+        None => "-".into(),
+    }
+}
