@@ -8,7 +8,7 @@ use pyo3::types::PyDict;
 use sandstir::analysis::boxcount;
 use sandstir::analysis::lyapunov::{LyapunovConfig, inertial_spectrum, tracer_exponent};
 use sandstir::flow::{Cellular, Flow, Sine, Still, Uniform};
-use sandstir::scene::{CollisionSpec, FlowSpec, Plan, Scene};
+use sandstir::scene::{FlowSpec, Plan, Scene};
 
 /// The index of dispersion D of one snapshot and its null reference (MODEL.md 7).
 #[pyclass(module = "sandstir._core", name = "Dispersion", frozen, get_all)]
@@ -162,9 +162,12 @@ pub fn lyapunov(
     overrides: Option<&Bound<'_, PyAny>>,
     kwargs: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<(f64, f64)> {
-    let mut scene = convert::resolve(scene, overrides, kwargs)?.scene;
-    // Exponents of the free flight: collisions play no part, and would only shorten dt.
-    scene.collisions = CollisionSpec::None {};
+    // Exponents of the free flight: collisions play no part (they would only shorten dt, and
+    // would make a tracer scene inconsistent), so the section is dropped before validation.
+    let mut scene = convert::resolve_with(scene, overrides, kwargs, |t| {
+        t.remove("collisions");
+    })?
+    .scene;
     let period = match &scene.flow {
         FlowSpec::Sine { period, .. } => *period,
         FlowSpec::Cellular { omega, .. } if *omega > 0.0 => 2.0 * std::f64::consts::PI / omega,

@@ -23,6 +23,16 @@ pub fn resolve(
     overrides: Option<&Bound<'_, PyAny>>,
     kwargs: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Resolved> {
+    resolve_with(scene, overrides, kwargs, |_| {})
+}
+
+/// [`resolve`], with `edit` applied to the table after the overrides and before validation.
+pub fn resolve_with(
+    scene: &Bound<'_, PyAny>,
+    overrides: Option<&Bound<'_, PyAny>>,
+    kwargs: Option<&Bound<'_, PyDict>>,
+    edit: impl FnOnce(&mut toml::Table),
+) -> PyResult<Resolved> {
     let (mut table, label) = base_table(scene)?;
     if let Some(o) = overrides {
         if !o.is_none() {
@@ -41,6 +51,7 @@ pub fn resolve(
             apply(&mut table, &key.replace("__", "."), &v)?;
         }
     }
+    edit(&mut table);
     let scene = Scene::from_table(table).py_err()?;
     Ok(Resolved { scene, label })
 }

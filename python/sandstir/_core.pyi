@@ -1,0 +1,261 @@
+"""Type stubs of the extension module ``sandstir._core`` (checked against it by
+``tests/python/test_stubs.py`` with mypy's stubtest)."""
+
+from collections.abc import Callable, Mapping
+from os import PathLike
+from typing import Any, TypeAlias, final
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "Dispersion",
+    "Histogram",
+    "Simulation",
+    "_StateKeeper",
+    "__version__",
+    "lyapunov",
+    "scene_text",
+    "scenes",
+]
+__version__: str
+
+_SceneLike: TypeAlias = str | PathLike[str] | Mapping[str, Any]
+
+def scenes() -> list[str]:
+    """Names of the bundled scenes (e.g. ``"paper/fig1b"``), usable wherever a scene is
+    expected."""
+
+def scene_text(name: str) -> str:
+    """The TOML text of a bundled scene."""
+
+def lyapunov(
+    scene: _SceneLike,
+    *,
+    particles: int = 50,
+    periods: int = 50,
+    discard: int = 10,
+    seed: int | None = None,
+    dt: float | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    **kwargs: Any,
+) -> tuple[float, float]:
+    """Largest Lyapunov exponent of the scene's free flight and its standard error over
+    particles, in inverse time units (multiply by the flow period for lambda T).
+
+    Tracers (``drag.tau = 0``) give the largest exponent of the tracer map; inertial particles
+    the largest of their four-dimensional spectrum. Collisions are ignored. ``periods`` flow
+    periods are measured after ``discard`` periods; ``seed`` defaults to the scene's
+    ``run.seed``; ``dt`` defaults to T/2 for tracers in the sine flow (exact) and otherwise to
+    the scene's automatic time step without collisions. Overrides as for :class:`Simulation`.
+    The GIL is released while it runs.
+    """
+
+@final
+class Dispersion:
+    """The index of dispersion D of one snapshot and its null reference (N uniform, independent
+    positions in M boxes)."""
+
+    @property
+    def d(self) -> float:
+        """D = sum (m_k - N/M)^2 / ((M - 1) N/M): 1 on average for uniform positions."""
+    @property
+    def mean_null(self) -> float:
+        """Null mean of D (exactly 1)."""
+    @property
+    def sd_null(self) -> float:
+        """Null standard deviation of D, sqrt(2 (1 - 1/N) / (M - 1))."""
+    @property
+    def p_value(self) -> float:
+        """Upper-tail p-value, Pr(chi2_{M-1} > (M - 1) D)."""
+    @property
+    def ln_p_value(self) -> float:
+        """Natural log of the p-value (finite where the p-value underflows to 0)."""
+    @property
+    def boxes(self) -> int:
+        """Number of boxes M."""
+    @property
+    def mean_per_box(self) -> float:
+        """Mean particles per box N/M."""
+    @property
+    def z(self) -> float:
+        """(D - 1) / sd_null."""
+
+@final
+class Histogram:
+    """The box occupation histogram P(m), m = 0 .. largest count, with its null references."""
+
+    @property
+    def m(self) -> NDArray[np.int64]:
+        """Occupation numbers 0, 1, ..., largest count."""
+    @property
+    def boxes_with(self) -> NDArray[np.uint64]:
+        """Number of boxes holding exactly m particles."""
+    @property
+    def fraction(self) -> NDArray[np.float64]:
+        """Empirical P(m)."""
+    @property
+    def poisson(self) -> NDArray[np.float64]:
+        """Poisson(N/M) probabilities at m."""
+    @property
+    def binomial(self) -> NDArray[np.float64]:
+        """Binomial(N, 1/M) probabilities at m (the exact null marginal of one box)."""
+    @property
+    def kl_poisson(self) -> float:
+        """KL(P || Poisson); biased upwards when M is small."""
+    @property
+    def boxes(self) -> int:
+        """Number of boxes M."""
+    @property
+    def particles(self) -> int:
+        """Number of particles N."""
+    @property
+    def mean_per_box(self) -> float:
+        """Mean particles per box N/M."""
+
+@final
+class Simulation:
+    """A running simulation of one scene.
+
+    ``scene`` is the name of a bundled scene (see :func:`scenes`), a path to a TOML scene file,
+    or a dict with the same schema. ``overrides`` maps dotted keys to values
+    (``{"collisions.restitution": 0.8}``); keyword arguments do the same with ``__`` for the
+    dot (``collisions__restitution=0.8``). Unknown keys, wrong types and out-of-range values
+    raise :class:`sandstir.SceneError` or :class:`sandstir.ParameterError` (both
+    ``ValueError``). Accuracy warnings of the plan are issued as
+    :class:`sandstir.SandstirWarning`.
+
+    State arrays are in *slot order*: scenes with collisions reorder particles by cell every
+    step, and ``ids[k]`` is the particle in slot k. ``x``, ``y``, ``vx``, ``vy`` and ``ids``
+    are read-only views of the engine's memory, without a copy; ``positions`` and
+    ``velocities`` are read-only (N, 2) arrays copied once per state and cached. Arrays read
+    before a ``step``/``run``/``set_state`` keep the values they had (the engine then continues
+    on a copy of itself), so read them again for the new state.
+
+    A simulation must not be used from two threads at the same time (the second call raises
+    ``RuntimeError: Already borrowed``).
+    """
+
+    def __new__(
+        cls, scene: _SceneLike, overrides: Mapping[str, Any] | None = None, **kwargs: Any
+    ) -> Simulation: ...
+    @property
+    def source(self) -> str:
+        """Where the scene came from: a bundled name, a path, or ``"<dict>"``."""
+    @property
+    def scene(self) -> dict[str, Any]:
+        """The resolved scene with every default written out, in the TOML schema."""
+    def to_toml(self) -> str:
+        """The resolved scene as TOML text."""
+    @property
+    def t(self) -> float:
+        """Simulated time."""
+    @property
+    def dt(self) -> float:
+        """Time step."""
+    @property
+    def t_end(self) -> float:
+        """The scene's end time ``run.t_end`` (the default target of :meth:`run`)."""
+    @property
+    def steps(self) -> int:
+        """Steps done so far."""
+    @property
+    def n(self) -> int:
+        """Number of particles N."""
+    @property
+    def energy(self) -> float:
+        """E = <|v|^2> (for tracers, of the fluid velocity at the particles)."""
+    @property
+    def temperature(self) -> float:
+        """Granular temperature <|v - <v>|^2> / 2 (0 for tracers)."""
+    @property
+    def momentum(self) -> tuple[float, float] | None:
+        """Total momentum (sum of velocities, unit masses); None for tracers."""
+    @property
+    def collisions(self) -> int:
+        """Collisions performed so far."""
+    @property
+    def totals(self) -> dict[str, float]:
+        """All collision counters: collisions, initiations, lonely, still, tc_elastic,
+        dissipated (kinetic energy lost, summed over particles)."""
+    @property
+    def x(self) -> NDArray[np.float64]:
+        """x coordinates in [0, L), slot order; read-only view, no copy."""
+    @property
+    def y(self) -> NDArray[np.float64]:
+        """y coordinates in [0, L), slot order; read-only view, no copy."""
+    @property
+    def vx(self) -> NDArray[np.float64] | None:
+        """x velocities, slot order; read-only view; None for tracers."""
+    @property
+    def vy(self) -> NDArray[np.float64] | None:
+        """y velocities, slot order; read-only view; None for tracers."""
+    @property
+    def ids(self) -> NDArray[np.uint32]:
+        """Particle held in each slot; read-only view."""
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """(N, 2) positions, slot order; read-only; copied once per state."""
+    @property
+    def velocities(self) -> NDArray[np.float64] | None:
+        """(N, 2) velocities, slot order; read-only; copied once per state; None for tracers."""
+    def set_state(
+        self, positions: NDArray[np.float64], velocities: NDArray[np.float64] | None = None
+    ) -> None:
+        """Replaces the state at the current time. ``positions`` is a float64 (N, 2) array in
+        [0, L); ``velocities`` likewise (None for tracers). Particle ids restart at 0..N-1 in
+        the given order. Wrong dtype or type raises TypeError; wrong shape, NaN or infinity,
+        or a position outside the box raise :class:`sandstir.StateError`."""
+    def step(self, n: int = 1) -> None:
+        """Advances ``n`` time steps with the GIL released (the time series is recorded on the
+        scene's grid). Ctrl-C raises KeyboardInterrupt at a step boundary."""
+    def run(
+        self,
+        t_end: float | None = None,
+        *,
+        progress: bool = False,
+        callback: Callable[[Simulation], object] | None = None,
+        every: float | None = None,
+    ) -> None:
+        """Runs until time ``t_end`` (default: the scene's ``run.t_end``) with the GIL
+        released, recording the time series on the scene's grid and at the end.
+
+        ``progress`` shows a tqdm bar if tqdm is installed (a line on stderr otherwise).
+        ``callback(sim)`` is called every ``every`` time units (default: at each record of the
+        time series); returning ``False`` stops the run. Ctrl-C raises KeyboardInterrupt at the
+        next step boundary, leaving a consistent state from which ``run`` can resume.
+        """
+    def box_counts(self, per_box: float | None = None) -> NDArray[np.uint32]:
+        """Particles per box on a grid of about N/per_box boxes (default per_box: the scene's
+        ``analysis.per_box``), as a (ky, kx) array; entry [iy, ix] counts the box
+        [ix L/kx, (ix + 1) L/kx) x [iy L/ky, (iy + 1) L/ky)."""
+    def dispersion(self, per_box: float | None = None) -> Dispersion:
+        """Index of dispersion of the current positions, with its null sd and p-value."""
+    def pm(self, per_box: float | None = None) -> Histogram:
+        """Box occupation histogram P(m) with the Poisson and binomial references."""
+    @property
+    def series(self) -> dict[str, NDArray[Any]]:
+        """The recorded time series (copies): t, energy, temperature, dispersion (float64),
+        collisions (uint64, cumulative), dissipated (float64, cumulative)."""
+    @property
+    def diagnostics(self) -> list[dict[str, Any]]:
+        """Collapse and crowding diagnostics so far: dicts with t, step, kind, detail."""
+    @property
+    def warnings(self) -> list[str]:
+        """Accuracy warnings of the plan."""
+    @property
+    def plan(self) -> dict[str, Any]:
+        """Derived run parameters: dt and the rule that chose it, steps, record_every (time),
+        collision constants (radius, cells, diameter, collision_probability, ...)."""
+    @property
+    def timescales(self) -> dict[str, float | None]:
+        """Physical time scales: tau, tau_c, period, lyapunov (the paper's fit), tau_f,
+        stokes (tau/tau_f), tau_over_tau_c, max_speed, max_gradient, initial_temperature."""
+    def copy(self) -> Simulation:
+        """An independent deep copy that continues exactly as the original would."""
+    def __copy__(self) -> Simulation: ...
+    def __deepcopy__(self, memo: Any, /) -> Simulation: ...
+
+@final
+class _StateKeeper:
+    """NumPy base object of state views: keeps the memory they point into alive (internal)."""
