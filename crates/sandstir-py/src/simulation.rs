@@ -217,46 +217,46 @@ impl PySimulation {
     /// x coordinates in slot order: a read-only view of the engine's memory.
     #[getter]
     fn x<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let keeper = slf.borrow_mut().views.keeper(slf.as_any())?;
-        let me = slf.borrow();
+        let keeper = slf.try_borrow_mut()?.views.keeper(slf.as_any())?;
+        let me = slf.try_borrow()?;
         // SAFETY: the column lives in the engine that `keeper` guards (module `views`).
         unsafe { views::view(&me.engine.particles().x, keeper) }
     }
     /// y coordinates in slot order: a read-only view of the engine's memory.
     #[getter]
     fn y<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let keeper = slf.borrow_mut().views.keeper(slf.as_any())?;
-        let me = slf.borrow();
+        let keeper = slf.try_borrow_mut()?.views.keeper(slf.as_any())?;
+        let me = slf.try_borrow()?;
         // SAFETY: as in `x`.
         unsafe { views::view(&me.engine.particles().y, keeper) }
     }
     /// x velocities in slot order (read-only view), or None for tracers.
     #[getter]
     fn vx<'py>(slf: &Bound<'py, Self>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
-        if slf.borrow().engine.particles().vx.is_empty() {
+        if slf.try_borrow()?.engine.particles().vx.is_empty() {
             return Ok(None);
         }
-        let keeper = slf.borrow_mut().views.keeper(slf.as_any())?;
-        let me = slf.borrow();
+        let keeper = slf.try_borrow_mut()?.views.keeper(slf.as_any())?;
+        let me = slf.try_borrow()?;
         // SAFETY: as in `x`.
         unsafe { views::view(&me.engine.particles().vx, keeper).map(Some) }
     }
     /// y velocities in slot order (read-only view), or None for tracers.
     #[getter]
     fn vy<'py>(slf: &Bound<'py, Self>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
-        if slf.borrow().engine.particles().vy.is_empty() {
+        if slf.try_borrow()?.engine.particles().vy.is_empty() {
             return Ok(None);
         }
-        let keeper = slf.borrow_mut().views.keeper(slf.as_any())?;
-        let me = slf.borrow();
+        let keeper = slf.try_borrow_mut()?.views.keeper(slf.as_any())?;
+        let me = slf.try_borrow()?;
         // SAFETY: as in `x`.
         unsafe { views::view(&me.engine.particles().vy, keeper).map(Some) }
     }
     /// Identity of the particle in each slot (uint32, read-only view).
     #[getter]
     fn ids<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<u32>>> {
-        let keeper = slf.borrow_mut().views.keeper(slf.as_any())?;
-        let me = slf.borrow();
+        let keeper = slf.try_borrow_mut()?.views.keeper(slf.as_any())?;
+        let me = slf.try_borrow()?;
         // SAFETY: as in `x`.
         unsafe { views::view(&me.engine.particles().id, keeper) }
     }
@@ -321,7 +321,7 @@ impl PySimulation {
     /// Advances `n` steps (the GIL is released; Ctrl-C stops at a step boundary).
     #[pyo3(signature = (n = 1))]
     fn step(slf: &Bound<'_, Self>, n: u64) -> PyResult<()> {
-        let target = slf.borrow().engine.step_index().saturating_add(n);
+        let target = slf.try_borrow()?.engine.step_index().saturating_add(n);
         run::advance(slf, Until { target, final_record: false }, None, None, false)
     }
 
@@ -335,7 +335,7 @@ impl PySimulation {
         every: Option<f64>,
     ) -> PyResult<()> {
         let (target, every_steps) = {
-            let me = slf.borrow();
+            let me = slf.try_borrow()?;
             let target = match t_end {
                 None => me.engine.plan().steps,
                 Some(t) => me.steps_to(t)?,
