@@ -31,13 +31,13 @@ def scene_text(name: str) -> str:
 
 def lyapunov(
     scene: _SceneLike,
+    overrides: Mapping[str, Any] | None = None,
     *,
     particles: int = 50,
     periods: int = 50,
     discard: int = 10,
     seed: int | None = None,
     dt: float | None = None,
-    overrides: Mapping[str, Any] | None = None,
     **kwargs: Any,
 ) -> tuple[float, float]:
     """Largest Lyapunov exponent of the scene's free flight and its standard error over

@@ -149,17 +149,17 @@ fn measure<F: Flow>(flow: &F, scene: &Scene, cfg: &LyapunovConfig) -> sandstir::
 
 /// Largest Lyapunov exponent of the scene's free flight (see `_core.pyi`).
 #[pyfunction]
-#[pyo3(signature = (scene, *, particles = 50, periods = 50, discard = 10, seed = None, dt = None, overrides = None, **kwargs))]
+#[pyo3(signature = (scene, overrides = None, *, particles = 50, periods = 50, discard = 10, seed = None, dt = None, **kwargs))]
 #[allow(clippy::too_many_arguments, reason = "Python keyword arguments")]
 pub fn lyapunov(
     py: Python<'_>,
     scene: &Bound<'_, PyAny>,
+    overrides: Option<&Bound<'_, PyAny>>,
     particles: usize,
     periods: usize,
     discard: usize,
     seed: Option<u64>,
     dt: Option<f64>,
-    overrides: Option<&Bound<'_, PyAny>>,
     kwargs: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<(f64, f64)> {
     // Exponents of the free flight: collisions play no part (they would only shorten dt, and

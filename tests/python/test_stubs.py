@@ -1,0 +1,46 @@
+"""The type stubs and the public namespace agree with the extension module."""
+
+from __future__ import annotations
+
+import inspect
+import subprocess
+import sys
+
+import pytest
+
+import sandstir
+from sandstir import _core
+
+
+def test_stubtest_finds_no_drift() -> None:
+    pytest.importorskip("mypy")
+    result = subprocess.run(
+        [sys.executable, "-m", "mypy.stubtest", "sandstir._core"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_package_exports_exist() -> None:
+    for name in sandstir.__all__:
+        assert hasattr(sandstir, name), name
+    public = {n for n in dir(_core) if not n.startswith("_")}
+    assert public <= set(sandstir.__all__)
+
+
+def test_methods_have_signatures_and_docs() -> None:
+    for name, member in inspect.getmembers(_core.Simulation):
+        if name.startswith("_"):
+            continue
+        assert member.__doc__, f"Simulation.{name} has no docstring"
+    assert str(inspect.signature(_core.Simulation.run)) == "(self, /, t_end=None, *, progress=False, callback=None, every=None)"
+    assert "per_box=None" in str(inspect.signature(_core.Simulation.box_counts))
+
+
+def test_py_typed_is_shipped() -> None:
+    from importlib import resources
+
+    assert resources.files("sandstir").joinpath("py.typed").is_file()
+    assert resources.files("sandstir").joinpath("_core.pyi").is_file()
