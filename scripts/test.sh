@@ -7,3 +7,6 @@ cd "$(dirname "$0")/.."
 # --all-targets also runs every criterion bench once in test mode (smoke check, seconds).
 echo "== Rust: unit, property and MODEL.md validation tests, bench smoke run"
 cargo test --workspace --all-targets
+
+# The Python package: fresh venv, `pip install .`, pytest (scripts/test-python.sh).
+./scripts/test-python.sh

@@ -34,15 +34,19 @@ pub fn resolve_with(
     edit: impl FnOnce(&mut toml::Table),
 ) -> PyResult<Resolved> {
     let (mut table, label) = base_table(scene)?;
-    if let Some(o) = overrides {
-        if !o.is_none() {
-            let o = o.cast::<PyDict>().map_err(|_| {
-                PyTypeError::new_err("overrides must be a dict of dotted keys, e.g. {\"collisions.restitution\": 0.8}")
-            })?;
-            for (k, v) in o.iter() {
-                let key: String = k.extract().map_err(|_| SceneError::new_err("override keys must be strings"))?;
-                apply(&mut table, &key.replace("__", "."), &v)?;
-            }
+    if let Some(o) = overrides
+        && !o.is_none()
+    {
+        let o = o.cast::<PyDict>().map_err(|_| {
+            PyTypeError::new_err(
+                "overrides must be a dict of dotted keys, e.g. {\"collisions.restitution\": 0.8}",
+            )
+        })?;
+        for (k, v) in o.iter() {
+            let key: String = k
+                .extract()
+                .map_err(|_| SceneError::new_err("override keys must be strings"))?;
+            apply(&mut table, &key.replace("__", "."), &v)?;
         }
     }
     if let Some(kw) = kwargs {
@@ -79,7 +83,11 @@ fn base_table(scene: &Bound<'_, PyAny>) -> PyResult<(toml::Table, String)> {
     let path: PathBuf = scene.extract().map_err(|_| {
         PyTypeError::new_err(format!(
             "scene must be a bundled scene name, a path or a dict, not {}",
-            scene.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+            scene
+                .get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_else(|_| "?".into())
         ))
     })?;
     let label = path.display().to_string();
@@ -93,11 +101,18 @@ fn base_table(scene: &Bound<'_, PyAny>) -> PyResult<(toml::Table, String)> {
             )));
         }
         Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
-            return Err(SceneError::new_err(format!("scene file `{label}` is not UTF-8 text: {e}")));
+            return Err(SceneError::new_err(format!(
+                "scene file `{label}` is not UTF-8 text: {e}"
+            )));
         }
-        Err(e) => return Err(PyOSError::new_err(format!("cannot read scene file `{label}`: {e}"))),
+        Err(e) => {
+            return Err(PyOSError::new_err(format!(
+                "cannot read scene file `{label}`: {e}"
+            )));
+        }
     };
-    let table = scene::parse_toml(&text).map_err(|e| SceneError::new_err(format!("{label}: {e}")))?;
+    let table =
+        scene::parse_toml(&text).map_err(|e| SceneError::new_err(format!("{label}: {e}")))?;
     Ok((table, label))
 }
 
@@ -107,9 +122,9 @@ pub fn to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
         return Ok(toml::Value::Boolean(b.is_true()));
     }
     if obj.is_instance_of::<PyInt>() {
-        let i: i64 = obj
-            .extract()
-            .map_err(|_| SceneError::new_err(format!("{key}: integer {obj} does not fit in 64 bits")))?;
+        let i: i64 = obj.extract().map_err(|_| {
+            SceneError::new_err(format!("{key}: integer {obj} does not fit in 64 bits"))
+        })?;
         return Ok(toml::Value::Integer(i));
     }
     if obj.is_instance_of::<PyFloat>() {
@@ -121,9 +136,9 @@ pub fn to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
     if let Ok(d) = obj.cast::<PyDict>() {
         let mut t = toml::Table::new();
         for (k, v) in d.iter() {
-            let k: String = k
-                .extract()
-                .map_err(|_| SceneError::new_err(format!("{key}: table keys must be strings, not {k}")))?;
+            let k: String = k.extract().map_err(|_| {
+                SceneError::new_err(format!("{key}: table keys must be strings, not {k}"))
+            })?;
             let sub = format!("{key}.{k}");
             t.insert(k, to_toml(&v, &sub)?);
         }
@@ -146,7 +161,10 @@ pub fn to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
     }
     Err(SceneError::new_err(format!(
         "{key}: a {} is not a scene value (use bool, int, float, str, list or dict)",
-        obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+        obj.get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "?".into())
     )))
 }
 
@@ -159,7 +177,10 @@ pub fn to_py<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny
         toml::Value::Boolean(b) => PyBool::new(py, *b).to_owned().into_any(),
         toml::Value::Datetime(d) => PyString::new(py, &d.to_string()).into_any(),
         toml::Value::Array(a) => {
-            let items = a.iter().map(|x| to_py(py, x)).collect::<PyResult<Vec<_>>>()?;
+            let items = a
+                .iter()
+                .map(|x| to_py(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
             PyList::new(py, items)?.into_any()
         }
         toml::Value::Table(t) => table_to_py(py, t)?.into_any(),
@@ -177,7 +198,8 @@ pub fn table_to_py<'py>(py: Python<'py>, t: &toml::Table) -> PyResult<Bound<'py,
 
 /// The scene with every default written out, as a TOML table.
 pub fn scene_table(scene: &Scene) -> PyResult<toml::Table> {
-    toml::Table::try_from(scene).map_err(|e| SceneError::new_err(format!("scene could not be serialised: {e}")))
+    toml::Table::try_from(scene)
+        .map_err(|e| SceneError::new_err(format!("scene could not be serialised: {e}")))
 }
 
 /// Engine bytes per particle, an upper estimate: positions and velocities (32), identity (4),
@@ -189,15 +211,15 @@ const BYTES_PER_PARTICLE: u64 = 80;
 pub fn check_memory(scene: &Scene) -> PyResult<()> {
     let n = scene.particles.count as u64;
     let need = n.saturating_mul(BYTES_PER_PARTICLE);
-    if let Some(avail) = available_memory() {
-        if need > avail {
-            return Err(PyMemoryError::new_err(format!(
-                "particles.count = {n} needs about {:.1} GiB of engine memory, but only {:.1} GiB \
-                 are available",
-                need as f64 / (1u64 << 30) as f64,
-                avail as f64 / (1u64 << 30) as f64
-            )));
-        }
+    if let Some(avail) = available_memory()
+        && need > avail
+    {
+        return Err(PyMemoryError::new_err(format!(
+            "particles.count = {n} needs about {:.1} GiB of engine memory, but only {:.1} GiB \
+             are available",
+            need as f64 / (1u64 << 30) as f64,
+            avail as f64 / (1u64 << 30) as f64
+        )));
     }
     Ok(())
 }

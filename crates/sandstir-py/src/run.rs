@@ -35,7 +35,7 @@ fn drive(sim: &mut Simulation, k: u64, until: Until) -> sandstir::Result<()> {
     let every = sim.plan().record_every.max(1);
     for _ in 0..k {
         let next = sim.step_index() + 1;
-        if next % every == 0 || (until.final_record && next == until.target) {
+        if next.is_multiple_of(every) || (until.final_record && next == until.target) {
             // One step through the core's driver, which records after it (its last step).
             sim.run_steps(1, &mut |_, _| ControlFlow::Continue(()))?;
         } else {
@@ -57,12 +57,18 @@ pub fn advance(
     let py = slf.py();
     let (start, record_every, label) = {
         let me = slf.try_borrow()?;
-        (me.engine.step_index(), me.engine.plan().record_every.max(1), me.label.clone())
+        (
+            me.engine.step_index(),
+            me.engine.plan().record_every.max(1),
+            me.label.clone(),
+        )
     };
     if start >= until.target {
         return Ok(());
     }
-    let every = callback.as_ref().map(|_| every.unwrap_or(record_every).max(1));
+    let every = callback
+        .as_ref()
+        .map(|_| every.unwrap_or(record_every).max(1));
     let mut bar = Progress::new(py, progress, start, until.target - start, &label)?;
     let mut chunk: u64 = 1;
     let mut step = start;
@@ -96,13 +102,13 @@ pub fn advance(
         if let Err(e) = py.check_signals() {
             break Err(e);
         }
-        if let (Some(cb), Some(e)) = (&callback, every) {
-            if step % e == 0 || step == until.target {
-                match cb.call1((slf,)) {
-                    Err(err) => break Err(err),
-                    Ok(v) if v.is(PyBool::new(py, false).as_any()) => break Ok(()),
-                    Ok(_) => {}
-                }
+        if let (Some(cb), Some(e)) = (&callback, every)
+            && (step.is_multiple_of(e) || step == until.target)
+        {
+            match cb.call1((slf,)) {
+                Err(err) => break Err(err),
+                Ok(v) if v.is(PyBool::new(py, false).as_any()) => break Ok(()),
+                Ok(_) => {}
             }
         }
     };
@@ -115,7 +121,11 @@ pub fn advance(
 /// in `elapsed`), growing at most fourfold per chunk.
 fn next_chunk(done: u64, elapsed: Duration) -> u64 {
     let per_step = elapsed.as_secs_f64() / done.max(1) as f64;
-    let ideal = if per_step > 0.0 { CHUNK_TIME.as_secs_f64() / per_step } else { f64::INFINITY };
+    let ideal = if per_step > 0.0 {
+        CHUNK_TIME.as_secs_f64() / per_step
+    } else {
+        f64::INFINITY
+    };
     (ideal.min(done.saturating_mul(4) as f64).max(1.0) as u64).min(MAX_CHUNK)
 }
 
@@ -179,7 +189,10 @@ impl<'py> Progress<'py> {
     fn write(&self, end: &str) -> PyResult<()> {
         let err = self.py.import("sys")?.getattr("stderr")?;
         let pct = 100.0 * self.shown as f64 / self.total.max(1) as f64;
-        let line = format!("\r{}: {}/{} steps ({pct:.0} %){end}", self.label, self.shown, self.total);
+        let line = format!(
+            "\r{}: {}/{} steps ({pct:.0} %){end}",
+            self.label, self.shown, self.total
+        );
         err.call_method1("write", (line,))?;
         err.call_method0("flush")?;
         Ok(())

@@ -45,14 +45,18 @@ impl Views {
     /// simulation) alive.
     pub fn keeper<'py>(&mut self, owner: &Bound<'py, PyAny>) -> PyResult<Bound<'py, StateKeeper>> {
         let py = owner.py();
-        if let Some(w) = &self.keeper {
-            if let Some(k) = w.bind(py).upgrade() {
-                if let Ok(k) = k.cast_into::<StateKeeper>() {
-                    return Ok(k);
-                }
-            }
+        if let Some(w) = &self.keeper
+            && let Some(k) = w.bind(py).upgrade()
+            && let Ok(k) = k.cast_into::<StateKeeper>()
+        {
+            return Ok(k);
         }
-        let k = Bound::new(py, StateKeeper { held: Mutex::new(Held::Live(owner.clone().unbind())) })?;
+        let k = Bound::new(
+            py,
+            StateKeeper {
+                held: Mutex::new(Held::Live(owner.clone().unbind())),
+            },
+        )?;
         self.keeper = Some(PyWeakrefReference::new(k.as_any())?.unbind());
         Ok(k)
     }
@@ -61,8 +65,12 @@ impl Views {
     /// keeper takes the current engine and `engine` becomes a clone of it.
     pub fn before_mutation(&mut self, py: Python<'_>, engine: &mut Box<Simulation>) {
         let Some(w) = self.keeper.take() else { return };
-        let Some(k) = w.bind(py).upgrade() else { return };
-        let Ok(k) = k.cast_into::<StateKeeper>() else { return };
+        let Some(k) = w.bind(py).upgrade() else {
+            return;
+        };
+        let Ok(k) = k.cast_into::<StateKeeper>() else {
+            return;
+        };
         let copy = {
             let e: &Simulation = engine;
             py.detach(|| Box::new(e.clone()))
@@ -98,9 +106,9 @@ pub fn readonly<'py, T: Element, D: numpy::ndarray::Dimension>(
 ) -> PyResult<Bound<'py, numpy::PyArray<T, D>>> {
     // A fresh array has no other borrow, so this cannot fail; if it did, the error says so
     // rather than handing out a writeable view.
-    let rw = arr
-        .try_readwrite()
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("cannot make a view read-only: {e}")))?;
+    let rw = arr.try_readwrite().map_err(|e| {
+        pyo3::exceptions::PyRuntimeError::new_err(format!("cannot make a view read-only: {e}"))
+    })?;
     drop(rw.make_nonwriteable());
     Ok(arr)
 }
