@@ -103,6 +103,8 @@ def test_lyapunov_errors() -> None:
         sandstir.lyapunov(still)
     with pytest.raises(sandstir.ParameterError, match="particles"):
         sandstir.lyapunov("paper/fig1a", particles=1, drag__tau=0.0)
+    with pytest.raises(sandstir.ParameterError, match="particles"):
+        sandstir.lyapunov("paper/fig1a", particles=10**12, drag__tau=0.0)
     with pytest.raises(sandstir.ParameterError, match="periods"):
         sandstir.lyapunov("paper/fig1a", periods=0, drag__tau=0.0)
     with pytest.raises(sandstir.ParameterError, match="dt"):

@@ -111,6 +111,9 @@ impl Histogram {
     }
 }
 
+/// Largest number of initial conditions `lyapunov` accepts.
+const MAX_LYAPUNOV_PARTICLES: usize = 1 << 24;
+
 /// Any of the core's flows, for the Lyapunov driver (which is generic over the flow).
 enum AnyFlow {
     Sine(Sine),
@@ -189,6 +192,13 @@ pub fn lyapunov(
             ));
         }
     };
+    // The core keeps one result per particle: bound the count so that a typo cannot ask for
+    // an allocation that aborts the interpreter.
+    if particles > MAX_LYAPUNOV_PARTICLES {
+        return Err(ParameterError::new_err(format!(
+            "particles = {particles} is invalid: at most {MAX_LYAPUNOV_PARTICLES} initial conditions"
+        )));
+    }
     if periods == 0 {
         return Err(ParameterError::new_err(
             "periods = 0 is invalid: must be at least 1",
