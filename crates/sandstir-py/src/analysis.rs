@@ -161,7 +161,14 @@ fn measure<F: Flow>(flow: &F, scene: &Scene, cfg: &LyapunovConfig) -> sandstir::
     }
 }
 
-/// Largest Lyapunov exponent of the scene's free flight (see `_core.pyi`).
+/// Largest Lyapunov exponent of the scene's free flight, with its standard error over
+/// particles: (exponent, stderr) in inverse time units (multiply by the period for lambda T).
+///
+/// Tracers (drag.tau = 0) give the exponent of the tracer map, inertial particles the largest
+/// of their 4-D spectrum; collisions are ignored. `periods` flow periods are measured after
+/// `discard` periods, for `particles` initial conditions drawn from `seed` (default: the
+/// scene's run.seed). `dt` defaults to T/2 for tracers in the sine flow (exact there) and to
+/// the scene's automatic time step otherwise. Overrides as for Simulation.
 #[pyfunction]
 #[pyo3(signature = (scene, overrides = None, *, particles = 50, periods = 50, discard = 10, seed = None, dt = None, **kwargs))]
 #[allow(clippy::too_many_arguments, reason = "Python keyword arguments")]

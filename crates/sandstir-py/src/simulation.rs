@@ -19,7 +19,20 @@ use sandstir::scene::{CollisionSpec, FlowSpec};
 use sandstir::sim::{DiagnosticKind, Simulation};
 use std::ffi::CString;
 
-/// A running simulation of one scene (see the class docstring in `_core.pyi`).
+/// A running simulation of one scene: Simulation(scene, overrides=None, **kwargs).
+///
+/// `scene` is the name of a bundled scene (sandstir.scenes()), a path to a TOML scene file,
+/// or a dict with the same schema. `overrides` maps dotted keys to values
+/// ({"collisions.restitution": 0.8}); keyword arguments do the same with `__` for the dot
+/// (collisions__restitution=0.8). Bad keys, types or values raise SceneError or
+/// ParameterError (both ValueError); accuracy warnings of the plan are SandstirWarning.
+///
+/// State arrays are in slot order: scenes with collisions reorder the particles by cell every
+/// step, and ids[k] is the particle in slot k. x, y, vx, vy and ids are read-only views of the
+/// engine's memory (no copy); positions and velocities are read-only (N, 2) arrays copied once
+/// per state. Arrays read before step/run/set_state keep their values (the engine then goes
+/// on with a copy of itself): read them again for the new state. A simulation must not be
+/// used from two threads at once (the second call raises RuntimeError).
 #[pyclass(module = "sandstir._core", name = "Simulation")]
 #[derive(Debug)]
 pub struct PySimulation {
@@ -308,7 +321,12 @@ impl PySimulation {
         Ok(Some(a))
     }
 
-    /// Replaces the state at the current time; see `_core.pyi`.
+    /// Replaces the state at the current time.
+    ///
+    /// `positions` is a float64 (N, 2) array inside [0, L)^2, `velocities` likewise (None for
+    /// tracers). Particle ids restart at 0..N-1 in the given order; the time, counters and
+    /// series are kept. A wrong type or dtype raises TypeError; a wrong shape, a NaN or
+    /// infinity, or a position outside the box raise StateError, leaving the state as it was.
     #[pyo3(signature = (positions, velocities = None))]
     fn set_state(
         &mut self,
@@ -355,7 +373,13 @@ impl PySimulation {
         )
     }
 
-    /// Runs to `t_end` (default: the scene's run.t_end); see `_core.pyi`.
+    /// Runs until time `t_end` (default: the scene's run.t_end), with the GIL released.
+    ///
+    /// The time series is recorded on the scene's grid and at the end. `progress` shows a tqdm
+    /// bar if tqdm is installed (a line on stderr otherwise). `callback(sim)` is called every
+    /// `every` time units (default: at each record); returning False stops the run. Ctrl-C
+    /// raises KeyboardInterrupt at the next step boundary, leaving a state that can be
+    /// inspected or run further.
     #[pyo3(signature = (t_end = None, *, progress = false, callback = None, every = None))]
     fn run(
         slf: &Bound<'_, Self>,
@@ -580,13 +604,13 @@ impl PySimulation {
         };
         let ts = &p.timescales;
         format!(
-            "Simulation({:?}, N={}, t={:.6}/{}, dt={:.4e}, flow={flow}, tau={}, collisions={coll}; \
+            "Simulation({:?}, N={}, t={}/{}, dt={}, flow={flow}, tau={}, collisions={coll}; \
              tau_f={}, St={}, tau/tau_c={})",
             self.label,
             e.particles().len(),
-            e.time(),
+            sig(e.time(), 6),
             s.run.t_end,
-            p.dt,
+            sig(p.dt, 4),
             ts.tau,
             fmt_opt(ts.tau_f()),
             fmt_opt(ts.stokes()),
@@ -595,9 +619,17 @@ impl PySimulation {
     }
 }
 
+/// `x` rounded to `digits` significant digits, printed as briefly as possible.
+fn sig(x: f64, digits: usize) -> String {
+    let rounded: f64 = format!("{x:.*e}", digits.saturating_sub(1))
+        .parse()
+        .unwrap_or(x);
+    rounded.to_string()
+}
+
 fn fmt_opt(v: Option<f64>) -> String {
     match v {
-        Some(x) => format!("{x:.4}"),
+        Some(x) => sig(x, 4),
         None => "-".into(),
     }
 }
