@@ -16,7 +16,7 @@ scene = {
 sim = sandstir.Simulation(scene)
 print(sim)
 
-energies = []
+energies: list[float] = []
 sim.run(callback=lambda s: energies.append(s.energy), every=1.0)
 print("E at t = 1, 2, ...:", np.round(energies, 4))
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import pathlib
 import subprocess
 import sys
 
@@ -44,3 +45,17 @@ def test_py_typed_is_shipped() -> None:
 
     assert resources.files("sandstir").joinpath("py.typed").is_file()
     assert resources.files("sandstir").joinpath("_core.pyi").is_file()
+
+
+def test_plot_and_examples_type_check_against_the_stubs() -> None:
+    pytest.importorskip("mypy")
+    from sandstir import plot
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    result = subprocess.run(
+        [sys.executable, "-m", "mypy", "--strict", "--no-incremental", str(root / "examples"), str(plot.__file__)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
