@@ -11,10 +11,7 @@ cd "$(dirname "$0")/.."
 echo "== Rust: unit, property and MODEL.md validation tests, bench smoke run"
 cargo test --workspace --all-targets
 
-# The CLI's HDF5 files, read back with h5py (docs/output.md). `cargo test` above built the binary.
-echo "== Python: CLI output files read with h5py"
-if python3 -c "import h5py, pytest" 2>/dev/null; then
-  SANDSTIR_BIN="${CARGO_TARGET_DIR:-target}/debug/sandstir" python3 -m pytest -q tests/python/test_cli_h5py.py
-else
-  echo "skipped: needs h5py and pytest (python3 -m pip install h5py pytest)"
-fi
+# The Python package in a fresh venv (`pip install .` with the test, plot and h5 extras), its
+# pytest suite, and the CLI's HDF5 files read back with h5py (SANDSTIR_BIN: the binary that
+# `cargo test` above built).
+SANDSTIR_BIN="$PWD/${CARGO_TARGET_DIR:-target}/debug/sandstir" ./scripts/test-python.sh

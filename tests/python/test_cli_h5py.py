@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-h5py = pytest.importorskip("h5py")
+import h5py
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def binary() -> Path:
     p = Path(os.environ.get("SANDSTIR_BIN", ROOT / "target" / "debug" / "sandstir"))
     if not p.exists():
-        pytest.skip(f"no sandstir binary at {p}; build it with `cargo build -p sandstir-cli`")
+        pytest.fail(f"no sandstir binary at {p}; build it with `cargo build -p sandstir-cli`")
     return p
 
 
