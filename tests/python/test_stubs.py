@@ -49,11 +49,12 @@ def test_py_typed_is_shipped() -> None:
 
 def test_plot_and_examples_type_check_against_the_stubs() -> None:
     pytest.importorskip("mypy")
-    from sandstir import plot
-
+    # The sources, not the installed copy: mypy refuses files inside site-packages. Either
+    # way it reads the same _core.pyi (python/sandstir/ holds it beside plot.py).
     root = pathlib.Path(__file__).resolve().parents[2]
+    plot = root / "python" / "sandstir" / "plot.py"
     result = subprocess.run(
-        [sys.executable, "-m", "mypy", "--strict", "--no-incremental", str(root / "examples"), str(plot.__file__)],
+        [sys.executable, "-m", "mypy", "--strict", "--no-incremental", str(root / "examples"), str(plot)],
         capture_output=True,
         text=True,
         check=False,
