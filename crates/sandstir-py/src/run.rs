@@ -207,3 +207,50 @@ impl<'py> Progress<'py> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene() -> sandstir::scene::Scene {
+        sandstir::scene::Scene::from_toml(
+            "[particles]\ncount = 100\n[flow]\nkind = \"sine\"\nalpha = 1.0\nperiod = 1.0\n\
+             [collisions]\nmodel = \"paper\"\ntau_c = 0.05\nrestitution = 0.8\n[run]\nt_end = 0.5\n",
+        )
+        .expect("valid scene")
+    }
+
+    #[test]
+    fn chunked_driving_records_like_one_core_run() {
+        let mut whole = Simulation::new(scene()).expect("plans");
+        let steps = whole.plan().steps;
+        whole
+            .run(&mut |_, _| ControlFlow::Continue(()))
+            .expect("runs");
+
+        let mut pieces = Simulation::new(scene()).expect("plans");
+        let until = Until {
+            target: steps,
+            final_record: true,
+        };
+        for k in [1, 3, 7, 64, 1, 2] {
+            let left = steps - pieces.step_index();
+            drive(&mut pieces, k.min(left), until).expect("runs");
+        }
+        let left = steps - pieces.step_index();
+        drive(&mut pieces, left, until).expect("runs");
+
+        assert_eq!(pieces.step_index(), whole.step_index());
+        assert_eq!(pieces.series(), whole.series());
+        assert_eq!(pieces.particles(), whole.particles());
+        assert_eq!(pieces.totals(), whole.totals());
+    }
+
+    #[test]
+    fn chunks_aim_at_the_chunk_time_and_grow_gradually() {
+        assert_eq!(next_chunk(10, Duration::from_millis(200)), 1);
+        assert_eq!(next_chunk(10, Duration::from_millis(10)), 20);
+        assert_eq!(next_chunk(10, Duration::from_nanos(1)), 40);
+        assert_eq!(next_chunk(MAX_CHUNK, Duration::ZERO), MAX_CHUNK);
+    }
+}

@@ -633,3 +633,17 @@ fn fmt_opt(v: Option<f64>) -> String {
         None => "-".into(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::sig;
+
+    #[test]
+    fn significant_digits() {
+        assert_eq!(sig(0.5012658227848101, 6), "0.501266");
+        assert_eq!(sig(0.0, 6), "0");
+        assert_eq!(sig(500.0, 4), "500");
+        assert_eq!(sig(2.5252525e-3, 4), "0.002525");
+        assert_eq!(sig(f64::INFINITY, 4), "inf");
+    }
+}
