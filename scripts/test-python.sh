@@ -21,7 +21,9 @@ echo "== Python: pytest tests/python"
 # Run from outside the source tree, so that `import sandstir` finds the installed package
 # and not python/sandstir (which lacks the compiled extension unless `maturin develop` ran).
 root=$PWD
-cd "$(mktemp -d)"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+cd "$work"
 set +e
 MPLBACKEND=Agg "$root/$VENV/bin/python" -m pytest -c "$root/pyproject.toml" --rootdir "$root" "$root/tests/python" "$@"
 rc=$?
