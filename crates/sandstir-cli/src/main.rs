@@ -52,7 +52,14 @@ fn main() {
             msg.replace('\n', " ")
         );
     }));
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(), // --help and --version go to stdout
+        Err(e) => {
+            eprintln!("{}", clap_one_line(&e.render().to_string()));
+            std::process::exit(error::EXIT_INPUT);
+        }
+    };
     let code = match std::panic::catch_unwind(|| dispatch(cli)) {
         Ok(Ok(code)) => code,
         Ok(Err(fail)) => {
@@ -62,4 +69,29 @@ fn main() {
         Err(_) => EXIT_RUNTIME,
     };
     std::process::exit(code);
+}
+
+/// clap's usage errors span several lines (message, tip, usage); keep the message and the tip
+/// on one line and point at `--help` for the rest.
+fn clap_one_line(rendered: &str) -> String {
+    let mut parts: Vec<&str> = Vec::new();
+    for line in rendered.lines().map(str::trim) {
+        if line.starts_with("Usage:") || line.starts_with("For more information") {
+            break;
+        }
+        if !line.is_empty() {
+            parts.push(line);
+        }
+    }
+    let mut msg = String::new();
+    for p in parts {
+        if !msg.is_empty() {
+            msg.push_str(if msg.ends_with(':') { " " } else { "; " });
+        }
+        msg.push_str(p);
+    }
+    if !msg.starts_with("error:") {
+        msg = format!("error: {msg}");
+    }
+    format!("{msg} (see `sandstir --help`)")
 }

@@ -118,6 +118,9 @@ fn bad_input_gives_one_line_errors() {
         ("err_info_not_hdf5", vec!["info", "notes.txt"]),
         ("err_info_missing", vec!["info", "absent.h5"]),
         ("err_resume_missing", vec!["run", "--resume", "absent.h5"]),
+        ("err_unknown_flag", vec!["run", "paper/fig1a", "--bogus"]),
+        ("err_no_scene", vec!["check"]),
+        ("err_bad_seed", vec!["run", "paper/fig1a", "--seed", "-1"]),
     ];
     let mut all = String::new();
     for (name, args) in cases {
