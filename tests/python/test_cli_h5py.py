@@ -7,6 +7,7 @@ else from target/debug/sandstir.
 import os
 import subprocess
 import tomllib
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -88,6 +89,10 @@ def test_scene_text_and_typed_attributes_agree(run_file):
 
 def test_xdmf_sidecar_points_into_the_file(run_file):
     xmf = run_file.with_suffix(".xmf").read_text()
+    grids = ET.fromstring(xmf).findall("./Domain/Grid/Grid")
     with h5py.File(run_file, "r") as f:
-        for name in f["snapshots"]:
-            assert f"{run_file.name}:/snapshots/{name}/positions" in xmf
+        assert len(grids) == len(f["snapshots"])
+        for grid, name in zip(grids, sorted(f["snapshots"])):
+            item = grid.find("./Geometry/DataItem")
+            assert item.text.strip() == f"{run_file.name}:/snapshots/{name}/positions"
+            assert float(grid.find("Time").get("Value")) == f["snapshots"][name].attrs["t"]

@@ -155,7 +155,7 @@ fn every_bundled_scene_runs_and_its_file_reads_back() {
         assert!(s.contains("(complete)") && s.contains("snapshots   1"), "{scene}:\n{s}");
     }
     // plot one of them
-    let out = sandstir(&d, &["plot", "paper_fig1c.h5", "--out", "pics"]);
+    let out = sandstir(&d, &["plot", "paper_fig1c.h5", "--out", "pics", "--times", "0,0.25"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     for png in ["positions.png", "pm.png", "series.png"] {
         let len = std::fs::metadata(d.join("pics").join(png)).map(|m| m.len()).unwrap_or(0);
