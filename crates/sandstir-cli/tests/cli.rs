@@ -118,6 +118,9 @@ fn bad_input_gives_one_line_errors() {
         ("err_info_not_hdf5", vec!["info", "notes.txt"]),
         ("err_info_missing", vec!["info", "absent.h5"]),
         ("err_resume_missing", vec!["run", "--resume", "absent.h5"]),
+        ("err_unknown_flag", vec!["run", "paper/fig1a", "--bogus"]),
+        ("err_no_scene", vec!["check"]),
+        ("err_bad_seed", vec!["run", "paper/fig1a", "--seed", "-1"]),
     ];
     let mut all = String::new();
     for (name, args) in cases {
@@ -152,7 +155,7 @@ fn every_bundled_scene_runs_and_its_file_reads_back() {
         assert!(s.contains("(complete)") && s.contains("snapshots   1"), "{scene}:\n{s}");
     }
     // plot one of them
-    let out = sandstir(&d, &["plot", "paper_fig1c.h5", "--out", "pics"]);
+    let out = sandstir(&d, &["plot", "paper_fig1c.h5", "--out", "pics", "--times", "0,0.25"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     for png in ["positions.png", "pm.png", "series.png"] {
         let len = std::fs::metadata(d.join("pics").join(png)).map(|m| m.len()).unwrap_or(0);
