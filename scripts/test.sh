@@ -14,4 +14,6 @@ cargo test --workspace --all-targets
 # The Python package in a fresh venv (`pip install .` with the test, plot and h5 extras), its
 # pytest suite, and the CLI's HDF5 files read back with h5py (SANDSTIR_BIN: the binary that
 # `cargo test` above built).
-SANDSTIR_BIN="$PWD/${CARGO_TARGET_DIR:-target}/debug/sandstir" ./scripts/test-python.sh
+target_dir=${CARGO_TARGET_DIR:-target}
+case "$target_dir" in /*) ;; *) target_dir="$PWD/$target_dir" ;; esac
+SANDSTIR_BIN="$target_dir/debug/sandstir" ./scripts/test-python.sh

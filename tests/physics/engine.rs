@@ -298,3 +298,20 @@ fn resume_is_bit_identical() {
         assert_eq!(resumed.time(), full.time());
     }
 }
+
+/// NTC scenes report the relative speed of their collisions too: an elastic hard-disk gas at
+/// equilibrium must never raise a velocity-collapse diagnostic (a regression: the NTC step
+/// once left max |g| at zero, which read as a collapse on the first collision).
+#[test]
+fn issue_ntc_false_collapse_diagnostic() {
+    for model in ["hard-disk", "maxwell"] {
+        let mut ov =
+            vec![("collisions.model", model), ("collisions.on_collapse", "stop"), ("run.t_end", "0.2")];
+        if model == "hard-disk" {
+            ov.push(("collisions.reference_temperature", "1.0"));
+        }
+        let mut sim = Simulation::new(scene(PAPER_1C, &ov).expect("scene")).expect("sim");
+        sim.run(&mut |_, _| ControlFlow::Continue(())).expect("no collapse in a healthy gas");
+        assert!(sim.totals().collisions > 0 && sim.diagnostics().is_empty(), "{model}");
+    }
+}

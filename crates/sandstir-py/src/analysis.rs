@@ -125,17 +125,10 @@ enum AnyFlow {
 fn flow_of(scene: &Scene) -> AnyFlow {
     let l = scene.domain.length;
     match &scene.flow {
-        FlowSpec::Sine {
-            alpha,
-            period,
-            amplitude,
-        } => AnyFlow::Sine(Sine::new(*alpha, *period, l, *amplitude)),
-        FlowSpec::Cellular {
-            speed,
-            cells,
-            oscillation,
-            omega,
-        } => AnyFlow::Cellular(Cellular {
+        FlowSpec::Sine { alpha, period, amplitude } => {
+            AnyFlow::Sine(Sine::new(*alpha, *period, l, *amplitude))
+        }
+        FlowSpec::Cellular { speed, cells, oscillation, omega } => AnyFlow::Cellular(Cellular {
             speed: *speed,
             cells: *cells,
             oscillation: *oscillation,
@@ -143,9 +136,7 @@ fn flow_of(scene: &Scene) -> AnyFlow {
             length: l,
         }),
         FlowSpec::Still {} => AnyFlow::Still(Still),
-        FlowSpec::Uniform { velocity } => AnyFlow::Uniform(Uniform {
-            velocity: *velocity,
-        }),
+        FlowSpec::Uniform { velocity } => AnyFlow::Uniform(Uniform { velocity: *velocity }),
     }
 }
 
@@ -207,18 +198,14 @@ pub fn lyapunov(
         )));
     }
     if periods == 0 {
-        return Err(ParameterError::new_err(
-            "periods = 0 is invalid: must be at least 1",
-        ));
+        return Err(ParameterError::new_err("periods = 0 is invalid: must be at least 1"));
     }
     let tracer = scene.drag.tau == 0.0;
     let sine = matches!(scene.flow, FlowSpec::Sine { .. });
     let dt = match dt {
         Some(d) if d.is_finite() && d > 0.0 => d,
         Some(d) => {
-            return Err(ParameterError::new_err(format!(
-                "dt = {d} is invalid: must be a finite number > 0"
-            )));
+            return Err(ParameterError::new_err(format!("dt = {d} is invalid: must be a finite number > 0")));
         }
         // Tracers in the sine flow: half-period steps are exact (MODEL.md 1.3).
         None if tracer && sine => 0.5 * period,

@@ -43,9 +43,8 @@ pub fn resolve_with(
             )
         })?;
         for (k, v) in o.iter() {
-            let key: String = k
-                .extract()
-                .map_err(|_| SceneError::new_err("override keys must be strings"))?;
+            let key: String =
+                k.extract().map_err(|_| SceneError::new_err("override keys must be strings"))?;
             apply(&mut table, &key.replace("__", "."), &v)?;
         }
     }
@@ -83,11 +82,7 @@ fn base_table(scene: &Bound<'_, PyAny>) -> PyResult<(toml::Table, String)> {
     let path: PathBuf = scene.extract().map_err(|_| {
         PyTypeError::new_err(format!(
             "scene must be a bundled scene name, a path or a dict, not {}",
-            scene
-                .get_type()
-                .name()
-                .map(|n| n.to_string())
-                .unwrap_or_else(|_| "?".into())
+            scene.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
         ))
     })?;
     let label = path.display().to_string();
@@ -101,18 +96,13 @@ fn base_table(scene: &Bound<'_, PyAny>) -> PyResult<(toml::Table, String)> {
             )));
         }
         Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
-            return Err(SceneError::new_err(format!(
-                "scene file `{label}` is not UTF-8 text: {e}"
-            )));
+            return Err(SceneError::new_err(format!("scene file `{label}` is not UTF-8 text: {e}")));
         }
         Err(e) => {
-            return Err(PyOSError::new_err(format!(
-                "cannot read scene file `{label}`: {e}"
-            )));
+            return Err(PyOSError::new_err(format!("cannot read scene file `{label}`: {e}")));
         }
     };
-    let table =
-        scene::parse_toml(&text).map_err(|e| SceneError::new_err(format!("{label}: {e}")))?;
+    let table = scene::parse_toml(&text).map_err(|e| SceneError::new_err(format!("{label}: {e}")))?;
     Ok((table, label))
 }
 
@@ -122,9 +112,9 @@ pub fn to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
         return Ok(toml::Value::Boolean(b.is_true()));
     }
     if obj.is_instance_of::<PyInt>() {
-        let i: i64 = obj.extract().map_err(|_| {
-            SceneError::new_err(format!("{key}: integer {obj} does not fit in 64 bits"))
-        })?;
+        let i: i64 = obj
+            .extract()
+            .map_err(|_| SceneError::new_err(format!("{key}: integer {obj} does not fit in 64 bits")))?;
         return Ok(toml::Value::Integer(i));
     }
     if obj.is_instance_of::<PyFloat>() {
@@ -136,9 +126,9 @@ pub fn to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
     if let Ok(d) = obj.cast::<PyDict>() {
         let mut t = toml::Table::new();
         for (k, v) in d.iter() {
-            let k: String = k.extract().map_err(|_| {
-                SceneError::new_err(format!("{key}: table keys must be strings, not {k}"))
-            })?;
+            let k: String = k
+                .extract()
+                .map_err(|_| SceneError::new_err(format!("{key}: table keys must be strings, not {k}")))?;
             let sub = format!("{key}.{k}");
             t.insert(k, to_toml(&v, &sub)?);
         }
@@ -161,10 +151,7 @@ pub fn to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
     }
     Err(SceneError::new_err(format!(
         "{key}: a {} is not a scene value (use bool, int, float, str, list or dict)",
-        obj.get_type()
-            .name()
-            .map(|n| n.to_string())
-            .unwrap_or_else(|_| "?".into())
+        obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
     )))
 }
 
@@ -177,10 +164,7 @@ pub fn to_py<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny
         toml::Value::Boolean(b) => PyBool::new(py, *b).to_owned().into_any(),
         toml::Value::Datetime(d) => PyString::new(py, &d.to_string()).into_any(),
         toml::Value::Array(a) => {
-            let items = a
-                .iter()
-                .map(|x| to_py(py, x))
-                .collect::<PyResult<Vec<_>>>()?;
+            let items = a.iter().map(|x| to_py(py, x)).collect::<PyResult<Vec<_>>>()?;
             PyList::new(py, items)?.into_any()
         }
         toml::Value::Table(t) => table_to_py(py, t)?.into_any(),

@@ -57,18 +57,12 @@ pub fn advance(
     let py = slf.py();
     let (start, record_every, label) = {
         let me = slf.try_borrow()?;
-        (
-            me.engine.step_index(),
-            me.engine.plan().record_every.max(1),
-            me.label.clone(),
-        )
+        (me.engine.step_index(), me.engine.plan().record_every.max(1), me.label.clone())
     };
     if start >= until.target {
         return Ok(());
     }
-    let every = callback
-        .as_ref()
-        .map(|_| every.unwrap_or(record_every).max(1));
+    let every = callback.as_ref().map(|_| every.unwrap_or(record_every).max(1));
     let mut bar = Progress::new(py, progress, start, until.target - start, &label)?;
     let mut chunk: u64 = 1;
     let mut step = start;
@@ -121,11 +115,7 @@ pub fn advance(
 /// in `elapsed`), growing at most fourfold per chunk.
 fn next_chunk(done: u64, elapsed: Duration) -> u64 {
     let per_step = elapsed.as_secs_f64() / done.max(1) as f64;
-    let ideal = if per_step > 0.0 {
-        CHUNK_TIME.as_secs_f64() / per_step
-    } else {
-        f64::INFINITY
-    };
+    let ideal = if per_step > 0.0 { CHUNK_TIME.as_secs_f64() / per_step } else { f64::INFINITY };
     (ideal.min(done.saturating_mul(4) as f64).max(1.0) as u64).min(MAX_CHUNK)
 }
 
@@ -189,10 +179,7 @@ impl<'py> Progress<'py> {
     fn write(&self, end: &str) -> PyResult<()> {
         let err = self.py.import("sys")?.getattr("stderr")?;
         let pct = 100.0 * self.shown as f64 / self.total.max(1) as f64;
-        let line = format!(
-            "\r{}: {}/{} steps ({pct:.0} %){end}",
-            self.label, self.shown, self.total
-        );
+        let line = format!("\r{}: {}/{} steps ({pct:.0} %){end}", self.label, self.shown, self.total);
         err.call_method1("write", (line,))?;
         err.call_method0("flush")?;
         Ok(())
@@ -224,15 +211,10 @@ mod tests {
     fn chunked_driving_records_like_one_core_run() {
         let mut whole = Simulation::new(scene()).expect("plans");
         let steps = whole.plan().steps;
-        whole
-            .run(&mut |_, _| ControlFlow::Continue(()))
-            .expect("runs");
+        whole.run(&mut |_, _| ControlFlow::Continue(())).expect("runs");
 
         let mut pieces = Simulation::new(scene()).expect("plans");
-        let until = Until {
-            target: steps,
-            final_record: true,
-        };
+        let until = Until { target: steps, final_record: true };
         for k in [1, 3, 7, 64, 1, 2] {
             let left = steps - pieces.step_index();
             drive(&mut pieces, k.min(left), until).expect("runs");

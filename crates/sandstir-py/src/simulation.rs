@@ -8,9 +8,7 @@ use crate::errors::{IntoPyResult, ParameterError, SandstirWarning, StateError};
 use crate::run::{self, Until};
 use crate::views::{self, Views};
 use numpy::ndarray::Array2;
-use numpy::{
-    PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
-};
+use numpy::{PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -72,15 +70,13 @@ impl PySimulation {
     fn pairs<'py>(py: Python<'py>, a: &[f64], b: &[f64]) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = a.len();
         let mut out = Vec::new();
-        out.try_reserve_exact(2 * n).map_err(|_| {
-            pyo3::exceptions::PyMemoryError::new_err("cannot allocate the (N, 2) copy")
-        })?;
+        out.try_reserve_exact(2 * n)
+            .map_err(|_| pyo3::exceptions::PyMemoryError::new_err("cannot allocate the (N, 2) copy"))?;
         for i in 0..n {
             out.push(a[i]);
             out.push(b[i]);
         }
-        let arr = Array2::from_shape_vec((n, 2), out)
-            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let arr = Array2::from_shape_vec((n, 2), out).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         views::readonly(PyArray2::from_owned_array(py, arr))
     }
 
@@ -98,10 +94,7 @@ fn state_array(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<(Vec<f6
     let untyped = obj.cast::<PyUntypedArray>().map_err(|_| {
         PyTypeError::new_err(format!(
             "{name} must be a numpy.ndarray of float64 with shape ({n}, 2), not {}",
-            obj.get_type()
-                .name()
-                .map(|s| s.to_string())
-                .unwrap_or_default()
+            obj.get_type().name().map(|s| s.to_string()).unwrap_or_default()
         ))
     })?;
     let dtype = untyped.dtype();
@@ -117,19 +110,13 @@ fn state_array(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<(Vec<f6
             untyped.shape()
         )));
     }
-    let arr = obj
-        .cast::<PyArray2<f64>>()
-        .map_err(|e| PyTypeError::new_err(e.to_string()))?;
-    let ro = arr
-        .try_readonly()
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let arr = obj.cast::<PyArray2<f64>>().map_err(|e| PyTypeError::new_err(e.to_string()))?;
+    let ro = arr.try_readonly().map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     let a = ro.as_array();
     let (c0, c1): (Vec<f64>, Vec<f64>) = a.rows().into_iter().map(|r| (r[0], r[1])).unzip();
     for (j, v) in [&c0, &c1].into_iter().enumerate() {
         if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-            return Err(StateError::new_err(format!(
-                "{name}[{i}, {j}] = {x} is not finite"
-            )));
+            return Err(StateError::new_err(format!("{name}[{i}, {j}] = {x} is not finite")));
         }
     }
     Ok((c0, c1))
@@ -361,16 +348,7 @@ impl PySimulation {
     #[pyo3(signature = (n = 1))]
     fn step(slf: &Bound<'_, Self>, n: u64) -> PyResult<()> {
         let target = slf.try_borrow()?.engine.step_index().saturating_add(n);
-        run::advance(
-            slf,
-            Until {
-                target,
-                final_record: false,
-            },
-            None,
-            None,
-            false,
-        )
+        run::advance(slf, Until { target, final_record: false }, None, None, false)
     }
 
     /// Runs until time `t_end` (default: the scene's run.t_end), with the GIL released.
@@ -410,30 +388,15 @@ impl PySimulation {
         if let Some(cb) = &callback
             && !cb.is_callable()
         {
-            return Err(PyTypeError::new_err(
-                "callback must be callable as callback(sim)",
-            ));
+            return Err(PyTypeError::new_err("callback must be callable as callback(sim)"));
         }
-        run::advance(
-            slf,
-            Until {
-                target,
-                final_record: true,
-            },
-            callback,
-            every_steps,
-            progress,
-        )
+        run::advance(slf, Until { target, final_record: true }, callback, every_steps, progress)
     }
 
     /// Box counts on the grid for `per_box` particles per box (default: analysis.per_box), as
     /// a (ky, kx) uint32 array: entry [iy, ix] counts box [ix L/kx, (ix+1) L/kx) x [iy L/ky, ...).
     #[pyo3(signature = (per_box = None))]
-    fn box_counts<'py>(
-        &self,
-        py: Python<'py>,
-        per_box: Option<f64>,
-    ) -> PyResult<Bound<'py, PyArray2<u32>>> {
+    fn box_counts<'py>(&self, py: Python<'py>, per_box: Option<f64>) -> PyResult<Bound<'py, PyArray2<u32>>> {
         let grid = self.grid(per_box)?;
         let p = self.engine.particles();
         let counts = py.detach(|| grid.counts(&p.x, &p.y, p.length)).py_err()?;
@@ -444,16 +407,10 @@ impl PySimulation {
 
     /// The index of dispersion of the current positions with its null reference.
     #[pyo3(signature = (per_box = None))]
-    fn dispersion(
-        &self,
-        py: Python<'_>,
-        per_box: Option<f64>,
-    ) -> PyResult<crate::analysis::Dispersion> {
+    fn dispersion(&self, py: Python<'_>, per_box: Option<f64>) -> PyResult<crate::analysis::Dispersion> {
         let grid = self.grid(per_box)?;
         let p = self.engine.particles();
-        let d = py
-            .detach(|| grid.dispersion(&p.x, &p.y, p.length))
-            .py_err()?;
+        let d = py.detach(|| grid.dispersion(&p.x, &p.y, p.length)).py_err()?;
         Ok(d.into())
     }
 
@@ -462,9 +419,7 @@ impl PySimulation {
     fn pm(&self, py: Python<'_>, per_box: Option<f64>) -> PyResult<crate::analysis::Histogram> {
         let grid = self.grid(per_box)?;
         let p = self.engine.particles();
-        let h = py
-            .detach(|| grid.histogram(&p.x, &p.y, p.length))
-            .py_err()?;
+        let h = py.detach(|| grid.histogram(&p.x, &p.y, p.length)).py_err()?;
         crate::analysis::Histogram::new(py, h)
     }
 
@@ -521,14 +476,8 @@ impl PySimulation {
         d.set_item("cells", p.cells)?;
         d.set_item("diameter", opt_f64(py, p.diameter)?)?;
         d.set_item("maxwell_k", opt_f64(py, p.maxwell_k)?)?;
-        d.set_item(
-            "reference_temperature",
-            opt_f64(py, p.reference_temperature)?,
-        )?;
-        d.set_item(
-            "collision_probability",
-            opt_f64(py, p.collision_probability)?,
-        )?;
+        d.set_item("reference_temperature", opt_f64(py, p.reference_temperature)?)?;
+        d.set_item("collision_probability", opt_f64(py, p.collision_probability)?)?;
         d.set_item("warnings", p.warnings.clone())?;
         Ok(d)
     }
@@ -576,12 +525,7 @@ impl PySimulation {
         let p = e.plan();
         let flow = match &s.flow {
             FlowSpec::Sine { alpha, period, .. } => format!("sine(alpha={alpha}, T={period})"),
-            FlowSpec::Cellular {
-                speed,
-                cells,
-                oscillation,
-                omega,
-            } => {
+            FlowSpec::Cellular { speed, cells, oscillation, omega } => {
                 format!("cellular(U={speed}, cells={cells}, b={oscillation}, omega={omega})")
             }
             FlowSpec::Still {} => "still".into(),
@@ -589,18 +533,15 @@ impl PySimulation {
         };
         let coll = match &s.collisions {
             CollisionSpec::None {} => "none".to_owned(),
-            CollisionSpec::Paper {
-                tau_c, restitution, ..
-            } => format!("paper(tau_c={tau_c}, r={restitution})"),
-            CollisionSpec::HardDisk { restitution, .. } => {
-                format!(
-                    "hard-disk(tau_c={}, r={restitution})",
-                    fmt_opt(p.timescales.tau_c)
-                )
+            CollisionSpec::Paper { tau_c, restitution, .. } => {
+                format!("paper(tau_c={tau_c}, r={restitution})")
             }
-            CollisionSpec::Maxwell {
-                tau_c, restitution, ..
-            } => format!("maxwell(tau_c={tau_c}, r={restitution})"),
+            CollisionSpec::HardDisk { restitution, .. } => {
+                format!("hard-disk(tau_c={}, r={restitution})", fmt_opt(p.timescales.tau_c))
+            }
+            CollisionSpec::Maxwell { tau_c, restitution, .. } => {
+                format!("maxwell(tau_c={tau_c}, r={restitution})")
+            }
         };
         let ts = &p.timescales;
         format!(
@@ -621,9 +562,7 @@ impl PySimulation {
 
 /// `x` rounded to `digits` significant digits, printed as briefly as possible.
 fn sig(x: f64, digits: usize) -> String {
-    let rounded: f64 = format!("{x:.*e}", digits.saturating_sub(1))
-        .parse()
-        .unwrap_or(x);
+    let rounded: f64 = format!("{x:.*e}", digits.saturating_sub(1)).parse().unwrap_or(x);
     rounded.to_string()
 }
 

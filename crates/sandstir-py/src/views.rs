@@ -51,12 +51,7 @@ impl Views {
         {
             return Ok(k);
         }
-        let k = Bound::new(
-            py,
-            StateKeeper {
-                held: Mutex::new(Held::Live(owner.clone().unbind())),
-            },
-        )?;
+        let k = Bound::new(py, StateKeeper { held: Mutex::new(Held::Live(owner.clone().unbind())) })?;
         self.keeper = Some(PyWeakrefReference::new(k.as_any())?.unbind());
         Ok(k)
     }

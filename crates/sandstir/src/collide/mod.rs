@@ -85,7 +85,7 @@ pub struct CollisionStats {
     pub dissipated: f64,
     /// Largest number of particles in one neighbourhood stencil (fixed-rate) or cell (NTC).
     pub max_crowd: u64,
-    /// Largest relative speed |g| among initiators' chosen partners in the step.
+    /// Largest relative speed |g| of the pairs that collided in the step.
     pub max_g: f64,
 }
 

@@ -199,12 +199,13 @@ impl CellCtx<'_> {
                 j += 1;
             }
             let g = [vx[i] - vx[j], vy[i] - vy[j]];
+            let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
             if let Kernel::HardDisk { .. } = self.params.kernel {
-                let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
                 if rng.uniform() * w_bound >= sigma_t * gn {
                     continue;
                 }
             }
+            st.max_g = st.max_g.max(gn);
             let nrm = sample_normal(&mut rng, g, self.params.normal);
             let mut r = r0;
             if let Some(last) = last.as_deref_mut() {
