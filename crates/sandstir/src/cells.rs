@@ -79,7 +79,8 @@ impl CellGrid {
 
     /// Builds the cell index without moving particles: afterwards `order[start(c)..start(c+1)]`
     /// lists the slots of the particles in cell c, in slot order (a stable counting sort).
-    /// `keys` is a work buffer.
+    /// `keys` is a work buffer; on return it holds `u32::MAX` everywhere (the fixed-rate
+    /// scheme reuses it as its per-slot "no partner yet" marks without another pass).
     pub fn index(&mut self, p: &Particles, order: &mut Vec<u32>, keys: &mut Vec<u32>) {
         keys.resize(p.len(), 0);
         self.build(p, order, keys);
@@ -99,45 +100,52 @@ impl CellGrid {
             let keys = unsafe { std::slice::from_raw_parts_mut(scratch.as_mut_ptr().cast::<u32>(), np) };
             self.build(p, perm, keys);
         }
-        let perm: &[u32] = perm;
-        gather(&mut p.x, perm, scratch);
-        gather(&mut p.y, perm, scratch);
-        gather(&mut p.vx, perm, scratch);
-        gather(&mut p.vy, perm, scratch);
-        gather(&mut p.last_collision, perm, scratch);
-        gather_u32(&mut p.id, perm, scratch);
+        gather_all(p, perm, scratch);
     }
 
     /// Stable counting sort of slots by cell into `order`, filling `start`.
     fn build(&mut self, p: &Particles, order: &mut Vec<u32>, keys: &mut [u32]) {
-        let np = p.len();
+        debug_assert_eq!(keys.len(), p.len());
+        self.counter(keys).count_all(&p.x, &p.y);
+        self.finish(order, keys);
+    }
+
+    /// Starts an index build over `np` particles whose cell keys go to `keys`: the returned
+    /// [`Counter`] must see every particle once (through [`Counter::block`], e.g. fused into
+    /// the free flight as a [`crate::flight::Hook`]) before [`CellGrid::finish`] runs.
+    /// `keys` holds one entry per particle.
+    pub fn counter<'a>(&'a mut self, keys: &'a mut [u32]) -> Counter<'a> {
+        let np = keys.len();
         let cells = self.cells();
-        order.resize(np, 0);
         #[cfg(feature = "parallel")]
         let chunks = if np >= PAR_MIN { rayon::current_num_threads().max(1) } else { 1 };
         #[cfg(not(feature = "parallel"))]
         let chunks = 1;
-        let chunk_len = np.div_ceil(chunks).max(1);
-        let mut counts = std::mem::take(&mut self.counts);
-        counts.clear();
-        counts.resize(chunks * cells, 0);
-
-        // 1. Per-chunk histograms; each particle's cell is kept in `keys` for step 3.
-        {
-            let grid = &*self;
-            let keys = SharedMut(keys.as_mut_ptr());
-            let count_chunk = |q: usize, hist: &mut [u32]| {
-                let lo = (q * chunk_len).min(np);
-                let hi = ((q + 1) * chunk_len).min(np);
-                for i in lo..hi {
-                    let c = grid.cell_of(p.x[i], p.y[i]);
-                    hist[c] += 1;
-                    // SAFETY: i < np, and chunks cover disjoint particle ranges.
-                    unsafe { *keys.get().add(i) = c as u32 };
-                }
-            };
-            run_chunks(&mut counts, cells, count_chunk);
+        self.counts.clear();
+        self.counts.resize(chunks * cells, 0);
+        Counter {
+            n: self.n,
+            cells,
+            cells_per_length: self.cells_per_length,
+            chunks,
+            chunk_len: np.div_ceil(chunks).max(1),
+            np,
+            counts: SharedMut(self.counts.as_mut_ptr()),
+            keys: SharedMut(keys.as_mut_ptr()),
+            _borrow: std::marker::PhantomData,
         }
+    }
+
+    /// Completes an index build started by [`CellGrid::counter`]: prefix sums, then the slots
+    /// scattered into `order` (stable). `keys` must be the buffer given to the counter; on
+    /// return it holds `u32::MAX` everywhere.
+    pub fn finish(&mut self, order: &mut Vec<u32>, keys: &mut [u32]) {
+        let np = keys.len();
+        let cells = self.cells();
+        let chunks = self.counts.len() / cells.max(1);
+        let chunk_len = np.div_ceil(chunks.max(1)).max(1);
+        order.resize(np, 0);
+        let mut counts = std::mem::take(&mut self.counts);
         // 2. Exclusive prefix over (cell, chunk): the cursor of chunk q in cell c.
         let mut running = 0u32;
         for c in 0..cells {
@@ -150,16 +158,19 @@ impl CellGrid {
             }
         }
         self.start[cells] = running;
+        debug_assert_eq!(running as usize, np, "the counter saw every particle once");
         // 3. Scatter slot numbers to their places. Chunks write disjoint places: each
         //    (cell, chunk) pair owns the range its cursor walks through.
+        //    Each key is overwritten with u32::MAX once read (its cache line is at hand).
         {
-            let keys: &[u32] = keys;
+            let keys = SharedMut(keys.as_mut_ptr());
             let dst = SharedMut(order.as_mut_ptr());
             let scatter_chunk = |q: usize, cursor: &mut [u32]| {
                 let lo = (q * chunk_len).min(np);
                 let hi = ((q + 1) * chunk_len).min(np);
                 for i in lo..hi {
-                    let c = keys[i] as usize;
+                    // SAFETY: i < np, and chunks cover disjoint particle ranges.
+                    let c = unsafe { std::mem::replace(&mut *keys.get().add(i), u32::MAX) } as usize;
                     let k = cursor[c] as usize;
                     cursor[c] += 1;
                     // SAFETY: k < np and no other chunk writes place k (see above).
@@ -169,6 +180,86 @@ impl CellGrid {
             run_chunks(&mut counts, cells, scatter_chunk);
         }
         self.counts = counts;
+    }
+
+    /// Sorts the particles by cell after an index build fed through [`CellGrid::counter`]
+    /// (see [`CellGrid::sort`]); `keys` as in [`CellGrid::finish`].
+    pub fn sort_counted(
+        &mut self,
+        p: &mut Particles,
+        perm: &mut Vec<u32>,
+        keys: &mut [u32],
+        scratch: &mut Vec<f64>,
+    ) {
+        self.finish(perm, keys);
+        gather_all(p, perm, scratch);
+    }
+}
+
+/// Counts particles into the cells of a [`CellGrid`], block by block; see
+/// [`CellGrid::counter`]. Range q of the particles (slots `q * chunk_len ..`) has its own
+/// histogram, so ranges may be counted in parallel.
+#[derive(Debug)]
+pub struct Counter<'a> {
+    n: usize,
+    cells: usize,
+    cells_per_length: f64,
+    chunks: usize,
+    chunk_len: usize,
+    np: usize,
+    counts: SharedMut<u32>,
+    keys: SharedMut<u32>,
+    /// The histograms and keys stay borrowed while the counter lives.
+    _borrow: std::marker::PhantomData<&'a mut [u32]>,
+}
+
+impl Counter<'_> {
+    /// Counts every particle, the ranges in parallel.
+    pub fn count_all(&self, x: &[f64], y: &[f64]) {
+        assert!(x.len() == self.np && y.len() == self.np, "one position per key");
+        let count_range = |q: usize| {
+            let (lo, hi) = self.range(q);
+            self.block(q, lo, &x[lo..hi], &y[lo..hi]);
+        };
+        #[cfg(feature = "parallel")]
+        if self.chunks > 1 {
+            use rayon::prelude::*;
+            (0..self.chunks).into_par_iter().for_each(count_range);
+            return;
+        }
+        (0..self.chunks).for_each(count_range);
+    }
+
+    /// Slots of range q.
+    fn range(&self, q: usize) -> (usize, usize) {
+        ((q * self.chunk_len).min(self.np), ((q + 1) * self.chunk_len).min(self.np))
+    }
+    /// Counts the block of particles starting at slot `first`, which lies in range q.
+    #[inline]
+    pub fn block(&self, q: usize, first: usize, x: &[f64], y: &[f64]) {
+        let (lo, hi) = self.range(q);
+        assert!(first >= lo && first + x.len() <= hi && y.len() == x.len(), "block outside its range");
+        let top = self.n as i64 - 1;
+        for (k, (&x, &y)) in x.iter().zip(y).enumerate() {
+            let cx = ((x * self.cells_per_length) as i64).clamp(0, top) as usize;
+            let cy = ((y * self.cells_per_length) as i64).clamp(0, top) as usize;
+            let c = cy * self.n + cx;
+            // SAFETY: c < cells, and range q owns row q of the histograms and the keys of
+            // its slots; no other task writes either.
+            unsafe {
+                *self.counts.get().add(q * self.cells + c) += 1;
+                *self.keys.get().add(first + k) = c as u32;
+            }
+        }
+    }
+}
+
+impl crate::flight::Hook for Counter<'_> {
+    fn ranges(&self) -> usize {
+        self.chunks
+    }
+    fn block(&self, range: usize, first: usize, x: &[f64], y: &[f64]) {
+        Counter::block(self, range, first, x, y);
     }
 }
 
@@ -183,6 +274,16 @@ fn run_chunks(rows: &mut [u32], cells: usize, f: impl Fn(usize, &mut [u32]) + Sy
     for (q, row) in rows.chunks_mut(cells.max(1)).enumerate() {
         f(q, row);
     }
+}
+
+/// Permutes every per-particle column: slot k receives old slot perm[k].
+fn gather_all(p: &mut Particles, perm: &[u32], scratch: &mut Vec<f64>) {
+    gather(&mut p.x, perm, scratch);
+    gather(&mut p.y, perm, scratch);
+    gather(&mut p.vx, perm, scratch);
+    gather(&mut p.vy, perm, scratch);
+    gather(&mut p.last_collision, perm, scratch);
+    gather_u32(&mut p.id, perm, scratch);
 }
 
 /// col <- col[perm], through `scratch` (which receives the old column).

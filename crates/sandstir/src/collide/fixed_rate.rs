@@ -7,14 +7,19 @@
 //! and the pair collides with a normal from [`Normal`]. An initiator with no neighbour, or whose
 //! neighbours all move with its velocity, is skipped and counted: there is no 0/0.
 //!
-//! **Order and parallelism.** Particles are sorted into cells of side >= R, so every neighbour
-//! of a particle lies in its 3 x 3 cell stencil. Cells are grouped into tiles of about 8 x 8
-//! cells and tiles are coloured in four colours (tile parity in x and y) so that tiles of one
-//! colour share no stencil cell. Colours run one after the other; the tiles of a colour run in
-//! parallel; inside a tile, initiators are taken in slot order (row-major cells). Each tile
-//! draws from its own stream `(seed, step, tile)`, so the result is the same for any thread
-//! count. A pair never collides twice in one step: an initiator ignores a neighbour that has
-//! already initiated a collision with it in this step.
+//! **Order and parallelism.** Particles are indexed by cells of side >= R, so every neighbour
+//! of a particle lies in its 3 x 3 cell stencil. Rows of cells are grouped into bands of about
+//! eight rows spanning the whole box, coloured alternately (an even number of bands), so that
+//! two bands of one colour share no stencil cell. The two colours run one after the other; the
+//! bands of a colour run in parallel; inside a band, initiators are taken in slot order
+//! (row-major cells). Each band draws from its own stream `(seed, step, band)`, so the result
+//! is the same for any thread count. A pair never collides twice in one step: an initiator
+//! ignores a neighbour that has already initiated a collision with it in this step.
+//!
+//! Bands rather than square tiles because of the memory traffic: only a few per cent of the
+//! particles initiate per step, so the step is bound by fetching stencils. Walking a band row
+//! by row moves each of the three stencil rows forward through memory, a pattern the hardware
+//! prefetcher follows; square tiles jump between rows and missed the cache on most stencils.
 //!
 //! **Cost in clusters.** For a small stencil (<= 64 particles) the partner is drawn by an exact
 //! scan. For a crowded stencil it is drawn by rejection: a uniform slot of the stencil is
@@ -24,7 +29,7 @@
 //! each branch samples the target law).
 
 use super::{CollisionStats, Normal, Restitution, collide, sample_normal};
-use crate::cells::{CellGrid, SharedMut};
+use crate::cells::{CellGrid, Counter, SharedMut};
 use crate::rng::{Purpose, Stream, stream};
 use crate::state::{Particles, min_image};
 use std::ops::Range;
@@ -33,8 +38,8 @@ use std::ops::Range;
 const SCAN_MAX: usize = 64;
 /// Rejection attempts before falling back to the exact scan.
 const MAX_ATTEMPTS: usize = 32;
-/// Target width of a tile, in cells.
-const TILE_CELLS: usize = 8;
+/// Target height of a band, in rows of cells.
+const BAND_ROWS: usize = 8;
 /// Smallest mean cell occupancy: caps the number of cells (and so the memory per particle)
 /// when R is small compared with the interparticle distance.
 const MIN_OCCUPANCY: f64 = 3.0;
@@ -56,11 +61,11 @@ pub struct FixedRateParams {
     pub normal: Normal,
 }
 
+/// Rows `rows.0..rows.1` of cells, swept by one task with stream `index`.
 #[derive(Clone, Copy, Debug)]
-struct Tile {
+struct Band {
     index: u64,
-    cx: (usize, usize),
-    cy: (usize, usize),
+    rows: (usize, usize),
 }
 
 /// The fixed-rate collision model with its cell grid and work buffers.
@@ -68,11 +73,12 @@ struct Tile {
 pub struct FixedRate {
     params: FixedRateParams,
     grid: CellGrid,
-    /// Tiles grouped by colour: `tiles[colour]`.
-    tiles: Vec<Vec<Tile>>,
+    /// Bands grouped by colour: `bands[colour]`.
+    bands: Vec<Vec<Band>>,
     /// `order[start(c)..start(c+1)]`: the slots of cell c.
     order: Vec<u32>,
-    /// Cell keys while indexing, then the partner each slot chose as an initiator.
+    /// Cell keys while indexing, then the partner each slot chose as an initiator
+    /// (`u32::MAX`: none; the index build leaves it all `u32::MAX`).
     chosen: Vec<u32>,
     scratch: Vec<f64>,
     vmax: Vec<f64>,
@@ -90,11 +96,11 @@ impl FixedRate {
             n = 1;
         }
         let grid = CellGrid::new(n, length);
-        let tiles = make_tiles(n);
+        let bands = make_bands(n);
         FixedRate {
             params,
             grid,
-            tiles,
+            bands,
             order: Vec::new(),
             chosen: Vec::new(),
             scratch: Vec::new(),
@@ -118,27 +124,55 @@ impl FixedRate {
             + 8 * (self.scratch.capacity() + self.vmax.capacity() + self.stamp.capacity())
     }
 
+    /// Whether a step of length `dt` does nothing (fewer than two particles or no rate).
+    pub fn idle(&self, np: usize, dt: f64) -> bool {
+        np < 2 || (dt / (2.0 * self.params.tau_c)).partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+    }
+
+    /// A counter that indexes the particles by cell as it sees them; give it to the free
+    /// flight ([`crate::flight::advance_with`]) and then call [`FixedRate::step_counted`].
+    pub fn counter(&mut self, np: usize) -> Counter<'_> {
+        self.chosen.resize(np, 0); // overwritten with the cell keys
+        self.grid.counter(&mut self.chosen)
+    }
+
     /// One collision step of length `dt` at time `t` (the end of the flight), step number
     /// `step`. Reorders the particles by cell every few steps (a fixed schedule, so the result
     /// stays independent of threads).
     pub fn step(&mut self, p: &mut Particles, dt: f64, t: f64, step: u64, seed: u64) -> CollisionStats {
-        let prob = (dt / (2.0 * self.params.tau_c)).min(1.0);
-        if p.len() < 2 || prob <= 0.0 {
+        if self.idle(p.len(), dt) {
             return CollisionStats::default();
         }
+        self.counter(p.len()).count_all(&p.x, &p.y);
+        self.step_counted(p, dt, t, step, seed)
+    }
+
+    /// [`FixedRate::step`] after a [`FixedRate::counter`] saw the current positions of every
+    /// particle.
+    pub fn step_counted(
+        &mut self,
+        p: &mut Particles,
+        dt: f64,
+        t: f64,
+        step: u64,
+        seed: u64,
+    ) -> CollisionStats {
+        if self.idle(p.len(), dt) {
+            return CollisionStats::default();
+        }
+        let prob = (dt / (2.0 * self.params.tau_c)).min(1.0);
+        assert_eq!(self.chosen.len(), p.len(), "step_counted without a counter over the particles");
         // The schedule depends on the step number alone, so a resumed run reorders exactly
-        // when the uninterrupted one would.
+        // when the uninterrupted one would. Both paths leave `chosen` all u32::MAX: per slot,
+        // the partner the particle chose as an initiator in this step (MAX: none).
         if step.is_multiple_of(REORDER_EVERY) {
-            self.grid.sort(p, &mut self.order, &mut self.scratch);
+            self.grid.sort_counted(p, &mut self.order, &mut self.chosen, &mut self.scratch);
             for (k, o) in self.order.iter_mut().enumerate() {
                 *o = k as u32;
             }
         } else {
-            self.grid.index(p, &mut self.order, &mut self.chosen);
+            self.grid.finish(&mut self.order, &mut self.chosen);
         }
-        // Per slot, the partner the particle chose as an initiator in this step (MAX: none).
-        self.chosen.clear();
-        self.chosen.resize(p.len(), u32::MAX);
         let cells = self.grid.cells();
         if self.vmax.len() != cells {
             self.vmax = vec![0.0; cells];
@@ -171,16 +205,16 @@ impl FixedRate {
             step,
         };
         let mut total = CollisionStats::default();
-        for colour in &self.tiles {
+        for colour in &self.bands {
             #[cfg(feature = "parallel")]
             let parts: Vec<CollisionStats> = if colour.len() > 1 && p.len() >= 16 * 1024 {
                 use rayon::prelude::*;
-                colour.par_iter().map(|tile| ctx.tile(tile)).collect()
+                colour.par_iter().map(|band| ctx.band(band)).collect()
             } else {
-                colour.iter().map(|tile| ctx.tile(tile)).collect()
+                colour.iter().map(|band| ctx.band(band)).collect()
             };
             #[cfg(not(feature = "parallel"))]
-            let parts: Vec<CollisionStats> = colour.iter().map(|tile| ctx.tile(tile)).collect();
+            let parts: Vec<CollisionStats> = colour.iter().map(|band| ctx.band(band)).collect();
             for s in &parts {
                 total.merge(s);
             }
@@ -189,32 +223,26 @@ impl FixedRate {
     }
 }
 
-/// Tiles of about TILE_CELLS x TILE_CELLS cells, grouped by colour. With an even number of
-/// tiles per side (>= 2) and every tile at least two cells wide, two tiles of one colour are
-/// separated by a whole tile, so their stencils (tile plus a one-cell ring) are disjoint.
-fn make_tiles(n: usize) -> Vec<Vec<Tile>> {
+/// Bands of about BAND_ROWS full rows, grouped by colour. With an even number of bands (>= 2)
+/// and every band at least two rows high, two bands of one colour are separated by a whole
+/// band, so their stencils (band plus a one-row ring) are disjoint. Fewer than four rows: one
+/// band, swept serially.
+fn make_bands(n: usize) -> Vec<Vec<Band>> {
     if n < 4 {
-        return vec![vec![Tile { index: 0, cx: (0, n), cy: (0, n) }]];
+        return vec![vec![Band { index: 0, rows: (0, n) }]];
     }
-    let nt = (2 * (n / (2 * TILE_CELLS))).max(2);
-    let edge = |k: usize| k * n / nt;
-    let mut colours = vec![Vec::new(); 4];
-    for ty in 0..nt {
-        for tx in 0..nt {
-            let colour = (tx % 2) + 2 * (ty % 2);
-            colours[colour].push(Tile {
-                index: (ty * nt + tx) as u64,
-                cx: (edge(tx), edge(tx + 1)),
-                cy: (edge(ty), edge(ty + 1)),
-            });
-        }
+    let nb = (2 * (n / (2 * BAND_ROWS))).max(2);
+    let edge = |k: usize| k * n / nb;
+    let mut colours = vec![Vec::new(); 2];
+    for b in 0..nb {
+        colours[b % 2].push(Band { index: b as u64, rows: (edge(b), edge(b + 1)) });
     }
     colours
 }
 
-/// Everything a tile task needs. Velocities and the per-slot and per-cell buffers are shared
+/// Everything a band task needs. Velocities and the per-slot and per-cell buffers are shared
 /// through raw pointers: tasks running at the same time own disjoint stencils (see
-/// [`make_tiles`]), so no slot or cell is touched by two of them.
+/// [`make_bands`]), so no slot or cell is touched by two of them.
 struct Ctx<'a> {
     order: &'a [u32],
     x: &'a [f64],
@@ -476,21 +504,17 @@ impl Ctx<'_> {
         self.scan(i, s, rng)
     }
 
-    fn tile(&self, tile: &Tile) -> CollisionStats {
+    fn band(&self, band: &Band) -> CollisionStats {
         let mut st = CollisionStats::default();
-        let mut rng = stream(self.seed, Purpose::FixedRate, self.step, tile.index);
-        let g = self.grid;
-        let n = g.n();
-        let mut next = rng.geometric(self.ln_1mp) as usize;
-        for cy in tile.cy.0..tile.cy.1 {
-            let row = g.start(cy * n + tile.cx.0)..g.start(cy * n + tile.cx.1);
-            let len = row.end - row.start;
-            while next < len {
-                let i = self.order[row.start + next] as usize;
-                self.initiate(i, &mut rng, &mut st);
-                next = next.saturating_add(1).saturating_add(rng.geometric(self.ln_1mp) as usize);
-            }
-            next -= len;
+        let mut rng = stream(self.seed, Purpose::FixedRate, self.step, band.index);
+        let n = self.grid.n();
+        // The band's slots are one range of `order`: rows are whole and cells row-major.
+        let (lo, hi) = (self.grid.start(band.rows.0 * n), self.grid.start(band.rows.1 * n));
+        let mut k = lo.saturating_add(rng.geometric(self.ln_1mp) as usize);
+        while k < hi {
+            let i = self.order[k] as usize;
+            self.initiate(i, &mut rng, &mut st);
+            k = k.saturating_add(1).saturating_add(rng.geometric(self.ln_1mp) as usize);
         }
         st
     }
@@ -549,24 +573,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn same_colour_tiles_have_disjoint_stencils() {
-        for n in [4usize, 5, 7, 16, 17, 33, 64] {
-            let tiles = make_tiles(n);
-            for colour in &tiles {
-                let mut owner = vec![usize::MAX; n * n];
-                for (k, t) in colour.iter().enumerate() {
-                    assert!(t.cx.1 - t.cx.0 >= 2 && t.cy.1 - t.cy.0 >= 2, "tile too thin at n = {n}");
-                    for cy in t.cy.0 + n - 1..t.cy.1 + n + 1 {
-                        for cx in t.cx.0 + n - 1..t.cx.1 + n + 1 {
-                            let c = (cy % n) * n + cx % n;
-                            assert!(owner[c] == usize::MAX || owner[c] == k, "overlap at n = {n}");
-                            owner[c] = k;
-                        }
+    fn same_colour_bands_have_disjoint_stencils() {
+        for n in [1usize, 3, 4, 5, 7, 16, 17, 33, 64, 577] {
+            let bands = make_bands(n);
+            for colour in &bands {
+                let mut owner = vec![usize::MAX; n];
+                for (k, b) in colour.iter().enumerate() {
+                    if n >= 4 {
+                        assert!(b.rows.1 - b.rows.0 >= 2, "band too thin at n = {n}");
+                    }
+                    // Stencil rows of the band: its rows and one more on each side.
+                    let ring = usize::from(n >= 4);
+                    for r in b.rows.0 + n - ring..b.rows.1 + n + ring {
+                        let r = r % n;
+                        assert!(owner[r] == usize::MAX || owner[r] == k, "overlap at n = {n}");
+                        owner[r] = k;
                     }
                 }
             }
-            let covered: usize = tiles.iter().flatten().map(|t| (t.cx.1 - t.cx.0) * (t.cy.1 - t.cy.0)).sum();
-            assert_eq!(covered, n * n);
+            let mut rows: Vec<usize> = bands.iter().flatten().flat_map(|b| b.rows.0..b.rows.1).collect();
+            rows.sort_unstable();
+            assert_eq!(rows, (0..n).collect::<Vec<_>>(), "bands cover every row once at n = {n}");
         }
     }
 }

@@ -200,10 +200,10 @@ impl CellCtx<'_> {
             }
             let g = [vx[i] - vx[j], vy[i] - vy[j]];
             let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
-            if let Kernel::HardDisk { .. } = self.params.kernel {
-                if rng.uniform() * w_bound >= sigma_t * gn {
-                    continue;
-                }
+            if let Kernel::HardDisk { .. } = self.params.kernel
+                && rng.uniform() * w_bound >= sigma_t * gn
+            {
+                continue;
             }
             st.max_g = st.max_g.max(gn);
             let nrm = sample_normal(&mut rng, g, self.params.normal);

@@ -2,12 +2,16 @@
 //! serially or over fixed-size chunks with rayon (the result is the same either way: every
 //! particle's update depends on that particle alone).
 
+use super::Hook;
 use crate::flow::Field;
 use crate::state::{Particles, wrap};
 
 /// Particle chunk per rayon task.
 #[cfg(feature = "parallel")]
 const CHUNK: usize = 4096;
+/// Particles per block handed to a [`Hook`]: small enough that the block's positions are
+/// still in the L1 cache when the hook reads them.
+const BLOCK: usize = 1024;
 /// Below this many particles the loop runs on the calling thread (rayon's fork-join costs
 /// microseconds, a whole step of 500 particles costs less).
 #[cfg(feature = "parallel")]
@@ -144,9 +148,12 @@ fn dispatch2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
     loop2(x, y, f)
 }
 
-/// Runs `f(x, y, vx, vy)` on every particle.
+/// Runs `f(x, y, vx, vy)` on every particle, then `hook` on each block.
 #[inline(always)]
-fn each4<K: Kernel4>(p: &mut Particles, f: K) {
+fn each4<K: Kernel4, H: Hook>(p: &mut Particles, f: K, hook: &H) {
+    if H::ACTIVE {
+        return hooked4(p, &f, hook);
+    }
     #[cfg(feature = "parallel")]
     if p.len() >= PAR_MIN {
         use rayon::prelude::*;
@@ -160,9 +167,43 @@ fn each4<K: Kernel4>(p: &mut Particles, f: K) {
     dispatch4(&mut p.x, &mut p.y, &mut p.vx, &mut p.vy, &f);
 }
 
-/// Runs `f(x, y)` on every particle (tracers and ballistic flight).
+/// [`each4`] with a hook: the particles are split into `hook.ranges()` contiguous ranges, one
+/// task each, and every block of a range is flown and then handed to the hook.
+fn hooked4<K: Kernel4, H: Hook>(p: &mut Particles, f: &K, hook: &H) {
+    let ranges = hook.ranges().max(1);
+    let len = p.len().div_ceil(ranges).max(1);
+    let run = |q: usize, x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64]| {
+        let blocks =
+            x.chunks_mut(BLOCK).zip(y.chunks_mut(BLOCK)).zip(vx.chunks_mut(BLOCK)).zip(vy.chunks_mut(BLOCK));
+        for (b, (((x, y), vx), vy)) in blocks.enumerate() {
+            dispatch4(x, y, vx, vy, f);
+            hook.block(q, q * len + b * BLOCK, x, y);
+        }
+    };
+    #[cfg(feature = "parallel")]
+    if ranges > 1 {
+        use rayon::prelude::*;
+        p.x.par_chunks_mut(len)
+            .zip(p.y.par_chunks_mut(len))
+            .zip(p.vx.par_chunks_mut(len))
+            .zip(p.vy.par_chunks_mut(len))
+            .enumerate()
+            .for_each(|(q, (((x, y), vx), vy))| run(q, x, y, vx, vy));
+        return;
+    }
+    let ranges =
+        p.x.chunks_mut(len).zip(p.y.chunks_mut(len)).zip(p.vx.chunks_mut(len)).zip(p.vy.chunks_mut(len));
+    for (q, (((x, y), vx), vy)) in ranges.enumerate() {
+        run(q, x, y, vx, vy);
+    }
+}
+
+/// Runs `f(x, y)` on every particle (tracers and ballistic flight), then `hook` on each block.
 #[inline(always)]
-fn each2<K: Kernel2>(p: &mut Particles, f: K) {
+fn each2<K: Kernel2, H: Hook>(p: &mut Particles, f: K, hook: &H) {
+    if H::ACTIVE {
+        return hooked2(p, &f, hook);
+    }
     #[cfg(feature = "parallel")]
     if p.len() >= PAR_MIN {
         use rayon::prelude::*;
@@ -170,6 +211,27 @@ fn each2<K: Kernel2>(p: &mut Particles, f: K) {
         return;
     }
     dispatch2(&mut p.x, &mut p.y, &f);
+}
+
+/// [`each2`] with a hook (see [`hooked4`]).
+fn hooked2<K: Kernel2, H: Hook>(p: &mut Particles, f: &K, hook: &H) {
+    let ranges = hook.ranges().max(1);
+    let len = p.len().div_ceil(ranges).max(1);
+    let run = |q: usize, x: &mut [f64], y: &mut [f64]| {
+        for (b, (x, y)) in x.chunks_mut(BLOCK).zip(y.chunks_mut(BLOCK)).enumerate() {
+            dispatch2(x, y, f);
+            hook.block(q, q * len + b * BLOCK, x, y);
+        }
+    };
+    #[cfg(feature = "parallel")]
+    if ranges > 1 {
+        use rayon::prelude::*;
+        p.x.par_chunks_mut(len).zip(p.y.par_chunks_mut(len)).enumerate().for_each(|(q, (x, y))| run(q, x, y));
+        return;
+    }
+    for (q, (x, y)) in p.x.chunks_mut(len).zip(p.y.chunks_mut(len)).enumerate() {
+        run(q, x, y);
+    }
 }
 
 /// Defines a kernel struct with the given fields and an always-inlined per-particle body,
@@ -200,13 +262,14 @@ macro_rules! kernel2 {
 }
 
 /// No drag: x += h v.
-pub(super) fn ballistic(p: &mut Particles, h: f64, l: f64, inv: f64) {
+pub(super) fn ballistic<H: Hook>(p: &mut Particles, h: f64, l: f64, inv: f64, hook: &H) {
     each4(
         p,
         k4(move |x, y, vx, vy| {
             *x = wrap(*x + h * *vx, l, inv);
             *y = wrap(*y + h * *vy, l, inv);
         }),
+        hook,
     );
 }
 
@@ -217,8 +280,8 @@ kernel2!(TracerEuler<F> { f0: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
 });
 
 /// Tracers, EXP1 limit: x += h u(x, t_n) (forward Euler).
-pub(super) fn tracer_euler<F: Field>(p: &mut Particles, f0: &F, h: f64, l: f64, inv: f64) {
-    each2(p, TracerEuler { f0, h, l, inv, _f: Default::default() });
+pub(super) fn tracer_euler<F: Field, H: Hook>(p: &mut Particles, f0: &F, h: f64, l: f64, inv: f64, hook: &H) {
+    each2(p, TracerEuler { f0, h, l, inv, _f: Default::default() }, hook);
 }
 
 kernel2!(TracerHeun<F> { f0: &'a F, f1: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
@@ -230,8 +293,16 @@ kernel2!(TracerHeun<F> { f0: &'a F, f1: &'a F, h: f64, l: f64, inv: f64 } |k, x,
 });
 
 /// Tracers, ETD2 limit (c_v = 1, c_x = h/2): Heun's method.
-pub(super) fn tracer_heun<F: Field>(p: &mut Particles, f0: &F, f1: &F, h: f64, l: f64, inv: f64) {
-    each2(p, TracerHeun { f0, f1, h, l, inv, _f: Default::default() });
+pub(super) fn tracer_heun<F: Field, H: Hook>(
+    p: &mut Particles,
+    f0: &F,
+    f1: &F,
+    h: f64,
+    l: f64,
+    inv: f64,
+    hook: &H,
+) {
+    each2(p, TracerHeun { f0, f1, h, l, inv, _f: Default::default() }, hook);
 }
 
 kernel2!(TracerRk4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
@@ -246,8 +317,17 @@ kernel2!(TracerRk4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, l: f64, inv: f6
 });
 
 /// Tracers, classical RK4 on dx/dt = u(x, t).
-pub(super) fn tracer_rk4<F: Field>(p: &mut Particles, f0: &F, fm: &F, f1: &F, h: f64, l: f64, inv: f64) {
-    each2(p, TracerRk4 { f0, fm, f1, h, l, inv, _f: Default::default() });
+pub(super) fn tracer_rk4<F: Field, H: Hook>(
+    p: &mut Particles,
+    f0: &F,
+    fm: &F,
+    f1: &F,
+    h: f64,
+    l: f64,
+    inv: f64,
+    hook: &H,
+) {
+    each2(p, TracerRk4 { f0, fm, f1, h, l, inv, _f: Default::default() }, hook);
 }
 
 kernel4!(Euler<F> { f0: &'a F, h: f64, k: f64, l: f64, inv: f64 } |s, x, y, vx, vy| {
@@ -260,8 +340,16 @@ kernel4!(Euler<F> { f0: &'a F, h: f64, k: f64, l: f64, inv: f64 } |s, x, y, vx, 
 });
 
 /// Explicit Euler on the inertial system.
-pub(super) fn euler<F: Field>(p: &mut Particles, f0: &F, h: f64, tau: f64, l: f64, inv: f64) {
-    each4(p, Euler { f0, h, k: h / tau, l, inv, _f: Default::default() });
+pub(super) fn euler<F: Field, H: Hook>(
+    p: &mut Particles,
+    f0: &F,
+    h: f64,
+    tau: f64,
+    l: f64,
+    inv: f64,
+    hook: &H,
+) {
+    each4(p, Euler { f0, h, k: h / tau, l, inv, _f: Default::default() }, hook);
 }
 
 /// The exact frozen-flow step, one particle: returns (x, y, vx, vy) unwrapped.
@@ -285,8 +373,15 @@ kernel4!(Exp1<F> { f0: &'a F, c: Coefficients, l: f64, inv: f64 } |s, x, y, vx, 
 });
 
 /// EXP1: v = u0 + (v - u0) e, x += u0 h + (v - u0) f, with u0 = u(x_n, t_n).
-pub(super) fn exp1<F: Field>(p: &mut Particles, f0: &F, c: &Coefficients, l: f64, inv: f64) {
-    each4(p, Exp1 { f0, c: *c, l, inv, _f: Default::default() });
+pub(super) fn exp1<F: Field, H: Hook>(
+    p: &mut Particles,
+    f0: &F,
+    c: &Coefficients,
+    l: f64,
+    inv: f64,
+    hook: &H,
+) {
+    each4(p, Exp1 { f0, c: *c, l, inv, _f: Default::default() }, hook);
 }
 
 /// ETD2, one particle: EXP1 predictor, then the correction with u1 = u(x~, t_n + h).
@@ -311,8 +406,16 @@ kernel4!(Etd2<F> { f0: &'a F, f1: &'a F, c: Coefficients, l: f64, inv: f64 } |s,
 });
 
 /// ETD2 over all particles.
-pub(super) fn etd2<F: Field>(p: &mut Particles, f0: &F, f1: &F, c: &Coefficients, l: f64, inv: f64) {
-    each4(p, Etd2 { f0, f1, c: *c, l, inv, _f: Default::default() });
+pub(super) fn etd2<F: Field, H: Hook>(
+    p: &mut Particles,
+    f0: &F,
+    f1: &F,
+    c: &Coefficients,
+    l: f64,
+    inv: f64,
+    hook: &H,
+) {
+    each4(p, Etd2 { f0, f1, c: *c, l, inv, _f: Default::default() }, hook);
 }
 
 kernel4!(Rk4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, it: f64, l: f64, inv: f64 } |s, x, y, vx, vy| {
@@ -341,8 +444,18 @@ kernel4!(Rk4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, it: f64, l: f64, inv:
 });
 
 /// Classical RK4 on y = (x, v), f(y, t) = (v, (u(x, t) - v)/tau).
-pub(super) fn rk4<F: Field>(p: &mut Particles, f0: &F, fm: &F, f1: &F, h: f64, tau: f64, l: f64, inv: f64) {
-    each4(p, Rk4 { f0, fm, f1, h, it: 1.0 / tau, l, inv, _f: Default::default() });
+pub(super) fn rk4<F: Field, H: Hook>(
+    p: &mut Particles,
+    f0: &F,
+    fm: &F,
+    f1: &F,
+    h: f64,
+    tau: f64,
+    l: f64,
+    inv: f64,
+    hook: &H,
+) {
+    each4(p, Rk4 { f0, fm, f1, h, it: 1.0 / tau, l, inv, _f: Default::default() }, hook);
 }
 
 #[cfg(test)]

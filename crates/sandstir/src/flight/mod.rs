@@ -57,6 +57,31 @@ impl Drag {
     }
 }
 
+/// Work run on each block of particles right after the block's free flight, while its new
+/// positions are still in the L1 cache: collision models count particles into cells here,
+/// which saves a pass over the positions.
+pub trait Hook: Sync {
+    /// Whether there is any work; the plain loops run when there is none.
+    const ACTIVE: bool = true;
+    /// Number of contiguous ranges the particles are split into: range q holds the slots
+    /// `q * ceil(N / ranges) ..` and is run by one task, which hands its blocks over in order.
+    fn ranges(&self) -> usize;
+    /// Called once per block with the block's first slot and its new positions.
+    fn block(&self, range: usize, first: usize, x: &[f64], y: &[f64]);
+}
+
+/// No work after the flight.
+#[derive(Clone, Copy, Debug)]
+pub struct NoHook;
+
+impl Hook for NoHook {
+    const ACTIVE: bool = false;
+    fn ranges(&self) -> usize {
+        1
+    }
+    fn block(&self, _: usize, _: usize, _: &[f64], _: &[f64]) {}
+}
+
 /// Advances every particle over [t0, t0 + h], splitting the interval at flow switches when
 /// `split_at_switches` is set (always, in the engine; the option exists to show the order loss
 /// of straddling steps in a test, MODEL.md T1.4).
@@ -69,6 +94,22 @@ pub fn advance<F: Flow>(
     scheme: Scheme,
     split_at_switches: bool,
 ) {
+    advance_with(p, flow, t0, h, drag, scheme, split_at_switches, &NoHook);
+}
+
+/// [`advance`], with `hook` run on every block after the last sub-step (the one that ends at
+/// t0 + h), so that it sees the final positions.
+#[allow(clippy::too_many_arguments)] // the flight's parameters plus the hook
+pub fn advance_with<F: Flow, H: Hook>(
+    p: &mut Particles,
+    flow: &F,
+    t0: f64,
+    h: f64,
+    drag: Drag,
+    scheme: Scheme,
+    split_at_switches: bool,
+    hook: &H,
+) {
     let end = t0 + h;
     let mut t = t0;
     if split_at_switches {
@@ -76,48 +117,72 @@ pub fn advance<F: Flow>(
             let s = flow.next_switch(t);
             // A sub-step shorter than 1e-9 h is rounding noise of a step that ends on a switch.
             if s < end - 1e-9 * h {
-                substep(p, flow, t, s - t, drag, scheme);
+                substep(p, flow, t, s - t, drag, scheme, &NoHook);
                 t = s;
             } else {
                 break;
             }
         }
     }
-    substep(p, flow, t, end - t, drag, scheme);
+    if end - t > 0.0 {
+        substep(p, flow, t, end - t, drag, scheme, hook);
+    } else if H::ACTIVE {
+        // Nothing left to fly (a zero-length step): the hook still sees every position.
+        hook_only(p, hook);
+    }
+}
+
+/// Hands every block to `hook` without moving the particles.
+fn hook_only<H: Hook>(p: &Particles, hook: &H) {
+    let ranges = hook.ranges().max(1);
+    let len = p.len().div_ceil(ranges).max(1);
+    for (q, (x, y)) in p.x.chunks(len).zip(p.y.chunks(len)).enumerate() {
+        for (b, (x, y)) in x.chunks(1024).zip(y.chunks(1024)).enumerate() {
+            hook.block(q, q * len + b * 1024, x, y);
+        }
+    }
 }
 
 /// One sub-step that does not contain a switch. The phase comes from its midpoint.
-fn substep<F: Flow>(p: &mut Particles, flow: &F, t: f64, h: f64, drag: Drag, scheme: Scheme) {
-    if h <= 0.0 || p.is_empty() {
+fn substep<F: Flow, H: Hook>(
+    p: &mut Particles,
+    flow: &F,
+    t: f64,
+    h: f64,
+    drag: Drag,
+    scheme: Scheme,
+    hook: &H,
+) {
+    if p.is_empty() {
         return;
     }
     let mid = t + 0.5 * h;
     let (l, inv) = (p.length, 1.0 / p.length);
     match drag {
-        Drag::Free => kernels::ballistic(p, h, l, inv),
+        Drag::Free => kernels::ballistic(p, h, l, inv, hook),
         Drag::Tracer => {
             let f0 = flow.field(t, mid);
             match scheme {
-                Scheme::Euler | Scheme::Exp1 => kernels::tracer_euler(p, &f0, h, l, inv),
-                Scheme::Etd2 => kernels::tracer_heun(p, &f0, &flow.field(t + h, mid), h, l, inv),
+                Scheme::Euler | Scheme::Exp1 => kernels::tracer_euler(p, &f0, h, l, inv, hook),
+                Scheme::Etd2 => kernels::tracer_heun(p, &f0, &flow.field(t + h, mid), h, l, inv, hook),
                 Scheme::Rk4 => {
                     let fm = flow.field(mid, mid);
-                    kernels::tracer_rk4(p, &f0, &fm, &flow.field(t + h, mid), h, l, inv)
+                    kernels::tracer_rk4(p, &f0, &fm, &flow.field(t + h, mid), h, l, inv, hook)
                 }
             }
         }
         Drag::Stokes(tau) => {
             let f0 = flow.field(t, mid);
             match scheme {
-                Scheme::Euler => kernels::euler(p, &f0, h, tau, l, inv),
-                Scheme::Exp1 => kernels::exp1(p, &f0, &Coefficients::new(h, tau), l, inv),
+                Scheme::Euler => kernels::euler(p, &f0, h, tau, l, inv, hook),
+                Scheme::Exp1 => kernels::exp1(p, &f0, &Coefficients::new(h, tau), l, inv, hook),
                 Scheme::Etd2 => {
                     let f1 = flow.field(t + h, mid);
-                    kernels::etd2(p, &f0, &f1, &Coefficients::new(h, tau), l, inv)
+                    kernels::etd2(p, &f0, &f1, &Coefficients::new(h, tau), l, inv, hook)
                 }
                 Scheme::Rk4 => {
                     let fm = flow.field(mid, mid);
-                    kernels::rk4(p, &f0, &fm, &flow.field(t + h, mid), h, tau, l, inv)
+                    kernels::rk4(p, &f0, &fm, &flow.field(t + h, mid), h, tau, l, inv, hook)
                 }
             }
         }

@@ -42,8 +42,19 @@ struct Engine<F: Flow + Clone + std::fmt::Debug> {
 
 impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
     fn step(&mut self, p: &mut Particles, t0: f64, dt: f64, step: u64, seed: u64) -> CollisionStats {
-        flight::advance(p, &self.flow, t0, dt, self.drag, self.scheme, true);
         let t1 = t0 + dt;
+        if let Collider::FixedRate(c) = &mut self.collider
+            && !c.idle(p.len(), dt)
+        {
+            // The cell index is counted inside the flight, block by block while the new
+            // positions are in cache.
+            {
+                let counter = c.counter(p.len());
+                flight::advance_with(p, &self.flow, t0, dt, self.drag, self.scheme, true, &counter);
+            }
+            return c.step_counted(p, dt, t1, step, seed);
+        }
+        flight::advance(p, &self.flow, t0, dt, self.drag, self.scheme, true);
         match &mut self.collider {
             Collider::None => CollisionStats::default(),
             Collider::FixedRate(c) => c.step(p, dt, t1, step, seed),
