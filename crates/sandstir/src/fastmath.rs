@@ -4,6 +4,11 @@
 //! sin(2 pi (1/2 - a)) = sin(2 pi a). The Taylor series of sin to t^21 on |t| <= pi/2 has a
 //! truncation error below (pi/2)^23/23! = 1.2e-18, so the result is accurate to a few ulp
 //! (checked against `f64::sin` in the tests below). Branches are written as selects.
+//!
+//! The polynomial is evaluated with fused multiply-adds (`mul_add`): one rounding per term
+//! instead of two, and half the instructions in the flight's AVX2+FMA loops. An FMA is
+//! correctly rounded wherever it runs (hardware or libm), so every code path gets the same
+//! bits.
 
 const TWO_PI: f64 = std::f64::consts::TAU;
 /// 1.5 * 2^52: adding and subtracting it rounds to the nearest integer for |s| < 2^51.
@@ -26,16 +31,16 @@ fn sin_poly(t: f64) -> f64 {
     ];
     let t2 = t * t;
     let mut p = C[9];
-    p = p * t2 + C[8];
-    p = p * t2 + C[7];
-    p = p * t2 + C[6];
-    p = p * t2 + C[5];
-    p = p * t2 + C[4];
-    p = p * t2 + C[3];
-    p = p * t2 + C[2];
-    p = p * t2 + C[1];
-    p = p * t2 + C[0];
-    t + t * t2 * p
+    p = p.mul_add(t2, C[8]);
+    p = p.mul_add(t2, C[7]);
+    p = p.mul_add(t2, C[6]);
+    p = p.mul_add(t2, C[5]);
+    p = p.mul_add(t2, C[4]);
+    p = p.mul_add(t2, C[3]);
+    p = p.mul_add(t2, C[2]);
+    p = p.mul_add(t2, C[1]);
+    p = p.mul_add(t2, C[0]);
+    (t * t2).mul_add(p, t)
 }
 
 /// sin(2 pi s) for |s| < 2^51.

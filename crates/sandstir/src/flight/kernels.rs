@@ -104,12 +104,13 @@ fn loop4<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64
     }
 }
 
-/// The same loop compiled for AVX2: four lanes instead of two. Only the vector width
-/// changes: Rust never contracts `a * b + c` into a fused multiply-add, so every lane computes
-/// the same IEEE operations as the baseline loop and the results are bit-identical
-/// (checked by `avx2_path_is_bit_identical` below).
+/// The same loop compiled for AVX2 and FMA: four lanes instead of two, and hardware fused
+/// multiply-adds for the explicit `mul_add`s (the sine polynomial). Rust never contracts
+/// `a * b + c` into an FMA by itself, and an explicit FMA is correctly rounded on every path,
+/// so every lane computes the same IEEE operations as the baseline loop and the results are
+/// bit-identical (checked by `avx2_path_is_bit_identical` below).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn loop4_avx2<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64], f: &K) {
     loop4(x, y, vx, vy, f)
 }
@@ -117,8 +118,8 @@ unsafe fn loop4_avx2<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], v
 #[inline(always)]
 fn dispatch4<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64], f: &K) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         return unsafe { loop4_avx2(x, y, vx, vy, f) };
     }
     loop4(x, y, vx, vy, f)
@@ -131,9 +132,9 @@ fn loop2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
     }
 }
 
-/// AVX2 build of [`loop2`] (see [`loop4_avx2`]).
+/// AVX2+FMA build of [`loop2`] (see [`loop4_avx2`]).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn loop2_avx2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
     loop2(x, y, f)
 }
@@ -141,8 +142,8 @@ unsafe fn loop2_avx2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
 #[inline(always)]
 fn dispatch2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         return unsafe { loop2_avx2(x, y, f) };
     }
     loop2(x, y, f)
