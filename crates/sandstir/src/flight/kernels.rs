@@ -108,17 +108,45 @@ fn loop4<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64
 /// multiply-adds for the explicit `mul_add`s (the sine polynomial). Rust never contracts
 /// `a * b + c` into an FMA by itself, and an explicit FMA is correctly rounded on every path,
 /// so every lane computes the same IEEE operations as the baseline loop and the results are
-/// bit-identical (checked by `avx2_path_is_bit_identical` below).
+/// bit-identical (checked by `vector_paths_are_bit_identical` below).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn loop4_avx2<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64], f: &K) {
     loop4(x, y, vx, vy, f)
 }
 
+/// The same loop for AVX-512: eight lanes and 32 vector registers (the flight kernels spill
+/// with 16). Same operations, same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+unsafe fn loop4_avx512<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64], f: &K) {
+    loop4(x, y, vx, vy, f)
+}
+
+/// Which vector build of the flight loops this CPU runs (`is_x86_feature_detected!` caches the answer).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn avx512() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512dq")
+        && std::arch::is_x86_feature_detected!("avx512vl")
+        && avx2()
+}
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn avx2() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
 #[inline(always)]
 fn dispatch4<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64], f: &K) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+    if avx512() {
+        // SAFETY: the CPU supports these features (checked just above).
+        return unsafe { loop4_avx512(x, y, vx, vy, f) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if avx2() {
         // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         return unsafe { loop4_avx2(x, y, vx, vy, f) };
     }
@@ -139,10 +167,22 @@ unsafe fn loop2_avx2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
     loop2(x, y, f)
 }
 
+/// AVX-512 build of [`loop2`] (see [`loop4_avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+unsafe fn loop2_avx512<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
+    loop2(x, y, f)
+}
+
 #[inline(always)]
 fn dispatch2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+    if avx512() {
+        // SAFETY: the CPU supports these features (checked just above).
+        return unsafe { loop2_avx512(x, y, f) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if avx2() {
         // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         return unsafe { loop2_avx2(x, y, f) };
     }
@@ -466,21 +506,41 @@ mod tests {
     use crate::flow::{Amplitude, Sine};
 
     #[test]
-    fn avx2_path_is_bit_identical() {
+    fn vector_paths_are_bit_identical() {
         let flow = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
         let (f0, f1) = (flow.field(0.0, 0.1), flow.field(0.2, 0.1));
         let c = Coefficients::new(0.2, 0.1);
-        let n = 1003; // not a multiple of the vector width
+        let n = 1003; // not a multiple of any vector width
         let mut r = crate::rng::stream(1, crate::rng::Purpose::Analysis, 0, 0);
-        let cols: Vec<Vec<f64>> = (0..4).map(|_| (0..n).map(|_| r.uniform()).collect()).collect();
+        let cols: Vec<Vec<f64>> = (0..4).map(|_| (0..n).map(|_| 3.0 * r.uniform() - 1.0).collect()).collect();
         let kernel = Etd2 { f0: &f0, f1: &f1, c, l: 1.0, inv: 1.0, _f: Default::default() };
-        let (mut a, mut b) = (cols.clone(), cols);
-        let [x, y, vx, vy] = &mut a[..] else { unreachable!() };
-        loop4(x, y, vx, vy, &kernel);
-        let [x, y, vx, vy] = &mut b[..] else { unreachable!() };
-        dispatch4(x, y, vx, vy, &kernel);
-        for (ca, cb) in a.iter().zip(&b) {
-            assert!(ca.iter().zip(cb).all(|(p, q)| p.to_bits() == q.to_bits()));
+        let run = |path: &dyn Fn(&mut [f64], &mut [f64], &mut [f64], &mut [f64])| {
+            let mut a = cols.clone();
+            let [x, y, vx, vy] = &mut a[..] else { unreachable!() };
+            path(x, y, vx, vy);
+            a
+        };
+        let reference = run(&|x, y, vx, vy| loop4(x, y, vx, vy, &kernel));
+        let mut paths: Vec<(&str, Vec<Vec<f64>>)> =
+            vec![("dispatch", run(&|x, y, vx, vy| dispatch4(x, y, vx, vy, &kernel)))];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if avx2() {
+                // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+                paths.push(("avx2", run(&|x, y, vx, vy| unsafe { loop4_avx2(x, y, vx, vy, &kernel) })));
+            }
+            if avx512() {
+                // SAFETY: the CPU supports AVX-512 (checked just above).
+                paths.push(("avx512", run(&|x, y, vx, vy| unsafe { loop4_avx512(x, y, vx, vy, &kernel) })));
+            }
+        }
+        for (name, cols) in &paths {
+            for (ca, cb) in reference.iter().zip(cols) {
+                assert!(
+                    ca.iter().zip(cb).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "{name} differs from the baseline loop"
+                );
+            }
         }
     }
 
