@@ -25,7 +25,9 @@ pub struct CellGrid {
 
 impl CellGrid {
     /// Grid of `n` x `n` cells (`n >= 1`) over a box of side `length`.
+    /// `n` is at most 65536, so that cell indices fit in u32 (callers validate it).
     pub fn new(n: usize, length: f64) -> Self {
+        assert!(n <= 65_536, "cell grid of {n} cells per side");
         let n = n.max(1);
         CellGrid {
             n,
@@ -239,19 +241,59 @@ impl Counter<'_> {
     pub fn block(&self, q: usize, first: usize, x: &[f64], y: &[f64]) {
         let (lo, hi) = self.range(q);
         assert!(first >= lo && first + x.len() <= hi && y.len() == x.len(), "block outside its range");
-        let top = self.n as i64 - 1;
-        for (k, (&x, &y)) in x.iter().zip(y).enumerate() {
-            let cx = ((x * self.cells_per_length) as i64).clamp(0, top) as usize;
-            let cy = ((y * self.cells_per_length) as i64).clamp(0, top) as usize;
-            let c = cy * self.n + cx;
-            // SAFETY: c < cells, and range q owns row q of the histograms and the keys of
-            // its slots; no other task writes either.
-            unsafe {
-                *self.counts.get().add(q * self.cells + c) += 1;
-                *self.keys.get().add(first + k) = c as u32;
-            }
+        // SAFETY: range q owns the keys of its slots; no other task writes them.
+        let keys = unsafe { std::slice::from_raw_parts_mut(self.keys.get().add(first), x.len()) };
+        cell_keys(self.n, self.cells_per_length, x, y, keys);
+        let hist = self.counts.get();
+        for &c in keys.iter() {
+            // SAFETY: c < cells (cell_keys clamps), and range q owns row q of the histograms.
+            unsafe { *hist.add(q * self.cells + c as usize) += 1 };
         }
     }
+}
+
+/// The cell of every (x, y), as `cy * n + cx`, in a loop that vectorises (the AVX-512 build
+/// converts eight coordinates per instruction).
+#[inline(always)]
+fn cell_keys(n: usize, cells_per_length: f64, x: &[f64], y: &[f64], keys: &mut [u32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512dq") {
+        // SAFETY: the CPU supports these features (checked just above).
+        return unsafe { cell_keys_avx512(n, cells_per_length, x, y, keys) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { cell_keys_avx2(n, cells_per_length, x, y, keys) };
+    }
+    cell_keys_loop(n, cells_per_length, x, y, keys)
+}
+
+#[inline(always)]
+fn cell_keys_loop(n: usize, cells_per_length: f64, x: &[f64], y: &[f64], keys: &mut [u32]) {
+    // Clamped in floating point (f64::max maps NaN to 0), so the conversion cannot overflow
+    // and needs none of the saturation fix-ups of `as`, which kept the loop scalar. Cells per
+    // side are at most 65536, so i32 holds every index.
+    let top = (n - 1) as f64;
+    for ((k, &x), &y) in keys.iter_mut().zip(x).zip(y) {
+        let fx = (x * cells_per_length).max(0.0).min(top);
+        let fy = (y * cells_per_length).max(0.0).min(top);
+        // SAFETY: fx and fy lie in [0, n - 1] with n <= 65536, well inside i32.
+        let (cx, cy) = unsafe { (fx.to_int_unchecked::<i32>(), fy.to_int_unchecked::<i32>()) };
+        *k = (cy as u32) * n as u32 + cx as u32;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
+unsafe fn cell_keys_avx512(n: usize, cells_per_length: f64, x: &[f64], y: &[f64], keys: &mut [u32]) {
+    cell_keys_loop(n, cells_per_length, x, y, keys)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn cell_keys_avx2(n: usize, cells_per_length: f64, x: &[f64], y: &[f64], keys: &mut [u32]) {
+    cell_keys_loop(n, cells_per_length, x, y, keys)
 }
 
 impl crate::flight::Hook for Counter<'_> {

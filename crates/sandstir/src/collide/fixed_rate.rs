@@ -179,7 +179,7 @@ impl FixedRate {
             self.stamp = vec![0; cells];
         }
         let l = p.length;
-        let ctx = Ctx {
+        let mut ctx = Ctx {
             x: &p.x,
             y: &p.y,
             vx: SharedMut(p.vx.as_mut_ptr()),
@@ -203,9 +203,11 @@ impl FixedRate {
             ln_1mp: (-prob).ln_1p(),
             seed,
             step,
+            crowded_before: false,
         };
         let mut total = CollisionStats::default();
         for colour in &self.bands {
+            ctx.crowded_before = total.max_crowd > SCAN_MAX as u64;
             #[cfg(feature = "parallel")]
             let parts: Vec<CollisionStats> = if colour.len() > 1 && p.len() >= 16 * 1024 {
                 use rayon::prelude::*;
@@ -263,6 +265,9 @@ struct Ctx<'a> {
     ln_1mp: f64,
     seed: u64,
     step: u64,
+    /// Whether a band of an earlier colour met a crowded stencil in this step (and so may
+    /// have cached speed bounds that collisions must keep up to date).
+    crowded_before: bool,
 }
 
 /// The ranges of `order` positions of a 3 x 3 stencil (at most six: a row splits in two
@@ -558,8 +563,13 @@ impl Ctx<'_> {
         self.set_v(j, vj);
         // SAFETY: slot i belongs to the running task.
         unsafe { *self.chosen.get().add(i) = j as u32 };
-        self.raise_vmax(cy * self.grid.n() + cx, vi);
-        self.raise_vmax(self.grid.cell_of(self.x[j], self.y[j]), vj);
+        // Cached speed bounds exist only where a crowded stencil was met in this step: before
+        // this colour, or in this band (stencils of other bands of the colour are disjoint).
+        // Skipping the check otherwise saves two cache misses per collision.
+        if self.crowded_before || st.max_crowd > SCAN_MAX as u64 {
+            self.raise_vmax(cy * self.grid.n() + cx, vi);
+            self.raise_vmax(self.grid.cell_of(self.x[j], self.y[j]), vj);
+        }
     }
 }
 
