@@ -34,6 +34,8 @@ use crate::rng::{Purpose, Stream, stream};
 use crate::state::{Particles, min_image};
 use std::ops::Range;
 
+/// How many initiations ahead the sweep prefetches a stencil (and twice that, the initiator).
+const AHEAD: usize = 2;
 /// Stencils up to this many particles are scanned exactly.
 const SCAN_MAX: usize = 64;
 /// Rejection attempts before falling back to the exact scan.
@@ -515,13 +517,56 @@ impl Ctx<'_> {
         let n = self.grid.n();
         // The band's slots are one range of `order`: rows are whole and cells row-major.
         let (lo, hi) = (self.grid.start(band.rows.0 * n), self.grid.start(band.rows.1 * n));
+        // The initiators are drawn first, so that the data of the next ones can be fetched
+        // from memory while the current one collides: each initiation needs about a dozen
+        // cache lines that the sweep has not touched yet.
+        let mut slots = Vec::with_capacity(((hi - lo) as f64 * -self.ln_1mp * 1.2) as usize + 8);
         let mut k = lo.saturating_add(rng.geometric(self.ln_1mp) as usize);
         while k < hi {
-            let i = self.order[k] as usize;
-            self.initiate(i, &mut rng, &mut st);
+            slots.push(k as u32);
             k = k.saturating_add(1).saturating_add(rng.geometric(self.ln_1mp) as usize);
         }
+        for (m, &k) in slots.iter().enumerate() {
+            if let Some(&far) = slots.get(m + 2 * AHEAD) {
+                self.prefetch_particle(self.order[far as usize] as usize);
+            }
+            if let Some(&near) = slots.get(m + AHEAD) {
+                self.prefetch_stencil(self.order[near as usize] as usize);
+            }
+            self.initiate(self.order[k as usize] as usize, &mut rng, &mut st);
+        }
         st
+    }
+
+    /// Asks for the cache lines of particle i's position and velocity.
+    #[inline(always)]
+    fn prefetch_particle(&self, i: usize) {
+        prefetch(self.x.as_ptr().wrapping_add(i));
+        prefetch(self.y.as_ptr().wrapping_add(i));
+        prefetch(self.vx.get().wrapping_add(i).cast_const());
+        prefetch(self.vy.get().wrapping_add(i).cast_const());
+    }
+
+    /// Asks for the cache lines that the scan of particle i's stencil reads first: the slot
+    /// lists of its three rows and the positions of their first and last particles.
+    #[inline(always)]
+    fn prefetch_stencil(&self, i: usize) {
+        let (cx, cy) = self.grid.coords(self.x[i], self.y[i]);
+        let n = self.grid.n();
+        if n < 3 {
+            return;
+        }
+        for row in [(cy + n - 1) % n, cy, (cy + 1) % n] {
+            let a = self.grid.start(row * n + cx.saturating_sub(1));
+            let b = self.grid.start(row * n + (cx + 2).min(n)).max(a + 1).min(self.order.len());
+            for k in [a, b - 1] {
+                if let Some(&j) = self.order.get(k) {
+                    prefetch(self.order.as_ptr().wrapping_add(k));
+                    prefetch(self.x.as_ptr().wrapping_add(j as usize));
+                    prefetch(self.y.as_ptr().wrapping_add(j as usize));
+                }
+            }
+        }
     }
 
     fn initiate(&self, i: usize, rng: &mut Stream, st: &mut CollisionStats) {
@@ -571,6 +616,18 @@ impl Ctx<'_> {
             self.raise_vmax(self.grid.cell_of(self.x[j], self.y[j]), vj);
         }
     }
+}
+
+/// A hint to bring the cache line holding `ptr` closer; never faults, whatever the address.
+#[inline(always)]
+fn prefetch<T>(ptr: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: prefetching is only a hint: it never faults and changes no state.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(ptr.cast::<i8>())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = ptr;
 }
 
 enum Skip {

@@ -514,7 +514,8 @@ mod tests {
         let mut r = crate::rng::stream(1, crate::rng::Purpose::Analysis, 0, 0);
         let cols: Vec<Vec<f64>> = (0..4).map(|_| (0..n).map(|_| 3.0 * r.uniform() - 1.0).collect()).collect();
         let kernel = Etd2 { f0: &f0, f1: &f1, c, l: 1.0, inv: 1.0, _f: Default::default() };
-        let run = |path: &dyn Fn(&mut [f64], &mut [f64], &mut [f64], &mut [f64])| {
+        type Path<'a> = &'a dyn Fn(&mut [f64], &mut [f64], &mut [f64], &mut [f64]);
+        let run = |path: Path<'_>| {
             let mut a = cols.clone();
             let [x, y, vx, vy] = &mut a[..] else { unreachable!() };
             path(x, y, vx, vy);
