@@ -3,11 +3,12 @@
 use crate::cli::RunArgs;
 use crate::error::{CliResult, EXIT_INTERRUPTED, Fail, input, runtime};
 use crate::output::read::RunFile;
+use crate::output::resume::{Continuation, continuation};
 use crate::output::write::{Meta, Writer};
 use crate::report::num;
 use crate::scene_arg;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use sandstir::scene::{self, Scene};
+use sandstir::scene;
 use sandstir::sim::{Event, RunEnd, Simulation};
 use std::io::IsTerminal;
 use std::ops::ControlFlow;
@@ -83,75 +84,39 @@ fn fresh(args: &RunArgs, spec: &str) -> CliResult<Start> {
     Ok(Start { sim, writer, scene_name: spec.to_owned(), overrides: loaded.overrides })
 }
 
-/// Whether an override names `key` (so a resume does not pin it).
-fn overrides_key(sets: &[String], key: &str) -> bool {
-    sets.iter().any(|kv| kv.split_once('=').is_some_and(|(k, _)| k.trim() == key))
-}
-
 fn resume(args: &RunArgs, from: &Path) -> CliResult<Start> {
     let rf = RunFile::open(from)?;
-    let fin = rf.final_state()?;
-    let text = rf.str_attr("scene_toml")?;
-    // The resumed run keeps the original time step, so the continuation is the same sequence
-    // of steps as an uninterrupted run; everything may be overridden (typically run.t_end).
-    let mut table = scene::parse_toml(&text).map_err(|e| Fail::from(e).context(from.display()))?;
-    // The record and snapshot cadences are kept too, so the file stays uniform.
-    let every = |key: &str| rf.u64_attr_opt(key).map(|k| format!("{:?}", k as f64 * fin.dt));
-    for (key, value) in [
-        ("run.dt", Some(format!("{:?}", fin.dt))),
-        ("output.every", every("record_every")),
-        ("output.snapshot_every", every("snapshot_every")),
-    ] {
-        if let Some(v) = value.filter(|_| !overrides_key(&args.set, key)) {
-            scene::apply_override(&mut table, key, &v)?;
+    // Everything may be overridden (typically run.t_end).
+    let keys: Vec<&str> =
+        args.set.iter().filter_map(|kv| kv.split_once('=')).map(|(k, _)| k.trim()).collect();
+    let c = continuation(&rf, &keys, |table| {
+        for kv in &args.set {
+            let (k, v) = scene_arg::split_override(kv)?;
+            scene::apply_override(table, k, v).map_err(|e| Fail::from(e).context(format!("--set {kv}")))?;
         }
-    }
-    for kv in &args.set {
-        let (k, v) = scene_arg::split_override(kv)?;
-        scene::apply_override(&mut table, k, v).map_err(|e| Fail::from(e).context(format!("--set {kv}")))?;
-    }
-    if let Some(s) = args.seed {
-        let s = i64::try_from(s).map_err(|_| input(format!("--seed {s} is too large")))?;
-        scene::apply_override(&mut table, "run.seed", &s.to_string())?;
-    }
-    let scene = Scene::from_table(table).map_err(|e| Fail::from(e).context(from.display()))?;
-    let t_end = scene.run.t_end;
-    let mut sim = Simulation::with_state(scene, fin.particles, fin.step)
-        .map_err(|e| Fail::from(e).context(format!("resuming {}", from.display())))?;
-    sim.set_totals(fin.totals);
+        if let Some(s) = args.seed {
+            let s = i64::try_from(s).map_err(|_| input(format!("--seed {s} is too large")))?;
+            scene::apply_override(table, "run.seed", &s.to_string())?;
+        }
+        Ok(())
+    })?;
+    drop(rf);
+    let Continuation { sim, prefix, snapshots, scene_name, mut overrides } = c;
     if sim.step_index() >= sim.plan().steps {
         return Err(input(format!(
             "the run in `{}` already reached t_end = {}; extend it with --set run.t_end=T",
             from.display(),
-            num(t_end)
+            num(sim.scene().run.t_end)
         )));
     }
-    // Records up to the resumed state; a record taken only because the earlier run ended
-    // there (off the record grid) is dropped, so the series matches an uninterrupted run.
-    let mut prefix = rf.series()?;
-    let dt = sim.plan().dt;
-    let every = sim.plan().record_every;
-    let mut keep = prefix.t.iter().take_while(|&&t| t <= fin.t * (1.0 + 1e-12) + 1e-300).count();
-    if keep > 1 {
-        let last_step = (prefix.t[keep - 1] / dt).round() as u64;
-        if !last_step.is_multiple_of(every) && last_step != 0 {
-            keep -= 1;
-        }
-    }
-    prefix.truncate(keep);
-    let keep_snaps: Vec<_> = rf.snapshots()?.into_iter().filter(|s| s.step <= fin.step).collect();
-    let scene_name = rf.str_attr("scene_name").unwrap_or_default();
-    let mut overrides: Vec<String> =
-        rf.str_attr("overrides").unwrap_or_default().lines().map(str::to_owned).collect();
     overrides.extend(args.set.iter().cloned());
-    drop(rf);
     let writer = match &args.out {
         Some(out) if !same_file(out, from) => {
             let mut w = Writer::create(out, args.force)?;
             w.prefix = prefix;
             w
         }
-        _ => Writer::reopen(from, &keep_snaps, prefix)?,
+        _ => Writer::reopen(from, &snapshots, prefix)?,
     };
     Ok(Start { sim, writer, scene_name, overrides })
 }
@@ -164,16 +129,17 @@ fn same_file(a: &Path, b: &Path) -> bool {
 }
 
 /// Runs; returns the exit code (0, or 130 after Ctrl-C).
-pub fn run(args: RunArgs) -> CliResult<i32> {
+pub fn run(args: RunArgs, command_line: &str) -> CliResult<i32> {
     set_threads(args.threads)?;
     let Start { mut sim, mut writer, scene_name, overrides } = match (&args.resume, &args.scene) {
         (Some(from), _) => resume(&args, from)?,
         (None, Some(spec)) => fresh(&args, spec)?,
         (None, None) => return Err(input("give a SCENE or --resume FILE.h5")),
     };
-    let command: Vec<String> = std::env::args().collect();
-    writer
-        .header(&sim, &Meta { scene_name: &scene_name, command: command.join(" "), overrides: &overrides })?;
+    writer.header(
+        &sim,
+        &Meta { scene_name: &scene_name, command: command_line.to_owned(), overrides: &overrides },
+    )?;
     if sim.step_index() == 0 {
         writer.snapshot(&sim)?;
     }

@@ -5,6 +5,7 @@
 //! rewritten at each snapshot too (a checkpoint), so such a file can be resumed.
 
 pub mod read;
+pub mod resume;
 pub mod write;
 pub mod xdmf;
 

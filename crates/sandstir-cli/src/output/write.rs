@@ -72,6 +72,10 @@ pub struct Writer {
     /// Series recorded before a resume (empty for a fresh run).
     pub prefix: SeriesData,
     compress: bool,
+    /// Whether checkpoints rewrite the XDMF sidecar (a [`Staged`] file writes it on commit).
+    sidecar: bool,
+    /// Particles in the last checkpoint.
+    particles: usize,
 }
 
 /// Opens `path` for a fresh file: refuses an existing one unless `force`, and turns an
@@ -119,6 +123,8 @@ impl Writer {
             last_snapshot_step: None,
             prefix: SeriesData::default(),
             compress: hdf5::filters::deflate_available(),
+            sidecar: true,
+            particles: 0,
         })
     }
 
@@ -141,6 +147,8 @@ impl Writer {
             last_snapshot_step: keep.last().map(|k| k.step),
             prefix,
             compress: hdf5::filters::deflate_available(),
+            sidecar: true,
+            particles: 0,
         })
     }
 
@@ -296,8 +304,11 @@ impl Writer {
             .collect();
         set_str(root, "diagnostics", &diag.join("\n"))?;
         self.file.flush()?;
-        xdmf::write(&self.path, &self.snaps, sim.particles().len())
-            .map_err(|e| Fail::Runtime(format!("cannot write the XDMF sidecar: {e}")))?;
+        self.particles = sim.particles().len();
+        if self.sidecar {
+            xdmf::write(&self.path, &self.snaps, self.particles)
+                .map_err(|e| Fail::Runtime(format!("cannot write the XDMF sidecar: {e}")))?;
+        }
         Ok(())
     }
 
@@ -408,6 +419,86 @@ impl Writer {
         self.file.close()?;
         Ok(())
     }
+}
+
+/// A whole file written at once (the Python package's `Simulation.save`), so that the target
+/// path never holds a half-written file: it is built under a temporary name in the target's
+/// folder and moved into place by [`Staged::commit`]. Dropped without a commit, it removes
+/// the temporary file.
+#[derive(Debug)]
+pub struct Staged {
+    // Field order matters: the writer closes the file before the guard removes it.
+    writer: Writer,
+    target: PathBuf,
+    force: bool,
+    _guard: RemoveOnDrop,
+}
+
+/// Removes a temporary file when dropped (after a commit, there is nothing left to remove).
+#[derive(Debug)]
+struct RemoveOnDrop(PathBuf);
+
+impl Drop for RemoveOnDrop {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+impl Staged {
+    /// Starts a file that will become `path`; an existing `path` is refused unless `force`
+    /// (checked now and again at the commit, which never replaces a file without `force`).
+    pub fn create(path: &Path, force: bool) -> CliResult<Staged> {
+        if !force && path.exists() {
+            return Err(exists(path));
+        }
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let nonce = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        let tmp = path.with_file_name(format!(".{name}.{}-{nonce}.tmp", std::process::id()));
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .map_err(|e| input(format!("cannot write output file `{}`: {e}", path.display())))?;
+        let guard = RemoveOnDrop(tmp.clone());
+        let mut writer = Writer::create(&tmp, true)?;
+        writer.sidecar = false;
+        Ok(Staged { writer, target: path.to_owned(), force, _guard: guard })
+    }
+
+    /// The writer of the temporary file.
+    pub fn writer(&mut self) -> &mut Writer {
+        &mut self.writer
+    }
+
+    /// Closes the file and moves it to the target path, then writes the XDMF sidecar.
+    pub fn commit(self) -> CliResult<()> {
+        let Staged { writer, target, force, _guard } = self;
+        let tmp = writer.path.clone();
+        let snaps = writer.snaps.clone();
+        let particles = writer.particles;
+        writer.close()?;
+        let moved = if force {
+            std::fs::rename(&tmp, &target)
+        } else {
+            // A hard link fails if the target exists: no window in which a file that appeared
+            // meanwhile could be replaced. Where links are not supported, check, then rename.
+            match std::fs::hard_link(&tmp, &target) {
+                Ok(()) => Ok(()),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => return Err(exists(&target)),
+                Err(_) if target.exists() => return Err(exists(&target)),
+                Err(_) => std::fs::rename(&tmp, &target),
+            }
+        };
+        moved.map_err(|e| input(format!("cannot write output file `{}`: {e}", target.display())))?;
+        xdmf::write(&target, &snaps, particles)
+            .map_err(|e| Fail::Runtime(format!("cannot write the XDMF sidecar: {e}")))
+    }
+}
+
+fn exists(path: &Path) -> Fail {
+    input(format!("output file `{}` already exists; it was not overwritten", path.display()))
 }
 
 /// Pairs (a[s], b[s]) reordered so that row i belongs to particle id i.
