@@ -48,6 +48,10 @@ impl SeriesData {
     pub fn len(&self) -> usize {
         self.t.len()
     }
+    /// Whether nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
 }
 
 /// What the header records about how the run was made.
