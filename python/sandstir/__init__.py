@@ -4,10 +4,13 @@
 >>> sim = sandstir.Simulation("paper/fig1b", run__t_end=5.0)
 >>> sim.run()
 >>> sim.dispersion().d  # index of dispersion of the positions
+>>> sim.save("fig1b.h5")  # an HDF5 run file, as `sandstir run` writes
+>>> sandstir.Simulation.load("fig1b.h5", run__t_end=10.0).run()  # continues it bit for bit
 
 The engine is written in Rust (the extension module ``sandstir._core``); this package adds
-the exception classes (:mod:`sandstir.exceptions`) and plotting (:mod:`sandstir.plot`,
-needs matplotlib: ``pip install sandstir[plot]``).
+the exception classes (:mod:`sandstir.exceptions`), plotting of simulations and run files
+(:mod:`sandstir.plot`, needs matplotlib: ``pip install sandstir[plot]``) and the ``sandstir``
+command (the Rust CLI, installed as a console script).
 """
 
 from __future__ import annotations
@@ -16,6 +19,9 @@ from sandstir.exceptions import (
     CollapseError,
     InconsistentError,
     ParameterError,
+    RunFileError,
+    RunFileExistsError,
+    RunFileNotFoundError,
     SandstirError,
     SandstirWarning,
     SceneError,
@@ -26,9 +32,12 @@ from sandstir.exceptions import (
 from sandstir._core import (
     Dispersion,
     Histogram,
+    RunFile,
     Simulation,
+    Snapshot,
     __version__,
     lyapunov,
+    open,
     scene_text,
     scenes,
 )
@@ -37,6 +46,9 @@ __all__ = [
     "Simulation",
     "Dispersion",
     "Histogram",
+    "RunFile",
+    "Snapshot",
+    "open",
     "lyapunov",
     "scenes",
     "scene_text",
@@ -48,6 +60,9 @@ __all__ = [
     "TimeStepError",
     "StateError",
     "CollapseError",
+    "RunFileError",
+    "RunFileNotFoundError",
+    "RunFileExistsError",
     "SandstirWarning",
     "__version__",
 ]

@@ -1,8 +1,9 @@
 """Type stubs of the extension module ``sandstir._core`` (checked against it by
 ``tests/python/test_stubs.py`` with mypy's stubtest)."""
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from os import PathLike
+from pathlib import Path
 from typing import Any, TypeAlias, final
 
 import numpy as np
@@ -11,16 +12,21 @@ from numpy.typing import NDArray
 __all__ = [
     "Dispersion",
     "Histogram",
+    "RunFile",
     "Simulation",
+    "Snapshot",
     "_StateKeeper",
     "__version__",
+    "_cli_main",
     "lyapunov",
+    "open",
     "scene_text",
     "scenes",
 ]
 __version__: str
 
 _SceneLike: TypeAlias = str | PathLike[str] | Mapping[str, Any]
+_PathLike: TypeAlias = str | PathLike[str]
 
 def scenes() -> list[str]:
     """Names of the bundled scenes (e.g. ``"paper/fig1b"``), usable wherever a scene is
@@ -28,6 +34,19 @@ def scenes() -> list[str]:
 
 def scene_text(name: str) -> str:
     """The TOML text of a bundled scene."""
+
+def open(path: _PathLike) -> RunFile:
+    """Opens an HDF5 run file (the output of ``sandstir run`` or :meth:`Simulation.save`) for
+    reading, through the same Rust reader as the CLI (h5py is not needed).
+
+    A missing file raises :class:`sandstir.RunFileNotFoundError` (a ``FileNotFoundError``);
+    a file that is not a readable sandstir run file raises :class:`sandstir.RunFileError`,
+    naming it.
+    """
+
+def _cli_main(argv: Sequence[str]) -> int:
+    """Runs the ``sandstir`` command line ``argv`` (program name first) with the GIL released
+    and returns its exit code (internal: the console script; it takes over Ctrl-C)."""
 
 def lyapunov(
     scene: _SceneLike,
@@ -251,10 +270,130 @@ class Simulation:
     def timescales(self) -> dict[str, float | None]:
         """Physical time scales: tau, tau_c, period, lyapunov (the paper's fit), tau_f,
         stokes (tau/tau_f), tau_over_tau_c, max_speed, max_gradient, initial_temperature."""
+    def save(self, path: _PathLike, *, force: bool = False) -> None:
+        """Writes an HDF5 run file through the same writer as ``sandstir run``: scene, plan,
+        series, a snapshot of the current state, final state and P(m).
+
+        :meth:`load` and ``sandstir run --resume path`` continue it bit for bit. An existing
+        file is not replaced unless ``force`` (:class:`sandstir.RunFileExistsError`, a
+        ``FileExistsError``); the file is written under a temporary name and renamed into
+        place, so ``path`` never holds a half-written file. The GIL is released while writing.
+        """
+    @staticmethod
+    def load(path: _PathLike, overrides: Mapping[str, Any] | None = None, **kwargs: Any) -> Simulation:
+        """Continues the run stored in a run file (written by ``sandstir run`` or :meth:`save`)
+        from its final state, bit for bit as if it had never stopped: same time step,
+        collision counters and record grid, and the file's series up to that state.
+
+        ``overrides`` and keyword arguments change the scene as for :class:`Simulation`
+        (typically ``run__t_end``). A missing file raises
+        :class:`sandstir.RunFileNotFoundError`; a file that is not a readable sandstir run
+        file raises :class:`sandstir.RunFileError`; bad overrides raise
+        :class:`sandstir.SceneError` or :class:`sandstir.ParameterError`.
+        """
     def copy(self) -> Simulation:
         """An independent deep copy that continues exactly as the original would."""
     def __copy__(self) -> Simulation: ...
     def __deepcopy__(self, memo: Any, /) -> Simulation: ...
+
+@final
+class Snapshot:
+    """One snapshot of a run file, in particle-id order (row i is particle i)."""
+
+    @property
+    def index(self) -> int:
+        """Position in the file's list of snapshots (0 = the first)."""
+    @property
+    def t(self) -> float:
+        """Time."""
+    @property
+    def step(self) -> int:
+        """Step."""
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """(N, 2) positions."""
+    @property
+    def velocities(self) -> NDArray[np.float64] | None:
+        """(N, 2) velocities, or None if the run did not store them (``output.velocities``)."""
+
+@final
+class RunFile:
+    """An HDF5 run file opened with :func:`open`: its final state, time series and list of
+    snapshots are read at once, the snapshots' arrays on demand.
+
+    The final state reads like a :class:`Simulation` at that state (``x``, ``positions``,
+    ``box_counts``, ``pm``, ...; arrays are copies, in slot order), so :mod:`sandstir.plot`
+    draws either. :meth:`Simulation.load` continues the run.
+    """
+
+    @property
+    def path(self) -> Path:
+        """The file's path."""
+    @property
+    def source(self) -> str:
+        """The scene's name as the run recorded it (a bundled name, a path or ``"<dict>"``)."""
+    @property
+    def scene(self) -> dict[str, Any]:
+        """The run's scene with every default written out, in the TOML schema."""
+    def to_toml(self) -> str:
+        """The run's scene as TOML text."""
+    @property
+    def t(self) -> float:
+        """Time of the final state."""
+    @property
+    def steps(self) -> int:
+        """Steps done at the final state."""
+    @property
+    def dt(self) -> float:
+        """Time step."""
+    @property
+    def t_end(self) -> float:
+        """The scene's end time ``run.t_end``."""
+    @property
+    def complete(self) -> bool:
+        """Whether the run reached ``t_end``."""
+    @property
+    def n(self) -> int:
+        """Number of particles N."""
+    @property
+    def totals(self) -> dict[str, float]:
+        """Collision counters at the final state (as :attr:`Simulation.totals`)."""
+    @property
+    def x(self) -> NDArray[np.float64]:
+        """Final x coordinates, slot order (a copy)."""
+    @property
+    def y(self) -> NDArray[np.float64]:
+        """Final y coordinates, slot order (a copy)."""
+    @property
+    def vx(self) -> NDArray[np.float64] | None:
+        """Final x velocities, slot order (a copy); None for tracers."""
+    @property
+    def vy(self) -> NDArray[np.float64] | None:
+        """Final y velocities, slot order (a copy); None for tracers."""
+    @property
+    def ids(self) -> NDArray[np.uint32]:
+        """Particle held in each slot of the final state (a copy)."""
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """Final (N, 2) positions, slot order (a copy)."""
+    @property
+    def velocities(self) -> NDArray[np.float64] | None:
+        """Final (N, 2) velocities, slot order (a copy); None for tracers."""
+    @property
+    def series(self) -> dict[str, NDArray[Any]]:
+        """The recorded time series (as :attr:`Simulation.series`)."""
+    @property
+    def snapshot_times(self) -> NDArray[np.float64]:
+        """Times of the stored snapshots, in order."""
+    def snapshot(self, index: int) -> Snapshot:
+        """Snapshot number ``index`` (negative counts from the end), read from the file;
+        IndexError if there is no such snapshot."""
+    def box_counts(self, per_box: float | None = None) -> NDArray[np.uint32]:
+        """Box counts of the final positions (as :meth:`Simulation.box_counts`)."""
+    def dispersion(self, per_box: float | None = None) -> Dispersion:
+        """Index of dispersion of the final positions."""
+    def pm(self, per_box: float | None = None) -> Histogram:
+        """Box occupation histogram P(m) of the final positions."""
 
 @final
 class _StateKeeper:

@@ -5,6 +5,10 @@ Every error the engine reports is a :class:`SandstirError`. Errors caused by a b
 :class:`ValueError`, so generic ``except ValueError`` handlers catch them; a scene file that
 does not exist is also a :class:`FileNotFoundError`.
 
+Run files (the HDF5 output of ``sandstir run`` and :meth:`Simulation.save`) that cannot be read
+or written raise :class:`RunFileError`, an :class:`OSError`; a missing one is also a
+:class:`FileNotFoundError`, and one that ``save`` would replace also a :class:`FileExistsError`.
+
 The extension module raises these classes by name, so they must stay importable from here.
 """
 
@@ -19,6 +23,9 @@ __all__ = [
     "TimeStepError",
     "StateError",
     "CollapseError",
+    "RunFileError",
+    "RunFileNotFoundError",
+    "RunFileExistsError",
     "SandstirWarning",
 ]
 
@@ -56,6 +63,20 @@ class StateError(SandstirError, ValueError):
 class CollapseError(SandstirError, RuntimeError):
     """The run stopped on an inelastic-collapse diagnostic (``collisions.on_collapse = "stop"``).
     The simulation is left at the step where the diagnostic fired and may be inspected."""
+
+
+class RunFileError(SandstirError, OSError):
+    """A run file that cannot be read or written: not an HDF5 file, not written by sandstir,
+    another layout version, damaged, or a path that cannot be written. The message names the
+    file."""
+
+
+class RunFileNotFoundError(RunFileError, FileNotFoundError):
+    """A run file (or the folder to write one into) that does not exist."""
+
+
+class RunFileExistsError(RunFileError, FileExistsError):
+    """:meth:`Simulation.save` would replace an existing file; pass ``force=True`` to allow it."""
 
 
 class SandstirWarning(UserWarning):

@@ -34,6 +34,22 @@ pub fn resolve_with(
     edit: impl FnOnce(&mut toml::Table),
 ) -> PyResult<Resolved> {
     let (mut table, label) = base_table(scene)?;
+    for (key, literal) in override_list(overrides, kwargs)? {
+        scene::apply_override(&mut table, &key, &literal).py_err()?;
+    }
+    edit(&mut table);
+    let scene = Scene::from_table(table).py_err()?;
+    Ok(Resolved { scene, label })
+}
+
+/// The `overrides` mapping (dotted keys) and then `kwargs` (double underscores standing for
+/// dots) as (key, TOML literal) pairs, in that order: the form of the CLI's `--set key=value`.
+/// A converted value printed as a literal reads back as the same value.
+pub fn override_list(
+    overrides: Option<&Bound<'_, PyAny>>,
+    kwargs: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Vec<(String, String)>> {
+    let mut out = Vec::new();
     if let Some(o) = overrides
         && !o.is_none()
     {
@@ -45,25 +61,18 @@ pub fn resolve_with(
         for (k, v) in o.iter() {
             let key: String =
                 k.extract().map_err(|_| SceneError::new_err("override keys must be strings"))?;
-            apply(&mut table, &key.replace("__", "."), &v)?;
+            let key = key.replace("__", ".");
+            out.push((key.clone(), to_toml(&v, &key)?.to_string()));
         }
     }
     if let Some(kw) = kwargs {
         for (k, v) in kw.iter() {
             let key: String = k.extract()?;
-            apply(&mut table, &key.replace("__", "."), &v)?;
+            let key = key.replace("__", ".");
+            out.push((key.clone(), to_toml(&v, &key)?.to_string()));
         }
     }
-    edit(&mut table);
-    let scene = Scene::from_table(table).py_err()?;
-    Ok(Resolved { scene, label })
-}
-
-fn apply(table: &mut toml::Table, key: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
-    let v = to_toml(value, key)?;
-    // The core reads override values as TOML literals (the CLI's `--set key=value`); a
-    // converted value printed as a literal reads back as the same value.
-    scene::apply_override(table, key, &v.to_string()).py_err()
+    Ok(out)
 }
 
 fn base_table(scene: &Bound<'_, PyAny>) -> PyResult<(toml::Table, String)> {

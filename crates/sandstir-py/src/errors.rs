@@ -3,7 +3,8 @@
 //! The classes are defined in Python (`sandstir/exceptions.py`), because several of them have
 //! two bases (e.g. `ParameterError(SandstirError, ValueError)`), which `create_exception!`
 //! cannot express. Each `sandstir::Error` variant maps to exactly one class; the message is
-//! the core's, unchanged.
+//! the core's, unchanged. Failures of the CLI library's run-file reader and writer are
+//! `RunFileError` (module `file`).
 
 use pyo3::PyErr;
 
@@ -16,6 +17,9 @@ pyo3::import_exception!(sandstir.exceptions, TimeStepError);
 pyo3::import_exception!(sandstir.exceptions, StateError);
 pyo3::import_exception!(sandstir.exceptions, CollapseError);
 pyo3::import_exception!(sandstir.exceptions, SandstirWarning);
+pyo3::import_exception!(sandstir.exceptions, RunFileError);
+pyo3::import_exception!(sandstir.exceptions, RunFileNotFoundError);
+pyo3::import_exception!(sandstir.exceptions, RunFileExistsError);
 
 /// The Python exception for a core error.
 pub fn to_py(e: sandstir::Error) -> PyErr {

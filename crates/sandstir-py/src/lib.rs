@@ -4,11 +4,15 @@
 //! crate with the GIL released, and results come back as NumPy arrays (views of the engine's
 //! memory where the layout allows it, see [`views`]). Errors map to the exception classes of
 //! `sandstir.exceptions` ([`errors`]). The Python-facing documentation lives in
-//! `python/sandstir/_core.pyi`, which a test checks against this module.
+//! `python/sandstir/_core.pyi`, which a test checks against this module. Run files (save, load,
+//! `sandstir.open`) and the `sandstir` console script go through the CLI crate's library
+//! ([`file`], [`cli`]).
 
 mod analysis;
+mod cli;
 mod convert;
 mod errors;
+mod file;
 mod run;
 mod simulation;
 mod views;
@@ -34,6 +38,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<analysis::Dispersion>()?;
     m.add_class::<analysis::Histogram>()?;
     m.add_class::<views::StateKeeper>()?;
+    m.add_class::<file::PyRunFile>()?;
+    m.add_class::<file::Snapshot>()?;
+    m.add_function(wrap_pyfunction!(file::open, m)?)?;
+    m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
     m.add_function(wrap_pyfunction!(scenes, m)?)?;
     m.add_function(wrap_pyfunction!(scene_text, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::lyapunov, m)?)?;

@@ -5,6 +5,7 @@
 
 use crate::convert;
 use crate::errors::{IntoPyResult, ParameterError, SandstirWarning, StateError};
+use crate::file;
 use crate::run::{self, Until};
 use crate::views::{self, Views};
 use numpy::ndarray::Array2;
@@ -15,7 +16,9 @@ use pyo3::types::{PyDict, PyList};
 use sandstir::analysis::boxcount::BoxGrid;
 use sandstir::scene::{CollisionSpec, FlowSpec};
 use sandstir::sim::{DiagnosticKind, Simulation};
+use sandstir_cli::output::write::SeriesData;
 use std::ffi::CString;
+use std::path::PathBuf;
 
 /// A running simulation of one scene: Simulation(scene, overrides=None, **kwargs).
 ///
@@ -39,9 +42,29 @@ pub struct PySimulation {
     pub(crate) views: Views,
     positions: Option<Py<PyArray2<f64>>>,
     velocities: Option<Py<PyArray2<f64>>>,
+    /// The series recorded before the state was loaded from a file (empty otherwise); the
+    /// engine records from there on.
+    prefix: SeriesData,
 }
 
 impl PySimulation {
+    /// The series since t = 0: the loaded file's, then the engine's.
+    fn full_series(&self) -> SeriesData {
+        let mut s = self.prefix.clone();
+        s.extend_from(self.engine.series());
+        s
+    }
+
+    /// Issues the plan's accuracy warnings as SandstirWarning.
+    fn warn_plan(py: Python<'_>, engine: &Simulation, label: &str) -> PyResult<()> {
+        let category = py.get_type::<SandstirWarning>();
+        for w in &engine.plan().warnings {
+            let msg = CString::new(format!("{label}: {w}")).unwrap_or_default();
+            PyErr::warn(py, category.as_any(), &msg, 2)?;
+        }
+        Ok(())
+    }
+
     /// Must be called before anything changes the engine's state (see `views`).
     pub(crate) fn before_mutation(&mut self, py: Python<'_>) {
         self.positions = None;
@@ -139,18 +162,57 @@ impl PySimulation {
         let resolved = convert::resolve(scene, overrides, kwargs)?;
         convert::check_memory(&resolved.scene)?;
         let engine = py.detach(|| Simulation::new(resolved.scene)).py_err()?;
-        let category = py.get_type::<SandstirWarning>();
-        for w in &engine.plan().warnings {
-            let msg = CString::new(format!("{}: {w}", resolved.label)).unwrap_or_default();
-            PyErr::warn(py, category.as_any(), &msg, 2)?;
-        }
+        Self::warn_plan(py, &engine, &resolved.label)?;
         Ok(PySimulation {
             engine: Box::new(engine),
             label: resolved.label,
             views: Views::default(),
             positions: None,
             velocities: None,
+            prefix: SeriesData::default(),
         })
+    }
+
+    /// Continues the run stored in an HDF5 run file (written by `sandstir run` or `save`) from
+    /// its final state, bit for bit as if it had never stopped: same time step, counters and
+    /// record grid, and the file's series up to that state.
+    ///
+    /// `overrides` and keyword arguments change the scene as for Simulation() (typically
+    /// run.t_end). A missing file raises RunFileNotFoundError (a FileNotFoundError); a file
+    /// that is not a readable sandstir run file raises RunFileError; bad overrides raise
+    /// SceneError or ParameterError.
+    #[staticmethod]
+    #[pyo3(signature = (path, overrides = None, **kwargs))]
+    fn load(
+        py: Python<'_>,
+        path: PathBuf,
+        overrides: Option<&Bound<'_, PyAny>>,
+        kwargs: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let list = convert::override_list(overrides, kwargs)?;
+        let loaded = file::load(py, &path, list)?;
+        Self::warn_plan(py, &loaded.run.sim, &loaded.label)?;
+        Ok(PySimulation {
+            engine: Box::new(loaded.run.sim),
+            label: loaded.label,
+            views: Views::default(),
+            positions: None,
+            velocities: None,
+            prefix: loaded.run.prefix,
+        })
+    }
+
+    /// Writes the simulation to an HDF5 run file, through the same writer as `sandstir run`:
+    /// scene, plan, series, a snapshot of the current state, final state and P(m).
+    ///
+    /// `Simulation.load(path)` and `sandstir run --resume path` continue it bit for bit. An
+    /// existing file is not replaced unless `force` (RunFileExistsError, a FileExistsError);
+    /// the file is written under a temporary name and renamed into place, so `path` never
+    /// holds a half-written file. The GIL is released while writing.
+    #[pyo3(signature = (path, *, force = false))]
+    fn save(&self, py: Python<'_>, path: PathBuf, force: bool) -> PyResult<()> {
+        let prefix = self.prefix.clone();
+        file::save(py, &self.engine, &prefix, &self.label, &path, force)
     }
 
     /// Where the scene came from: a bundled name, a path, or "<dict>".
@@ -224,15 +286,7 @@ impl PySimulation {
     /// Every collision counter (collisions, initiations, lonely, still, tc_elastic, dissipated).
     #[getter]
     fn totals<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let t = self.engine.totals();
-        let d = PyDict::new(py);
-        d.set_item("collisions", t.collisions)?;
-        d.set_item("initiations", t.initiations)?;
-        d.set_item("lonely", t.lonely)?;
-        d.set_item("still", t.still)?;
-        d.set_item("tc_elastic", t.tc_elastic)?;
-        d.set_item("dissipated", t.dissipated)?;
-        Ok(d)
+        file::totals_dict(py, self.engine.totals())
     }
 
     /// x coordinates in slot order: a read-only view of the engine's memory.
@@ -423,18 +477,11 @@ impl PySimulation {
         crate::analysis::Histogram::new(py, h)
     }
 
-    /// The time series recorded so far, as a dict of 1-D arrays (copies).
+    /// The time series recorded so far (since t = 0, for a loaded run), as a dict of 1-D
+    /// arrays (copies).
     #[getter]
     fn series<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let s = self.engine.series();
-        let d = PyDict::new(py);
-        d.set_item("t", PyArray1::from_slice(py, &s.t))?;
-        d.set_item("energy", PyArray1::from_slice(py, &s.energy))?;
-        d.set_item("temperature", PyArray1::from_slice(py, &s.temperature))?;
-        d.set_item("dispersion", PyArray1::from_slice(py, &s.dispersion))?;
-        d.set_item("collisions", PyArray1::from_slice(py, &s.collisions))?;
-        d.set_item("dissipated", PyArray1::from_slice(py, &s.dissipated))?;
-        Ok(d)
+        file::series_dict(py, &self.full_series())
     }
 
     /// Collapse and crowding diagnostics raised so far, as dicts (t, step, kind, detail).
@@ -510,6 +557,7 @@ impl PySimulation {
             views: Views::default(),
             positions: None,
             velocities: None,
+            prefix: self.prefix.clone(),
         }
     }
     fn __copy__(&self, py: Python<'_>) -> Self {
