@@ -145,9 +145,9 @@ class Simulation:
     :class:`sandstir.SandstirWarning`.
 
     State arrays are in *slot order*: scenes with collisions reorder particles by cell every
-    step, and ``ids[k]`` is the particle in slot k. ``x``, ``y``, ``vx``, ``vy`` and ``ids``
-    are read-only views of the engine's memory, without a copy; ``positions`` and
-    ``velocities`` are read-only (N, 2) arrays copied once per state and cached. Arrays read
+    few steps, and ``ids[k]`` is the particle in slot k. ``x``, ``y``, ``vx``, ``vy``, ``ids``
+    and the (N, 2) ``positions`` and ``velocities`` are read-only views of the engine's
+    memory, without a copy (the (N, 2) views stride from the x column to the y column). Arrays read
     before a ``step``/``run``/``set_state`` keep the values they had (the engine then continues
     on a copy of itself), so read them again for the new state.
 
@@ -214,10 +214,10 @@ class Simulation:
         """Particle held in each slot; read-only view."""
     @property
     def positions(self) -> NDArray[np.float64]:
-        """(N, 2) positions, slot order; read-only; copied once per state."""
+        """(N, 2) positions, slot order; read-only view of the x and y columns."""
     @property
     def velocities(self) -> NDArray[np.float64] | None:
-        """(N, 2) velocities, slot order; read-only; copied once per state; None for tracers."""
+        """(N, 2) velocities, slot order; read-only view of vx and vy; None for tracers."""
     def set_state(
         self, positions: NDArray[np.float64], velocities: NDArray[np.float64] | None = None
     ) -> None:

@@ -74,13 +74,20 @@ def test_positions_and_velocities(scene: dict[str, Any]) -> None:
     p, v = sim.positions, sim.velocities
     assert v is not None
     assert p.shape == v.shape == (sim.n, 2) and p.dtype == np.float64
-    assert not p.flags.writeable and not v.flags.writeable
-    assert sim.positions is p and np.shares_memory(p, sim.positions)
-    np.testing.assert_array_equal(p[:, 0], sim.x)
-    np.testing.assert_array_equal(p[:, 1], sim.y)
+    assert not p.flags.writeable and not v.flags.writeable and not p.flags.owndata
+    assert type(p.base).__name__ == "_StateKeeper"
+    with pytest.raises(ValueError):
+        p[0, 0] = 0.5
+    # Zero-copy: the columns of the (N, 2) views are the engine's x, y, vx and vy buffers.
+    assert address(p[:, 0]) == address(sim.x) and address(p[:, 1]) == address(sim.y)
+    assert address(v[:, 0]) == address(sim.vx) and address(v[:, 1]) == address(sim.vy)
+    np.testing.assert_array_equal(p, np.column_stack([sim.x, sim.y]))
     np.testing.assert_array_equal(v, np.column_stack([sim.vx, sim.vy]))
-    sim.step()
-    assert sim.positions is not p
+    np.testing.assert_array_equal(p[3:7], np.column_stack([sim.x[3:7], sim.y[3:7]]))
+    frozen = p.copy()
+    sim.step(9)  # the cell index, a physical reorder and the flight all change the state
+    np.testing.assert_array_equal(p, frozen)  # a view keeps the state it was read from
+    assert not np.array_equal(sim.positions, frozen)
     np.testing.assert_array_equal(sim.positions, np.column_stack([sim.x, sim.y]))
 
 

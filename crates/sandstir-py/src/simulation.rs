@@ -29,9 +29,8 @@ use std::path::PathBuf;
 /// ParameterError (both ValueError); accuracy warnings of the plan are SandstirWarning.
 ///
 /// State arrays are in slot order: scenes with collisions reorder the particles by cell every
-/// step, and ids[k] is the particle in slot k. x, y, vx, vy and ids are read-only views of the
-/// engine's memory (no copy); positions and velocities are read-only (N, 2) arrays copied once
-/// per state. Arrays read before step/run/set_state keep their values (the engine then goes
+/// few steps, and ids[k] is the particle in slot k. x, y, vx, vy, ids and the (N, 2)
+/// positions and velocities are read-only views of the engine's memory (no copy). Arrays read before step/run/set_state keep their values (the engine then goes
 /// on with a copy of itself): read them again for the new state. A simulation must not be
 /// used from two threads at once (the second call raises RuntimeError).
 #[pyclass(module = "sandstir._core", name = "Simulation")]
@@ -40,8 +39,6 @@ pub struct PySimulation {
     pub(crate) engine: Box<Simulation>,
     pub(crate) label: String,
     pub(crate) views: Views,
-    positions: Option<Py<PyArray2<f64>>>,
-    velocities: Option<Py<PyArray2<f64>>>,
     /// The series recorded before the state was loaded from a file (empty otherwise); the
     /// engine records from there on.
     prefix: SeriesData,
@@ -67,8 +64,6 @@ impl PySimulation {
 
     /// Must be called before anything changes the engine's state (see `views`).
     pub(crate) fn before_mutation(&mut self, py: Python<'_>) {
-        self.positions = None;
-        self.velocities = None;
         self.views.before_mutation(py, &mut self.engine);
     }
 
@@ -87,20 +82,6 @@ impl PySimulation {
             )));
         }
         Ok(steps.max(0.0) as u64)
-    }
-
-    /// (N, 2) array of two columns, copied once per state and cached.
-    fn pairs<'py>(py: Python<'py>, a: &[f64], b: &[f64]) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let n = a.len();
-        let mut out = Vec::new();
-        out.try_reserve_exact(2 * n)
-            .map_err(|_| pyo3::exceptions::PyMemoryError::new_err("cannot allocate the (N, 2) copy"))?;
-        for i in 0..n {
-            out.push(a[i]);
-            out.push(b[i]);
-        }
-        let arr = Array2::from_shape_vec((n, 2), out).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        views::readonly(PyArray2::from_owned_array(py, arr))
     }
 
     fn grid(&self, per_box: Option<f64>) -> PyResult<BoxGrid> {
@@ -167,8 +148,6 @@ impl PySimulation {
             engine: Box::new(engine),
             label: resolved.label,
             views: Views::default(),
-            positions: None,
-            velocities: None,
             prefix: SeriesData::default(),
         })
     }
@@ -196,8 +175,6 @@ impl PySimulation {
             engine: Box::new(loaded.run.sim),
             label: loaded.label,
             views: Views::default(),
-            positions: None,
-            velocities: None,
             prefix: loaded.run.prefix,
         })
     }
@@ -335,31 +312,26 @@ impl PySimulation {
         // SAFETY: as in `x`.
         unsafe { views::view(&me.engine.particles().id, keeper) }
     }
-    /// (N, 2) positions in slot order, read-only; one copy per state, then cached.
+    /// (N, 2) positions in slot order: a read-only view of the engine's x and y columns.
     #[getter]
-    fn positions<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        if let Some(a) = &self.positions {
-            return Ok(a.bind(py).clone());
-        }
-        let p = self.engine.particles();
-        let a = Self::pairs(py, &p.x, &p.y)?;
-        self.positions = Some(a.clone().unbind());
-        Ok(a)
+    fn positions<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let keeper = slf.try_borrow_mut()?.views.keeper(slf.as_any())?;
+        let me = slf.try_borrow()?;
+        let p = me.engine.particles();
+        // SAFETY: both columns live in the engine that `keeper` guards (module `views`).
+        unsafe { views::pair_view(&p.x, &p.y, keeper) }
     }
-    /// (N, 2) velocities in slot order, read-only (one copy per state, cached), or None for
-    /// tracers.
+    /// (N, 2) velocities in slot order (a read-only view of vx and vy), or None for tracers.
     #[getter]
-    fn velocities<'py>(&mut self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
-        if self.engine.particles().vx.is_empty() {
+    fn velocities<'py>(slf: &Bound<'py, Self>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        if slf.try_borrow()?.engine.particles().vx.is_empty() {
             return Ok(None);
         }
-        if let Some(a) = &self.velocities {
-            return Ok(Some(a.bind(py).clone()));
-        }
-        let p = self.engine.particles();
-        let a = Self::pairs(py, &p.vx, &p.vy)?;
-        self.velocities = Some(a.clone().unbind());
-        Ok(Some(a))
+        let keeper = slf.try_borrow_mut()?.views.keeper(slf.as_any())?;
+        let me = slf.try_borrow()?;
+        let p = me.engine.particles();
+        // SAFETY: as in `positions`.
+        unsafe { views::pair_view(&p.vx, &p.vy, keeper).map(Some) }
     }
 
     /// Replaces the state at the current time.
@@ -555,8 +527,6 @@ impl PySimulation {
             engine,
             label: self.label.clone(),
             views: Views::default(),
-            positions: None,
-            velocities: None,
             prefix: self.prefix.clone(),
         }
     }

@@ -95,6 +95,63 @@ pub unsafe fn view<'py, T: Element>(
     readonly(arr)
 }
 
+/// A read-only (N, 2) view of two columns `a` and `b` of N values each, with `keeper` as its
+/// base: row i is (a[i], b[i]), without a copy.
+///
+/// The engine keeps one buffer per coordinate, so the view's second stride is the distance
+/// from `a` to `b` in bytes (any sign): element (i, 1) lies at `a + 8 i + (b - a)` = `b + 8 i`.
+/// NumPy only ever addresses elements through the strides, so the memory between the two
+/// buffers is never read; functions that bound an array's extent from its strides (such as
+/// `np.shares_memory`) see the whole span, which can only make them copy more than needed.
+///
+/// # Safety
+/// As for [`view`], for both columns.
+pub unsafe fn pair_view<'py>(
+    a: &[f64],
+    b: &[f64],
+    keeper: Bound<'py, StateKeeper>,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    use numpy::npyffi::{self, NPY_ARRAY_ALIGNED, PY_ARRAY_API, npy_intp};
+    use numpy::{PyArrayDescrMethods, dtype};
+    let py = keeper.py();
+    let n = a.len();
+    if b.len() != n {
+        return Err(pyo3::exceptions::PyRuntimeError::new_err("columns of different lengths"));
+    }
+    if n == 0 {
+        return readonly(numpy::PyArray2::<f64>::zeros(py, (0, 2), false));
+    }
+    let elem = std::mem::size_of::<f64>() as npy_intp;
+    let gap = (b.as_ptr() as isize).wrapping_sub(a.as_ptr() as isize) as npy_intp;
+    let mut dims: [npy_intp; 2] = [n as npy_intp, 2];
+    let mut strides: [npy_intp; 2] = [elem, gap];
+    // SAFETY: a valid dtype, shape and strides; `data` points at `a`, and every element the
+    // strides reach is a[i] or b[i] (see above), alive while `keeper` is (caller's contract).
+    // The flags leave WRITEABLE off. SetBaseObject steals the reference to the keeper.
+    unsafe {
+        let ptr = PY_ARRAY_API.PyArray_NewFromDescr(
+            py,
+            npyffi::get_type_object(py, npyffi::NpyTypes::PyArray_Type),
+            dtype::<f64>(py).into_dtype_ptr(),
+            2,
+            dims.as_mut_ptr(),
+            strides.as_mut_ptr(),
+            a.as_ptr() as *mut std::ffi::c_void,
+            NPY_ARRAY_ALIGNED,
+            std::ptr::null_mut(),
+        );
+        if ptr.is_null() {
+            return Err(PyErr::fetch(py));
+        }
+        let arr = Bound::from_owned_ptr(py, ptr);
+        if PY_ARRAY_API.PyArray_SetBaseObject(py, ptr.cast::<npyffi::PyArrayObject>(), keeper.into_ptr()) != 0
+        {
+            return Err(PyErr::fetch(py));
+        }
+        Ok(arr.cast_into_unchecked())
+    }
+}
+
 /// Clears the WRITEABLE flag of a freshly made array.
 pub fn readonly<'py, T: Element, D: numpy::ndarray::Dimension>(
     arr: Bound<'py, numpy::PyArray<T, D>>,
