@@ -135,7 +135,8 @@ def run_peer(scene, plan, seed):
                 energy=peer.energy, dispersion=peer.dispersion(),
                 totals=dict(collisions=peer.collisions, initiations=peer.initiations,
                             lonely=peer.lonely, still=peer.still),
-                rounds=peer.rounds / max(peer.steps, 1))
+                rounds=peer.rounds / max(peer.steps, 1),
+                deferred=peer.deferred / max(peer.initiations, 1))
 
 
 # ------------------------------------------------------------------------- statistics
@@ -163,13 +164,13 @@ def main():
     ap.add_argument("--t-end", type=float, default=2.0, help="simulated time")
     ap.add_argument("--seeds", type=int, default=4, help="number of seeds (>= 2)")
     ap.add_argument("--first-seed", type=int, default=1)
-    ap.add_argument("--quick", action="store_true", help="N = 2000, t_end = 0.05, 3 seeds")
+    ap.add_argument("--quick", action="store_true", help="N = 2000, t_end = 0.05, 6 seeds (seconds; for CI)")
     ap.add_argument("--no-all-threads", action="store_true",
                     help="skip the engine run with all threads")
     ap.add_argument("--_engine-worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.quick:
-        args.n, args.t_end, args.seeds = 2000, 0.05, 3
+        args.n, args.t_end, args.seeds = 2000, 0.05, 6
     if args.seeds < 2:
         ap.error("--seeds must be at least 2 (standard errors over seeds)")
     args.seed_list = list(range(args.first_seed, args.first_seed + args.seeds))
@@ -262,6 +263,8 @@ def main():
               f"{verdict} |")
     print()
     print(f"peer: {np.mean([r['rounds'] for r in peer]):.2f} conflict rounds per step; "
+          f"{100 * np.mean([r['deferred'] for r in peer]):.2f} % of initiations deferred to a "
+          f"later round (these would be lost without the compensation); "
           f"expected collision rate without clustering (1 - e^-(n pi R^2)) / tau_c = "
           f"{(1 - math.exp(-args.n * math.pi * plan['radius'] ** 2 / scene['box']['length'] ** 2)) / co['tau_c']:.4g}")
     print(f"total wall time {time.perf_counter() - t_start:.0f} s; "

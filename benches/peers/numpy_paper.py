@@ -153,6 +153,7 @@ class PaperPeer:
         self.still = 0       # initiators whose neighbours all share their velocity
         self.dissipated = 0.0
         self.rounds = 0      # conflict-resolution rounds, summed over steps
+        self.deferred = 0    # initiations not applied in their first round (retried later)
 
     # ---------------------------------------------------------------- observables
     @property
@@ -314,6 +315,7 @@ class PaperPeer:
         self.initiations += k
         cells = self._cell_list()
         done = None  # keys of the pairs collided in this step
+        first = True
         while pending.size:
             self.rounds += 1
             ok, partner, lonely, still = self._propose(pending, cells, done)
@@ -335,6 +337,9 @@ class PaperPeer:
             keys = np.minimum(aw, bw) * n + np.maximum(aw, bw)
             done = keys if done is None else np.concatenate([done, keys])
             pending = a[~win]
+            if first:
+                self.deferred += int(pending.size)
+                first = False
 
     # ---------------------------------------------------------------- driver
     def step(self, nsteps=1):
