@@ -11,7 +11,7 @@ use crate::state::{Particles, wrap};
 const CHUNK: usize = 4096;
 /// Particles per block handed to a [`Hook`]: small enough that the block's positions are
 /// still in the L1 cache when the hook reads them.
-const BLOCK: usize = 1024;
+pub(super) const BLOCK: usize = 1024;
 /// Below this many particles the loop runs on the calling thread (rayon's fork-join costs
 /// microseconds, a whole step of 500 particles costs less).
 #[cfg(feature = "parallel")]

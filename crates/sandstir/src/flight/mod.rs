@@ -137,8 +137,8 @@ fn hook_only<H: Hook>(p: &Particles, hook: &H) {
     let ranges = hook.ranges().max(1);
     let len = p.len().div_ceil(ranges).max(1);
     for (q, (x, y)) in p.x.chunks(len).zip(p.y.chunks(len)).enumerate() {
-        for (b, (x, y)) in x.chunks(1024).zip(y.chunks(1024)).enumerate() {
-            hook.block(q, q * len + b * 1024, x, y);
+        for (b, (x, y)) in x.chunks(kernels::BLOCK).zip(y.chunks(kernels::BLOCK)).enumerate() {
+            hook.block(q, q * len + b * kernels::BLOCK, x, y);
         }
     }
 }
