@@ -184,17 +184,68 @@ impl CellGrid {
         self.counts = counts;
     }
 
-    /// Sorts the particles by cell after an index build fed through [`CellGrid::counter`]
-    /// (see [`CellGrid::sort`]); `keys` as in [`CellGrid::finish`].
-    pub fn sort_counted(
-        &mut self,
-        p: &mut Particles,
-        perm: &mut Vec<u32>,
-        keys: &mut [u32],
-        scratch: &mut Vec<f64>,
-    ) {
+    /// Sorts the particles by cell after an index build fed through [`CellGrid::counter`],
+    /// in place: the columns are permuted along the cycles of the permutation, so no scratch
+    /// column is needed (8 bytes per particle less than [`CellGrid::sort`]). `keys` as in
+    /// [`CellGrid::finish`]; on return `perm` is used up (its entries carry a mark bit).
+    pub fn sort_counted(&mut self, p: &mut Particles, perm: &mut Vec<u32>, keys: &mut [u32]) {
         self.finish(perm, keys);
-        gather_all(p, perm, scratch);
+        permute_in_place(p, perm);
+    }
+}
+
+/// Permutes every per-particle column in place so that slot k receives old slot perm[k],
+/// walking each cycle of `perm` once and holding one particle aside. Visited entries of
+/// `perm` get the top bit set, so it is not a permutation any more on return.
+fn permute_in_place(p: &mut Particles, perm: &mut [u32]) {
+    const DONE: u32 = 1 << 31;
+    let n = perm.len();
+    assert!(n < DONE as usize && p.len() == n, "permutation of the wrong size");
+    let (vel, last) = (!p.vx.is_empty(), !p.last_collision.is_empty());
+    for start in 0..n {
+        if perm[start] & DONE != 0 {
+            continue;
+        }
+        if perm[start] as usize == start {
+            perm[start] |= DONE;
+            continue;
+        }
+        let held = (
+            p.x[start],
+            p.y[start],
+            if vel { [p.vx[start], p.vy[start]] } else { [0.0; 2] },
+            if last { p.last_collision[start] } else { 0.0 },
+            p.id[start],
+        );
+        let mut k = start;
+        loop {
+            let j = perm[k] as usize;
+            perm[k] |= DONE;
+            if j == start {
+                p.x[k] = held.0;
+                p.y[k] = held.1;
+                if vel {
+                    p.vx[k] = held.2[0];
+                    p.vy[k] = held.2[1];
+                }
+                if last {
+                    p.last_collision[k] = held.3;
+                }
+                p.id[k] = held.4;
+                break;
+            }
+            p.x[k] = p.x[j];
+            p.y[k] = p.y[j];
+            if vel {
+                p.vx[k] = p.vx[j];
+                p.vy[k] = p.vy[j];
+            }
+            if last {
+                p.last_collision[k] = p.last_collision[j];
+            }
+            p.id[k] = p.id[j];
+            k = j;
+        }
     }
 }
 
@@ -422,6 +473,34 @@ mod tests {
         g.sort(&mut p, &mut perm, &mut scratch);
         assert_eq!(by_index, p.id, "the index lists the slots in the order the sort puts them");
         assert_eq!(order, perm);
+    }
+
+    #[test]
+    fn in_place_sort_matches_the_gather() {
+        // Every column, with and without the optional ones, and sizes with one cell, many
+        // cells and fixed points of the permutation.
+        for &(n, cells, tc) in &[(1usize, 1usize, false), (7, 3, true), (5000, 17, false), (40_000, 60, true)]
+        {
+            let mut a = random_particles(n, 11);
+            if tc {
+                a.last_collision = (0..n).map(|i| i as f64 * 0.5).collect();
+            }
+            let mut b = a.clone();
+            let mut g = CellGrid::new(cells, 2.0);
+            let (mut perm, mut scratch) = (Vec::new(), Vec::new());
+            g.sort(&mut a, &mut perm, &mut scratch);
+            let mut h = CellGrid::new(cells, 2.0);
+            let mut keys = vec![0u32; n];
+            h.counter(&mut keys).count_all(&b.x, &b.y);
+            let mut perm2 = Vec::new();
+            h.sort_counted(&mut b, &mut perm2, &mut keys);
+            assert_eq!(a, b, "n = {n}");
+            assert!(keys.iter().all(|&k| k == u32::MAX), "keys reset");
+            assert_eq!(
+                (0..=g.cells()).map(|c| g.start(c)).collect::<Vec<_>>(),
+                (0..=h.cells()).map(|c| h.start(c)).collect::<Vec<_>>()
+            );
+        }
     }
 
     fn random_particles(n: usize, seed: u64) -> Particles {

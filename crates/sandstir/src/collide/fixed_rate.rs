@@ -82,7 +82,6 @@ pub struct FixedRate {
     /// Cell keys while indexing, then the partner each slot chose as an initiator
     /// (`u32::MAX`: none; the index build leaves it all `u32::MAX`).
     chosen: Vec<u32>,
-    scratch: Vec<f64>,
     vmax: Vec<f64>,
     stamp: Vec<u64>,
 }
@@ -105,7 +104,6 @@ impl FixedRate {
             bands,
             order: Vec::new(),
             chosen: Vec::new(),
-            scratch: Vec::new(),
             vmax: Vec::new(),
             stamp: Vec::new(),
         }
@@ -123,7 +121,7 @@ impl FixedRate {
     pub fn bytes(&self) -> usize {
         self.grid.bytes()
             + 4 * (self.order.capacity() + self.chosen.capacity())
-            + 8 * (self.scratch.capacity() + self.vmax.capacity() + self.stamp.capacity())
+            + 8 * (self.vmax.capacity() + self.stamp.capacity())
     }
 
     /// Whether a step of length `dt` does nothing (fewer than two particles or no rate).
@@ -168,7 +166,7 @@ impl FixedRate {
         // when the uninterrupted one would. Both paths leave `chosen` all u32::MAX: per slot,
         // the partner the particle chose as an initiator in this step (MAX: none).
         if step.is_multiple_of(REORDER_EVERY) {
-            self.grid.sort_counted(p, &mut self.order, &mut self.chosen, &mut self.scratch);
+            self.grid.sort_counted(p, &mut self.order, &mut self.chosen);
             for (k, o) in self.order.iter_mut().enumerate() {
                 *o = k as u32;
             }
