@@ -1,0 +1,65 @@
+"""Steady-state detection and block averages (python/sandstir/stats.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sandstir import stats
+
+
+def test_block_average_error_bar_matches_the_sample_size() -> None:
+    # 200 independent N(0, 1) draws in 10 blocks: the block means have sd 1/sqrt(20), so the
+    # standard error of their mean is 1/sqrt(200) = 0.0707. The estimate of it from 10 blocks has
+    # relative sd 1/sqrt(2 * 9) = 0.24, so over 400 seeds its mean lies within 3 * 0.24/20 = 3.5 %
+    # of the truth (plus a small-sample bias of c4(10) = 0.973, allowed for below).
+    rng = np.random.default_rng(1)
+    ses = [stats.block_average(rng.standard_normal(200), 10).se for _ in range(400)]
+    c4 = 0.9727
+    assert abs(np.mean(ses) / (c4 / np.sqrt(200)) - 1) < 0.035
+
+
+def test_block_average_rejects_empty_and_bad_blocks() -> None:
+    with pytest.raises(ValueError, match="empty"):
+        stats.block_average([], 5)
+    with pytest.raises(ValueError, match="blocks = 0"):
+        stats.block_average([1.0], 0)
+    one = stats.block_average([2.0, 4.0], 1)
+    assert one.mean == 3.0 and np.isnan(one.se)
+
+
+def test_steady_start_finds_the_end_of_a_relaxation() -> None:
+    # E relaxes as 1 + 4 exp(-t/10) with 1 % noise: it is within 5 % of its limit (and its
+    # 10-record windows quiet) once 4 exp(-t/10) < ~0.05, i.e. after t = 10 ln(80) = 43.8.
+    rng = np.random.default_rng(2)
+    t = np.arange(0.0, 300.0, 1.0)
+    e = 1 + 4 * np.exp(-t / 10) + 0.01 * rng.standard_normal(t.size)
+    i = stats.steady_start(t, e)
+    assert i is not None
+    assert 30 <= t[i] <= 50
+
+
+def test_steady_start_none_for_a_drift_and_for_short_series() -> None:
+    t = np.arange(100.0)
+    assert stats.steady_start(t, 1 + 0.05 * t) is None
+    assert stats.steady_start(t[:15], np.ones(15)) is None
+    assert stats.steady_start(t, np.zeros(100)) == 0
+
+
+def test_summarize_rates_and_fallback() -> None:
+    t = np.arange(0.0, 101.0)
+    series = {
+        "t": t,
+        "energy": np.ones_like(t),
+        "dispersion": np.full_like(t, 2.0),
+        "collisions": 50.0 * t,  # 50 collisions per unit time among 10 particles
+    }
+    s = stats.summarize(series, 10)
+    assert s.steady and s.steady_from == 0.0
+    assert s.collision_rate == pytest.approx(5.0, rel=1e-12)
+    assert s.dispersion.mean == 2.0
+    row = s.as_row()
+    assert row["dispersion"] == 2.0 and row["dispersion_se"] == 0.0
+    drifting = dict(series, energy=1 + t)
+    s2 = stats.summarize(drifting, 10)
+    assert not s2.steady and np.isnan(s2.steady_from) and s2.records == 51
