@@ -9,8 +9,9 @@
 
 The engine is written in Rust (the extension module ``sandstir._core``); this package adds
 the exception classes (:mod:`sandstir.exceptions`), plotting of simulations and run files
-(:mod:`sandstir.plot`, needs matplotlib: ``pip install sandstir[plot]``) and the ``sandstir``
-command (the Rust CLI, installed as a console script).
+(:mod:`sandstir.plot`, needs matplotlib: ``pip install sandstir[plot]``), parameter sweeps on
+Dask (:func:`sweep` and :mod:`sandstir.sweeps`, ``pip install sandstir[sweep]``) and the
+``sandstir`` command (the Rust CLI, installed as a console script, plus ``sandstir sweep``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from sandstir.exceptions import (
     SceneError,
     SceneNotFoundError,
     StateError,
+    SweepError,
     TimeStepError,
 )
 from sandstir._core import (
@@ -41,6 +43,7 @@ from sandstir._core import (
     scene_text,
     scenes,
 )
+from sandstir.sweeps import sweep
 
 __all__ = [
     "Simulation",
@@ -63,6 +66,8 @@ __all__ = [
     "RunFileError",
     "RunFileNotFoundError",
     "RunFileExistsError",
+    "SweepError",
     "SandstirWarning",
+    "sweep",
     "__version__",
 ]

@@ -26,6 +26,7 @@ __all__ = [
     "RunFileError",
     "RunFileNotFoundError",
     "RunFileExistsError",
+    "SweepError",
     "SandstirWarning",
 ]
 
@@ -77,6 +78,11 @@ class RunFileNotFoundError(RunFileError, FileNotFoundError):
 
 class RunFileExistsError(RunFileError, FileExistsError):
     """:meth:`Simulation.save` would replace an existing file; pass ``force=True`` to allow it."""
+
+
+class SweepError(SandstirError, ValueError):
+    """A sweep that cannot run as given: a bad sweep file or axis (the message names the field,
+    the value and what is allowed), or a scene key that no run can use."""
 
 
 class SandstirWarning(UserWarning):

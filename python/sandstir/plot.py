@@ -25,7 +25,9 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["snapshot", "pm", "series", "Source"]
+    from sandstir.sweeps import SweepResult
+
+__all__ = ["snapshot", "pm", "series", "phase", "Source"]
 
 #: What the functions draw: a simulation, an open run file, or a run file's path.
 Source: TypeAlias = Simulation | RunFile | str | os.PathLike[str]
@@ -132,4 +134,110 @@ def series(source: Source) -> Figure:
         ax_d.legend()
     ax_d.set_xlabel("t")
     ax_d.set_ylabel("D")
+    return fig
+
+
+def _edges(values: np.ndarray, log: bool) -> np.ndarray:
+    """Cell edges around sorted centres: midpoints (geometric ones on a log axis)."""
+    v = np.log(values) if log else values.astype(float)
+    mid = (v[1:] + v[:-1]) / 2
+    e = np.concatenate(([v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]))
+    return np.exp(e) if log else e
+
+
+def phase(
+    source: SweepResult | str | os.PathLike[str],
+    x: str | None = None,
+    y: str | None = None,
+    *,
+    ax: Axes | None = None,
+) -> Figure:
+    """The phase diagram of a 2D sweep: the index of dispersion D (steady-state mean, averaged
+    over seeds) as a colour map over two axes.
+
+    ``source`` is a :class:`sandstir.sweeps.SweepResult` or a sweep directory. ``x`` and ``y``
+    name the axes (default: the first two with more than one value; any other axis must hold a
+    single value). The colour scale is logarithmic and centred on the null level D = 1 (white:
+    as uniform as independent grains; red: clustered; blue: more regular than random); the
+    black line is D = 1 + 3 sd, the clustering threshold of one snapshot of N uniform grains.
+    A log-range axis is drawn on a log scale. Cells where a run failed are hatched (blank if
+    every seed failed); cells not yet run are blank.
+    """
+    from matplotlib import colors
+    from matplotlib.patches import Rectangle
+
+    from sandstir import sweeps
+
+    result = source if isinstance(source, sweeps.SweepResult) else sweeps.load(source)
+    ds = result.to_xarray()
+    axes = {a.key: a for a in result.axes}
+    several = [k for k, a in axes.items() if len(a.values) > 1]
+    for name, key in (("x", x), ("y", y)):
+        if key is not None and key not in axes:
+            raise ValueError(f"{name} = {key!r} is not an axis of the sweep ({', '.join(axes) or 'none'})")
+    if x is None:
+        x = next((k for k in several if k != y), None)
+    if y is None:
+        y = next((k for k in several if k != x), None)
+    if x is None or y is None or x == y:
+        raise ValueError(
+            f"a phase diagram needs two axes with several values; this sweep has {len(several)} "
+            f"({', '.join(several) or 'none'})"
+        )
+    others = [k for k in several if k not in (x, y)]
+    if others:
+        raise ValueError(f"the sweep has more than two axes with several values ({', '.join(several)}): "
+                         "pick x and y and sweep the others one value at a time")
+    ds = ds.squeeze([k for k in axes if k not in (x, y)], drop=True).transpose(y, x, "seed")
+    done = (ds["status"] == "done").to_numpy()
+    failed = (ds["status"] == "failed").to_numpy().any(axis=-1)
+    d_all = np.where(done, ds["dispersion"].to_numpy().astype(float), np.nan)
+    counts = done.sum(axis=-1)
+    with np.errstate(invalid="ignore"):
+        d = np.where(counts > 0, np.nansum(np.nan_to_num(d_all), axis=-1) / np.maximum(counts, 1), np.nan)
+
+    fig, ax = _figure(ax, figsize=(6, 5))
+    centres: dict[str, np.ndarray] = {}
+    for key, set_ticks, set_scale in ((x, ax.set_xticks, ax.set_xscale), (y, ax.set_yticks, ax.set_yscale)):
+        vals = np.asarray(axes[key].values)
+        numeric = vals.dtype.kind in "iuf" and vals.size > 1
+        if numeric and np.all(np.diff(vals.astype(float)) > 0):
+            log = axes[key].log
+            centres[key] = vals.astype(float)
+            if log:
+                set_scale("log")
+        else:
+            centres[key] = np.arange(vals.size, dtype=float)
+            log = False
+            set_ticks(centres[key], [str(v) for v in vals])
+        centres[key + "/edges"] = _edges(centres[key], log)
+    xe, ye = centres[x + "/edges"], centres[y + "/edges"]
+    finite = d[np.isfinite(d) & (d > 0)]
+    span = float(np.max(np.abs(np.log10(finite)))) if finite.size else 1.0
+    span = max(span, 0.05)
+    norm = colors.LogNorm(vmin=10**-span, vmax=10**span)
+    mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(d), cmap="RdBu_r", norm=norm)
+    cbar = fig.colorbar(mesh, ax=ax)
+    cbar.set_label("D (1: uniform, > 1: clustered)")
+    cbar.ax.axhline(1.0, color="k", linewidth=1)
+    sd = ds["dispersion_sd_null"].to_numpy().astype(float)
+    sd = sd[np.isfinite(sd)]
+    if sd.size and finite.size and d.shape[0] > 1 and d.shape[1] > 1:
+        level = 1.0 + 3.0 * float(np.median(sd))
+        if np.nanmin(d) < level < np.nanmax(d):
+            xx, yy = np.meshgrid(centres[x], centres[y])
+            ax.contour(xx, yy, np.ma.masked_invalid(d), levels=[level], colors="k", linewidths=1.5)
+            cbar.ax.axhline(level, color="k", linestyle="--", linewidth=1)
+    for iy, ix in zip(*np.nonzero(failed)):
+        ax.add_patch(Rectangle((xe[ix], ye[iy]), xe[ix + 1] - xe[ix], ye[iy + 1] - ye[iy],
+                               fill=False, hatch="xx", edgecolor="0.3", linewidth=0))
+    ax.set_xlim(xe[0], xe[-1])
+    ax.set_ylim(ye[0], ye[-1])
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    base = result.meta.get("base")
+    label = base if isinstance(base, str) else "sweep"
+    seeds = len(result.seeds)
+    ax.set_title(f"{label}: D, mean over {seeds} seed{'s' if seeds != 1 else ''}"
+                 + (" (hatched: failed)" if failed.any() else ""))
     return fig
