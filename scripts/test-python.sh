@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Python stage: installs the package into a fresh virtual environment (.venv-ci) with the
-# README's command, `pip install .`, plus the test and plot extras, then runs pytest on
+# README's command, `pip install .`, plus the test, plot, h5 and sweep extras, then runs pytest on
 # tests/python (settings in pyproject.toml: warnings are errors, strict markers and xfail).
 #
 # PYTHON picks the interpreter (default python3). Extra arguments go to pytest.
@@ -10,11 +10,11 @@ cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 VENV=.venv-ci
 
-echo "== Python: fresh venv, pip install .[test,plot,h5]"
+echo "== Python: fresh venv, pip install .[test,plot,h5,sweep]"
 rm -rf "$VENV"
 "$PY" -m venv "$VENV"
 start=$(date +%s)
-"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check ".[test,plot,h5]"
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check ".[test,plot,h5,sweep]"
 echo "   installed in $(( $(date +%s) - start )) s"
 
 echo "== Python: pytest tests/python"

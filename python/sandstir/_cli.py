@@ -54,7 +54,7 @@ def _sweep(argv: Sequence[str]) -> int:
         spec = sweeps.load_spec(a.sweep)
         result = sweeps.run_spec(
             spec, out, scheduler=a.scheduler, workers=a.workers, force=a.force,
-            progress=False if a.quiet else None, retries=a.retries,
+            progress=not a.quiet, retries=a.retries,
         )
     except ImportError as e:
         return _fail(str(e))

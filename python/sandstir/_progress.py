@@ -23,8 +23,8 @@ def _notebook_handle() -> Any:
     if ipython_mod is None:
         return None
     try:
-        from IPython import get_ipython
-        from IPython.display import display
+        from IPython import get_ipython  # type: ignore[import-not-found, unused-ignore]
+        from IPython.display import display  # type: ignore[import-not-found, unused-ignore]
     except ImportError:  # pragma: no cover - IPython half-installed
         return None
     shell = get_ipython()

@@ -23,7 +23,9 @@ sandstir`` works without them.
 from __future__ import annotations
 
 import contextlib
+import copy
 import hashlib
+import importlib.util
 import itertools
 import json
 import math
@@ -42,7 +44,7 @@ from sandstir._progress import Progress
 from sandstir.exceptions import SandstirError, SceneError, SweepError
 
 if TYPE_CHECKING:
-    import pandas as pd
+    import pandas as pd  # type: ignore[import-untyped, unused-ignore]
     import xarray as xr
 
 __all__ = ["Axis", "SweepSpec", "SweepResult", "sweep", "load", "load_spec", "SweepError"]
@@ -130,7 +132,7 @@ def _toml_load(path: Path) -> dict[str, Any]:
             raise ImportError("reading TOML on Python 3.10 needs tomli: pip install 'sandstir[sweep]'") from e
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
+            return dict(tomllib.load(f))
     except FileNotFoundError:
         raise
     except tomllib.TOMLDecodeError as e:
@@ -142,7 +144,7 @@ def _toml_loads(text: str) -> dict[str, Any]:
         import tomllib
     else:  # pragma: no cover - Python 3.10
         import tomli as tomllib
-    return tomllib.loads(text)
+    return dict(tomllib.loads(text))
 
 
 def _flatten(table: Mapping[str, Any], where: str, prefix: str = "") -> dict[str, Any]:
@@ -280,7 +282,7 @@ def _base(base: Any, folder: Path) -> str | dict[str, Any]:
     """A bundled name stays a name (so run files record it); a path becomes its scene dict
     (workers on other machines need not see the file); a dict is copied."""
     if isinstance(base, Mapping):
-        return json.loads(json.dumps(dict(base)))
+        return copy.deepcopy(dict(base))
     if isinstance(base, (str, os.PathLike)):
         name = os.fspath(base)
         if name in _core.scenes():
@@ -508,9 +510,7 @@ class _Table:
         self._written = now
         df = self.frame()
         _atomic(self.out / "summary.csv", lambda p: df.to_csv(p, index=False))
-        try:
-            import pyarrow  # noqa: F401
-        except ImportError:
+        if importlib.util.find_spec("pyarrow") is None:
             return
         _atomic(self.out / "summary.parquet", lambda p: df.to_parquet(p, index=False))
 
@@ -656,7 +656,7 @@ def load(out: str | os.PathLike[str]) -> SweepResult:
         table = pd.read_csv(table_path, keep_default_na=False, na_values=[""])
         for c in ("error", "warnings", "file", "status", "run_id"):
             if c in table:
-                table[c] = table[c].fillna("").astype(str)
+                table[c] = ["" if isinstance(v, float) and math.isnan(v) else str(v) for v in table[c]]
     else:
         table = pd.DataFrame(columns=dims + RESULT_COLUMNS)
     return SweepResult(d, meta, table)

@@ -52,9 +52,10 @@ def test_plot_and_examples_type_check_against_the_stubs() -> None:
     # The sources, not the installed copy: mypy refuses files inside site-packages. Either
     # way it reads the same _core.pyi (python/sandstir/ holds it beside plot.py).
     root = pathlib.Path(__file__).resolve().parents[2]
-    plot = root / "python" / "sandstir" / "plot.py"
+    pkg = root / "python" / "sandstir"
+    files = [str(pkg / name) for name in ("plot.py", "sweeps.py", "_progress.py", "_cli.py", "stats.py")]
     result = subprocess.run(
-        [sys.executable, "-m", "mypy", "--strict", "--no-incremental", str(root / "examples"), str(plot)],
+        [sys.executable, "-m", "mypy", "--strict", "--no-incremental", str(root / "examples"), *files],
         capture_output=True,
         text=True,
         check=False,
