@@ -23,10 +23,13 @@
 //!
 //! **Cost in clusters.** For a small stencil (<= 64 particles) the partner is drawn by an exact
 //! scan. For a crowded stencil it is drawn by rejection: a uniform slot of the stencil is
-//! accepted with probability 1[|x_ij| < R] |g_ij| / B with B = |v_i| + max_stencil |v| >= |g_ij|,
-//! which samples exactly the same law at O(1) expected cost per initiation whatever the
-//! density; after 32 rejections the exact scan takes over (the mixture is still exact, since
-//! each branch samples the target law).
+//! accepted with probability 1[|x_ij| < R] |g_ij| / B, where B >= |g_ij| bounds the relative
+//! speeds in the stencil through each cell's velocity disk (centre and radius, computed once per
+//! step for the cells that need them). The bound is Galilean invariant: in a dense cluster
+//! carried by the flow, the particles' speeds are much larger than their relative speeds, and a
+//! bound on |v| (the first version) made nearly every draw fail. This samples exactly the same
+//! law at O(1) expected cost per initiation whatever the density; after max(32, m/2) rejections
+//! (m particles in the stencil) the exact scan takes over (the mixture is still exact, since each branch samples the target law).
 
 use super::{CollisionStats, Normal, Restitution, collide, sample_normal};
 use crate::cells::{CellGrid, Counter, SharedMut};
@@ -38,7 +41,9 @@ use std::ops::Range;
 const AHEAD: usize = 2;
 /// Stencils up to this many particles are scanned exactly.
 const SCAN_MAX: usize = 64;
-/// Rejection attempts before falling back to the exact scan.
+/// Rejection attempts before falling back to the exact scan, at least; a stencil of m
+/// particles allows m/2 attempts (an attempt costs a random access, a scanned entry a
+/// sequential one), so the expected work per initiation is min(1/p_accept, ~1.5 m).
 const MAX_ATTEMPTS: usize = 32;
 /// Target height of a band, in rows of cells.
 const BAND_ROWS: usize = 8;
@@ -82,8 +87,22 @@ pub struct FixedRate {
     /// Cell keys while indexing, then the partner each slot chose as an initiator
     /// (`u32::MAX`: none; the index build leaves it all `u32::MAX`).
     chosen: Vec<u32>,
-    vmax: Vec<f64>,
-    stamp: Vec<u64>,
+    /// Per cell, a disk of velocity space holding every velocity in the cell (computed lazily
+    /// in the steps that meet crowded stencils).
+    hulls: Vec<Hull>,
+    /// Step tag of the last step that used `hulls` (their stamps are relative to it).
+    last_tag: u32,
+}
+
+/// A disk in velocity space, centre `c` and radius `rad`, that contains the velocity of every
+/// particle of one cell; `stamp` says in which step it was computed (0: never). 16 bytes per
+/// cell, so the bounds cost at most 16/MIN_OCCUPANCY = 5.3 bytes per particle.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
+struct Hull {
+    c: [f32; 2],
+    rad: f32,
+    stamp: u32,
 }
 
 impl FixedRate {
@@ -104,8 +123,8 @@ impl FixedRate {
             bands,
             order: Vec::new(),
             chosen: Vec::new(),
-            vmax: Vec::new(),
-            stamp: Vec::new(),
+            hulls: Vec::new(),
+            last_tag: 0,
         }
     }
 
@@ -121,7 +140,7 @@ impl FixedRate {
     pub fn bytes(&self) -> usize {
         self.grid.bytes()
             + 4 * (self.order.capacity() + self.chosen.capacity())
-            + 8 * (self.vmax.capacity() + self.stamp.capacity())
+            + std::mem::size_of::<Hull>() * self.hulls.capacity()
     }
 
     /// Whether a step of length `dt` does nothing (fewer than two particles or no rate).
@@ -174,10 +193,15 @@ impl FixedRate {
             self.grid.finish(&mut self.order, &mut self.chosen);
         }
         let cells = self.grid.cells();
-        if self.vmax.len() != cells {
-            self.vmax = vec![0.0; cells];
-            self.stamp = vec![0; cells];
+        // Stamps are the step number folded into 1..=u32::MAX; when the fold wraps (every
+        // 4e9 steps, or after a jump), old stamps are cleared so none can pass for current.
+        let tag = (step % u32::MAX as u64) as u32 + 1;
+        if self.hulls.len() != cells {
+            self.hulls = vec![Hull::default(); cells];
+        } else if tag <= self.last_tag {
+            self.hulls.iter_mut().for_each(|h| h.stamp = 0);
         }
+        self.last_tag = tag;
         let l = p.length;
         let mut ctx = Ctx {
             x: &p.x,
@@ -191,14 +215,13 @@ impl FixedRate {
             },
             chosen: SharedMut(self.chosen.as_mut_ptr()),
             order: &self.order,
-            vmax: SharedMut(self.vmax.as_mut_ptr()),
-            stamp: SharedMut(self.stamp.as_mut_ptr()),
+            hulls: SharedMut(self.hulls.as_mut_ptr()),
             grid: &self.grid,
             r2: self.params.radius * self.params.radius,
             length: l,
             inv: 1.0 / l,
             t,
-            tag: step + 1,
+            tag,
             params: self.params,
             ln_1mp: (-prob).ln_1p(),
             seed,
@@ -253,14 +276,13 @@ struct Ctx<'a> {
     vy: SharedMut<f64>,
     last: Option<SharedMut<f64>>,
     chosen: SharedMut<u32>,
-    vmax: SharedMut<f64>,
-    stamp: SharedMut<u64>,
+    hulls: SharedMut<Hull>,
     grid: &'a CellGrid,
     r2: f64,
     length: f64,
     inv: f64,
     t: f64,
-    tag: u64,
+    tag: u32,
     params: FixedRateParams,
     ln_1mp: f64,
     seed: u64,
@@ -353,38 +375,65 @@ impl Ctx<'_> {
         s
     }
 
-    /// Upper bound of |v| over the stencil's cells, computing stale cells lazily.
-    fn stencil_vmax(&self, s: &Stencil) -> f64 {
+    /// The cell's velocity disk, computed if it is stale: centre the middle of the velocities'
+    /// bounding box (rounded to f32), radius the largest distance from that centre, rounded up.
+    ///
+    /// # Safety
+    /// Cell c must belong to the running task's stencil.
+    unsafe fn hull(&self, c: usize) -> Hull {
+        // SAFETY: the caller's guarantee: no other task touches cell c.
+        let h = unsafe { &mut *self.hulls.get().add(c) };
+        if h.stamp != self.tag {
+            let members = &self.order[self.grid.start(c)..self.grid.start(c + 1)];
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for &j in members {
+                let v = self.v(j as usize);
+                for k in 0..2 {
+                    lo[k] = lo[k].min(v[k]);
+                    hi[k] = hi[k].max(v[k]);
+                }
+            }
+            let c = if members.is_empty() {
+                [0.0f32; 2]
+            } else {
+                [(0.5 * (lo[0] + hi[0])) as f32, (0.5 * (lo[1] + hi[1])) as f32]
+            };
+            let mut rad: f64 = 0.0;
+            for &j in members {
+                let v = self.v(j as usize);
+                rad = rad.max(((v[0] - c[0] as f64).powi(2) + (v[1] - c[1] as f64).powi(2)).sqrt());
+            }
+            *h = Hull { c, rad: round_up(rad), stamp: self.tag };
+        }
+        *h
+    }
+
+    /// Upper bound of |v_i - v_j| over the stencil's particles j: for each cell, the distance
+    /// from v_i to the cell's velocity disk plus its radius (triangle inequality). Unlike a
+    /// bound on |v|, it does not grow with the mean velocity, which in a dense cluster carried
+    /// by the flow is much larger than the relative speeds.
+    fn stencil_bound(&self, vi: [f64; 2], s: &Stencil) -> f64 {
         let mut m: f64 = 0.0;
         for &c in &s.cells[..s.ncells] {
             // SAFETY: cell c belongs to the running task's stencil.
-            unsafe {
-                if *self.stamp.get().add(c) != self.tag {
-                    let mut cm: f64 = 0.0;
-                    for &j in &self.order[self.grid.start(c)..self.grid.start(c + 1)] {
-                        let v = self.v(j as usize);
-                        cm = cm.max((v[0] * v[0] + v[1] * v[1]).sqrt());
-                    }
-                    *self.vmax.get().add(c) = cm;
-                    *self.stamp.get().add(c) = self.tag;
-                }
-                m = m.max(*self.vmax.get().add(c));
-            }
+            let h = unsafe { self.hull(c) };
+            let d = ((vi[0] - h.c[0] as f64).powi(2) + (vi[1] - h.c[1] as f64).powi(2)).sqrt();
+            m = m.max(d + h.rad as f64);
         }
-        m
+        // Leaves room for the rounding of |g| and of the sums above (a few ulps).
+        m * (1.0 + 1e-12)
     }
 
-    /// Raises the cached speed bound of cell c after a collision changed a velocity in it.
+    /// Widens cell c's velocity disk, if it is current, to hold v (a collision changed a
+    /// velocity in the cell).
     #[inline]
-    fn raise_vmax(&self, c: usize, v: [f64; 2]) {
+    fn raise_hull(&self, c: usize, v: [f64; 2]) {
         // SAFETY: cell c belongs to the running task's stencil.
-        unsafe {
-            if *self.stamp.get().add(c) == self.tag {
-                let s = (v[0] * v[0] + v[1] * v[1]).sqrt();
-                let slot = self.vmax.get().add(c);
-                if s > *slot {
-                    *slot = s;
-                }
+        let h = unsafe { &mut *self.hulls.get().add(c) };
+        if h.stamp == self.tag {
+            let d = ((v[0] - h.c[0] as f64).powi(2) + (v[1] - h.c[1] as f64).powi(2)).sqrt();
+            if d > h.rad as f64 {
+                h.rad = round_up(d);
             }
         }
     }
@@ -406,7 +455,8 @@ impl Ctx<'_> {
 
     /// Exact draw of a partner with probability proportional to |g| by a two-pass scan.
     /// Returns (partner, |g|), or the reason for skipping.
-    fn scan(&self, i: usize, s: &Stencil, rng: &mut Stream) -> Result<(usize, f64), Skip> {
+    fn scan(&self, i: usize, s: &Stencil, rng: &mut Stream, work: &mut u64) -> Result<(usize, f64), Skip> {
+        *work += s.total as u64;
         let (xi, yi, vi) = (self.x[i], self.y[i], self.v(i));
         let mut sum = 0.0;
         let mut any = false;
@@ -491,22 +541,27 @@ impl Ctx<'_> {
     }
 
     /// Rejection draw for crowded stencils; falls back to [`Ctx::scan`].
-    fn reject(&self, i: usize, s: &Stencil, rng: &mut Stream) -> Result<(usize, f64), Skip> {
+    fn reject(&self, i: usize, s: &Stencil, rng: &mut Stream, work: &mut u64) -> Result<(usize, f64), Skip> {
         let (xi, yi, vi) = (self.x[i], self.y[i], self.v(i));
-        let bound = (vi[0] * vi[0] + vi[1] * vi[1]).sqrt() + self.stencil_vmax(s);
-        if bound > 0.0 {
-            let total = s.total.min(u32::MAX as usize) as u32;
-            for _ in 0..MAX_ATTEMPTS {
-                let j = self.order[s.slot(rng.below(total) as usize)] as usize;
-                if let Some(g) = self.admissible(i, j, xi, yi, vi) {
-                    let w = (g[0] * g[0] + g[1] * g[1]).sqrt();
-                    if rng.uniform() * bound < w {
-                        return Ok((j, w));
-                    }
+        let bound = self.stencil_bound(vi, s);
+        if bound == 0.0 {
+            // Every particle of the stencil moves with v_i: no neighbour can be drawn (all
+            // weights are 0). Counted as still without the O(m) scan that would tell a lonely
+            // initiator apart; either way nothing collides.
+            return Err(Skip::Still);
+        }
+        let total = s.total.min(u32::MAX as usize) as u32;
+        for _ in 0..MAX_ATTEMPTS.max(s.total / 2) {
+            *work += 1;
+            let j = self.order[s.slot(rng.below(total) as usize)] as usize;
+            if let Some(g) = self.admissible(i, j, xi, yi, vi) {
+                let w = (g[0] * g[0] + g[1] * g[1]).sqrt();
+                if rng.uniform() * bound < w {
+                    return Ok((j, w));
                 }
             }
         }
-        self.scan(i, s, rng)
+        self.scan(i, s, rng, work)
     }
 
     fn band(&self, band: &Band) -> CollisionStats {
@@ -572,7 +627,12 @@ impl Ctx<'_> {
         let (cx, cy) = self.grid.coords(self.x[i], self.y[i]);
         let s = self.stencil(cx, cy);
         st.max_crowd = st.max_crowd.max(s.total as u64);
-        let pick = if s.total <= SCAN_MAX { self.scan_small(i, &s, rng) } else { self.reject(i, &s, rng) };
+        let pick = if s.total <= SCAN_MAX {
+            st.candidates += s.total as u64;
+            self.scan_small(i, &s, rng)
+        } else {
+            self.reject(i, &s, rng, &mut st.candidates)
+        };
         let (j, w) = match pick {
             Ok(pair) => pair,
             Err(Skip::Lonely) => {
@@ -610,10 +670,17 @@ impl Ctx<'_> {
         // this colour, or in this band (stencils of other bands of the colour are disjoint).
         // Skipping the check otherwise saves two cache misses per collision.
         if self.crowded_before || st.max_crowd > SCAN_MAX as u64 {
-            self.raise_vmax(cy * self.grid.n() + cx, vi);
-            self.raise_vmax(self.grid.cell_of(self.x[j], self.y[j]), vj);
+            self.raise_hull(cy * self.grid.n() + cx, vi);
+            self.raise_hull(self.grid.cell_of(self.x[j], self.y[j]), vj);
         }
     }
+}
+
+/// The smallest f32 at least x (x >= 0 finite).
+#[inline]
+fn round_up(x: f64) -> f32 {
+    let r = x as f32;
+    if (r as f64) < x { r.next_up() } else { r }
 }
 
 /// A hint to bring the cache line holding `ptr` closer; never faults, whatever the address.

@@ -79,7 +79,8 @@ pub struct CollisionStats {
     pub still: u64,
     /// Collisions made elastic by the TC guard.
     pub tc_elastic: u64,
-    /// NTC: candidate pairs examined.
+    /// Candidate partners examined: NTC pairs drawn; fixed-rate, the stencil entries scanned
+    /// plus the rejection draws (the collision step's work, whatever the density).
     pub candidates: u64,
     /// Kinetic energy removed by collisions, sum of (1 - r^2)/4 (g.n)^2.
     pub dissipated: f64,
