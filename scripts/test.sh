@@ -11,6 +11,18 @@ cd "$(dirname "$0")/.."
 echo "== Rust: unit, property and MODEL.md validation tests, bench smoke run"
 cargo test --workspace --all-targets
 
+# A bounded coverage-guided fuzz pass over scene text (libFuzzer; new inputs stay in target/).
+echo "== Fuzz: scene text -> parse -> validate -> build -> steps, ${SANDSTIR_FUZZ_SECONDS:-60} s"
+mkdir -p target
+fuzz_rc=0
+./scripts/fuzz.sh "${SANDSTIR_FUZZ_SECONDS:-60}" > target/fuzz.log 2>&1 || fuzz_rc=$?
+grep -E '^(==|Done|stat::)|ERROR|panicked|SUMMARY|Test unit written' target/fuzz.log || true
+if [ "$fuzz_rc" -ne 0 ]; then
+  tail -n 40 target/fuzz.log
+  echo "fuzzing found a failure (exit $fuzz_rc): the input is in target/fuzz/artifacts/" >&2
+  exit "$fuzz_rc"
+fi
+
 # The Python package in a fresh venv (`pip install .` with the test, plot and h5 extras), its
 # pytest suite, and the CLI's HDF5 files read back with h5py (SANDSTIR_BIN: the binary that
 # `cargo test` above built).
