@@ -1,6 +1,7 @@
 //! Command-line arguments (clap derive).
 
 use clap::{Args, Parser, Subcommand};
+use std::ffi::OsString;
 use std::path::PathBuf;
 
 /// Heavy inelastic grains stirred by a chaotic flow (DSMC; López & Puglisi).
@@ -27,8 +28,17 @@ pub enum Command {
     Run(RunArgs),
     /// Summarise what an output file holds.
     Info(InfoArgs),
-    /// Draw PNG pictures from an output file.
+    /// Draw PNG pictures from an output file (a sweep directory's phase diagram: the Python
+    /// package's `sandstir plot DIR`).
     Plot(PlotArgs),
+    /// Parameter sweeps run on Dask: provided by the Python package's `sandstir` command
+    /// (`pip install .[sweep]`, docs/sweeps.md); this binary only says so.
+    #[command(disable_help_flag = true)]
+    Sweep {
+        /// Ignored: the arguments of the Python package's `sandstir sweep`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+        rest: Vec<OsString>,
+    },
 }
 
 /// A scene and its overrides.

@@ -37,6 +37,14 @@ fn dispatch(cli: Cli, command_line: &str) -> CliResult<i32> {
         Command::Run(a) => return run::run(a, command_line),
         Command::Info(a) => print(&mut out, info::info(&a.file)?),
         Command::Plot(a) => print(&mut out, plot::plot(&a)?),
+        Command::Sweep { .. } => {
+            return Err(error::Fail::Input(
+                "`sandstir sweep` is provided by the Python package, which runs sweeps on Dask: \
+                 `pip install .[sweep]` from the source tree, then run `sandstir sweep SWEEP.toml --out DIR` \
+                 with the `sandstir` command it installs (docs/sweeps.md)"
+                    .into(),
+            ));
+        }
     }
     Ok(0)
 }
