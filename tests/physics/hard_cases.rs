@@ -120,9 +120,9 @@ fn check_bookkeeping<F: sandstir::flow::Flow>(sim: &mut Simulation, flow: &F, dr
 }
 
 /// Inelastic collapse, r = 0.1, N = 1e4, with and without the TC guard: clusters form (D far
-/// above the null), every state stays valid, and the energy bookkeeping closes in the
-/// clustered state. The collision work per initiation is reported, and bounded by one scan
-/// of the largest stencil plus the rejection budget (the algorithm's worst case).
+/// above the null), every state stays valid, the energy bookkeeping closes in the clustered
+/// state, and the collision work per initiation stays within a small factor of the homogeneous
+/// state's (no neighbour search that grows with the cluster's density).
 #[test]
 fn collapse_r01_n1e4_clusters_with_and_without_tc() {
     let flow = Sine::new(0.5, 1.0, 1.0, Amplitude::Paper);
@@ -143,7 +143,11 @@ fn collapse_r01_n1e4_clusters_with_and_without_tc() {
         }
         let (w1, crowd) = work_per_initiation(&mut sim, 100);
         check_state(&sim, &what);
-        assert!(w1 <= 1.5 * crowd as f64 + 32.0, "{what}: {w1} candidates per initiation, crowd {crowd}");
+        // No quadratic search in the clusters: with the second index level (sub-cells of side
+        // > R in crowded cells) the work per initiation was 1.3-1.7x the homogeneous state's
+        // here; without it, 10-50x (300-1600 candidates). 4x separates the two behaviours with
+        // a wide margin either side.
+        assert!(w1 <= 4.0 * w0, "{what}: {w1} candidates per initiation (homogeneous {w0}), crowd {crowd}");
         if tc.is_some() {
             assert!(sim.totals().tc_elastic > 0, "{what}: the TC guard never acted");
         }

@@ -92,7 +92,33 @@ pub struct FixedRate {
     hulls: Vec<Hull>,
     /// Step tag of the last step that used `hulls` (their stamps are relative to it).
     last_tag: u32,
+    /// Sub-cells per cell side for the second index level (1: none; see [`SubIndex`]).
+    sub_k: usize,
+    sub: SubIndex,
 }
+
+/// Second index level for crowded cells. Cells are capped at MIN_OCCUPANCY particles on
+/// average, so with the paper's R (one neighbour on average) a cell is about 3 R wide and a
+/// 3 x 3 stencil covers ~9 times the area of the disk of radius R. In a dense cluster that
+/// makes most of a stencil's thousands of particles non-neighbours, and the rejection draw
+/// (and, for an initiator with no neighbour at all, a scan of the whole stencil) pays for
+/// them. So each cell holding more than SUB_MIN particles has its slots sorted by k x k
+/// sub-cells of side > R, and a crowded initiator looks only at the 3 x 3 sub-cells around it:
+/// the candidates are then within a few R, whatever the density. Built at every index step from
+/// the positions alone (a pure function of the state, as the resume contract needs).
+#[derive(Clone, Debug, Default)]
+struct SubIndex {
+    /// The sub-indexed cells, ascending.
+    cells: Vec<u32>,
+    /// For the m-th sub-indexed cell, k*k + 1 slot offsets (absolute positions in `order`)
+    /// at `starts[m * (k*k + 1)..]`.
+    starts: Vec<u32>,
+}
+
+/// Cells with more particles than this get a second index level.
+const SUB_MIN: usize = 16;
+/// At most this many sub-cells per cell side.
+const SUB_K_MAX: usize = 16;
 
 /// A disk in velocity space, centre `c` and radius `rad`, that contains the velocity of every
 /// particle of one cell; `stamp` says in which step it was computed (0: never). 16 bytes per
@@ -117,6 +143,14 @@ impl FixedRate {
         }
         let grid = CellGrid::new(n, length);
         let bands = make_bands(n);
+        // Sub-cells strictly wider than R (by 1e-9, far above rounding), so that two particles
+        // within R of each other are never two sub-cells apart, however their coordinates
+        // round; and at least 3 sub-cells around the box, so a 3 x 3 block never repeats one.
+        let side = length / n as f64;
+        let mut sub_k = ((side / (params.radius * (1.0 + 1e-9))).floor() as usize).clamp(1, SUB_K_MAX);
+        if n * sub_k < 3 {
+            sub_k = 1;
+        }
         FixedRate {
             params,
             grid,
@@ -125,6 +159,8 @@ impl FixedRate {
             chosen: Vec::new(),
             hulls: Vec::new(),
             last_tag: 0,
+            sub_k,
+            sub: SubIndex::default(),
         }
     }
 
@@ -141,6 +177,7 @@ impl FixedRate {
         self.grid.bytes()
             + 4 * (self.order.capacity() + self.chosen.capacity())
             + std::mem::size_of::<Hull>() * self.hulls.capacity()
+            + 4 * (self.sub.cells.capacity() + self.sub.starts.capacity())
     }
 
     /// Whether a step of length `dt` does nothing (fewer than two particles or no rate).
@@ -192,6 +229,7 @@ impl FixedRate {
         } else {
             self.grid.finish(&mut self.order, &mut self.chosen);
         }
+        self.build_sub_index(&p.x, &p.y);
         let cells = self.grid.cells();
         // Stamps are the step number folded into 1..=u32::MAX; when the fold wraps (every
         // 4e9 steps, or after a jump), old stamps are cleared so none can pass for current.
@@ -217,6 +255,8 @@ impl FixedRate {
             order: &self.order,
             hulls: SharedMut(self.hulls.as_mut_ptr()),
             grid: &self.grid,
+            sub_k: self.sub_k,
+            sub: &self.sub,
             r2: self.params.radius * self.params.radius,
             length: l,
             inv: 1.0 / l,
@@ -246,6 +286,109 @@ impl FixedRate {
         }
         total
     }
+}
+
+impl FixedRate {
+    /// Sorts the slots of every cell with more than SUB_MIN particles by sub-cell (stable
+    /// counting sort, so the order is a function of the positions and the previous order) and
+    /// records the sub-cell offsets. O(cells) to find them, O(members) for each.
+    fn build_sub_index(&mut self, x: &[f64], y: &[f64]) {
+        self.sub.cells.clear();
+        self.sub.starts.clear();
+        let k = self.sub_k;
+        if k < 2 {
+            return;
+        }
+        let kk = k * k;
+        let mut counts = vec![0u32; kk + 1];
+        let mut keys: Vec<u16> = Vec::new();
+        let mut sorted: Vec<u32> = Vec::new();
+        for c in 0..self.grid.cells() {
+            let (a, b) = (self.grid.start(c), self.grid.start(c + 1));
+            if b - a <= SUB_MIN {
+                continue;
+            }
+            keys.clear();
+            keys.extend(self.order[a..b].iter().map(|&j| sub_key(&self.grid, k, x[j as usize], y[j as usize]) as u16));
+            counts.iter_mut().for_each(|v| *v = 0);
+            for &key in &keys {
+                counts[key as usize + 1] += 1;
+            }
+            for q in 0..kk {
+                counts[q + 1] += counts[q];
+            }
+            self.sub.cells.push(c as u32);
+            self.sub.starts.extend(counts.iter().map(|&v| a as u32 + v));
+            sorted.clear();
+            sorted.resize(b - a, 0);
+            for (m, &key) in keys.iter().enumerate() {
+                let at = &mut counts[key as usize];
+                sorted[*at as usize] = self.order[a + m];
+                *at += 1;
+            }
+            self.order[a..b].copy_from_slice(&sorted);
+        }
+    }
+}
+
+/// Sub-cell of (x, y) within its cell, row-major in 0..k*k: measured from the cell's own
+/// corner, so that it agrees with [`CellGrid::coords`] exactly.
+#[inline]
+fn sub_key(grid: &CellGrid, k: usize, x: f64, y: f64) -> usize {
+    let (sx, sy) = sub_coords(grid, k, x, y);
+    (sy % k) * k + sx % k
+}
+
+/// Global sub-cell column and row of (x, y): cell column * k + sub-column, likewise for rows.
+#[inline]
+fn sub_coords(grid: &CellGrid, k: usize, x: f64, y: f64) -> (usize, usize) {
+    let (cx, cy) = grid.coords(x, y);
+    let side = grid.side();
+    let per = k as f64 / side;
+    let top = k as i64 - 1;
+    let sx = (((x - cx as f64 * side) * per) as i64).clamp(0, top) as usize;
+    let sy = (((y - cy as f64 * side) * per) as i64).clamp(0, top) as usize;
+    (cx * k + sx, cy * k + sy)
+}
+
+/// The 3 x 3 sub-cells around (x, y) (sub-cells wider than R: every neighbour is in them).
+/// Sub-cells of a cell without a sub-index stand for the whole cell, taken once.
+fn near(grid: &CellGrid, k: usize, sub: &SubIndex, x: f64, y: f64) -> Stencil {
+    let n = grid.n();
+    let nk = n * k;
+    let (gx, gy) = sub_coords(grid, k, x, y);
+    let mut s =
+        Stencil { ranges: std::array::from_fn(|_| 0..0), nranges: 0, cells: [0; 9], ncells: 0, total: 0 };
+    let kk1 = k * k + 1;
+    for dy in [nk - 1, 0, 1] {
+        let row = (gy + dy) % nk;
+        for dx in [nk - 1, 0, 1] {
+            let col = (gx + dx) % nk;
+            let c = (row / k) * n + col / k;
+            let found = sub.cells.binary_search(&(c as u32));
+            let r = match found {
+                Ok(m) => {
+                    let q = (row % k) * k + col % k;
+                    let st = &sub.starts[m * kk1..(m + 1) * kk1];
+                    st[q] as usize..st[q + 1] as usize
+                }
+                Err(_) => {
+                    if s.cells[..s.ncells].contains(&c) {
+                        continue;
+                    }
+                    grid.start(c)..grid.start(c + 1)
+                }
+            };
+            if !s.cells[..s.ncells].contains(&c) {
+                s.cells[s.ncells] = c;
+                s.ncells += 1;
+            }
+            s.total += r.end - r.start;
+            s.ranges[s.nranges] = r;
+            s.nranges += 1;
+        }
+    }
+    s
 }
 
 /// Bands of about BAND_ROWS full rows, grouped by colour. With an even number of bands (>= 2)
@@ -278,6 +421,8 @@ struct Ctx<'a> {
     chosen: SharedMut<u32>,
     hulls: SharedMut<Hull>,
     grid: &'a CellGrid,
+    sub_k: usize,
+    sub: &'a SubIndex,
     r2: f64,
     length: f64,
     inv: f64,
@@ -293,9 +438,10 @@ struct Ctx<'a> {
 }
 
 /// The ranges of `order` positions of a 3 x 3 stencil (at most six: a row splits in two
-/// where it wraps).
+/// where it wraps), or of the 3 x 3 sub-cells around a crowded initiator (at most nine, plus
+/// at most four whole cells that have no sub-index); `cells` are the cells they lie in.
 struct Stencil {
-    ranges: [Range<usize>; 6],
+    ranges: [Range<usize>; 13],
     nranges: usize,
     cells: [usize; 9],
     ncells: usize,
@@ -373,6 +519,12 @@ impl Ctx<'_> {
             }
         }
         s
+    }
+
+    /// The 3 x 3 sub-cells around (x, y): see [`near`].
+    #[inline]
+    fn near(&self, x: f64, y: f64) -> Stencil {
+        near(self.grid, self.sub_k, self.sub, x, y)
     }
 
     /// The cell's velocity disk, computed if it is stale: centre the middle of the velocities'
@@ -630,6 +782,14 @@ impl Ctx<'_> {
         let pick = if s.total <= SCAN_MAX {
             st.candidates += s.total as u64;
             self.scan_small(i, &s, rng)
+        } else if self.sub_k >= 2 {
+            let near = self.near(self.x[i], self.y[i]);
+            if near.total <= SCAN_MAX {
+                st.candidates += near.total as u64;
+                self.scan_small(i, &near, rng)
+            } else {
+                self.reject(i, &near, rng, &mut st.candidates)
+            }
         } else {
             self.reject(i, &s, rng, &mut st.candidates)
         };
@@ -703,6 +863,61 @@ enum Skip {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The second index level finds every neighbour: for particles packed into dense clusters
+    /// (and a few scattered ones), the sub-cell block around each particle contains every
+    /// particle within R of it, and lists no slot twice.
+    #[test]
+    fn sub_index_block_holds_every_neighbour() {
+        let n = 4000;
+        let mut r = crate::rng::stream(5, crate::rng::Purpose::Analysis, 9, 0);
+        let mut p = Particles { length: 1.0, ..Default::default() };
+        for i in 0..n {
+            // Three tight clusters across cell and box edges, and 5 % scattered.
+            let (cx, cy, w) = match i % 20 {
+                0 => (r.uniform(), r.uniform(), 0.0),
+                k if k < 8 => (0.0, 0.5, 0.02),
+                k if k < 14 => (0.37, 0.999, 0.01),
+                _ => (0.7, 0.2, 0.005),
+            };
+            let wrap = |v: f64| v.rem_euclid(1.0).min(1.0 - f64::EPSILON);
+            p.x.push(wrap(cx + w * (r.uniform() - 0.5)));
+            p.y.push(wrap(cy + w * (r.uniform() - 0.5)));
+            p.vx.push(r.normal());
+            p.vy.push(r.normal());
+            p.id.push(i as u32);
+        }
+        let radius = 1.0 / (std::f64::consts::PI * n as f64).sqrt();
+        let params = FixedRateParams {
+            tau_c: 1.0,
+            radius,
+            restitution: Restitution { r: 1.0, tc: None },
+            normal: Normal::HardDisk,
+        };
+        let mut fr = FixedRate::new(params, 1.0, n);
+        assert!(fr.sub_k >= 2, "the test needs sub-cells (k = {})", fr.sub_k);
+        fr.counter(n).count_all(&p.x, &p.y);
+        fr.grid.finish(&mut fr.order, &mut fr.chosen);
+        fr.build_sub_index(&p.x, &p.y);
+        assert!(!fr.sub.cells.is_empty(), "clusters make crowded cells");
+        for i in 0..n {
+            let s = near(&fr.grid, fr.sub_k, &fr.sub, p.x[i], p.y[i]);
+            let mut listed = vec![0u8; n];
+            for rg in &s.ranges[..s.nranges] {
+                for &j in &fr.order[rg.clone()] {
+                    listed[j as usize] += 1;
+                }
+            }
+            assert!(listed.iter().all(|&c| c <= 1), "particle {i}: a slot listed twice");
+            for j in 0..n {
+                let dx = min_image(p.x[j] - p.x[i], 1.0, 1.0);
+                let dy = min_image(p.y[j] - p.y[i], 1.0, 1.0);
+                if dx * dx + dy * dy < radius * radius {
+                    assert_eq!(listed[j], 1, "particle {i}: neighbour {j} missing from its block");
+                }
+            }
+        }
+    }
 
     #[test]
     fn same_colour_bands_have_disjoint_stencils() {

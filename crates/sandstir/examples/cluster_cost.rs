@@ -1,0 +1,54 @@
+//! Cost of a step in a clustered state against a homogeneous one (issue 5: at most 2x).
+//!
+//! The scene is figure 3c's flow and drag (heavy grains) with the paper's collisions at
+//! r = 0.1 and five times the paper's rate, which clusters strongly within t ~ 5-10. The step
+//! is timed right after the start (homogeneous) and again once clusters have formed:
+//! `cargo run --release -p sandstir --example cluster_cost -- 100000 10000`
+//! (N, steps before the second measurement).
+use sandstir::scene::{Scene, apply_override, parse_toml};
+use sandstir::sim::Simulation;
+use std::time::Instant;
+
+/// (particle-steps per second, candidates per initiation) over `steps` steps.
+fn measure(sim: &mut Simulation, steps: u64) -> sandstir::Result<(f64, f64)> {
+    let n = sim.particles().len() as f64;
+    let (mut cand, mut init) = (0u64, 0u64);
+    let start = Instant::now();
+    for _ in 0..steps {
+        let st = sim.step()?;
+        cand += st.candidates;
+        init += st.initiations;
+    }
+    let secs = start.elapsed().as_secs_f64();
+    Ok((n * steps as f64 / secs, cand as f64 / init.max(1) as f64))
+}
+
+fn main() -> sandstir::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(100_000);
+    let settle: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(10_000);
+    let mut t = parse_toml(
+        "[flow]\nkind = \"sine\"\nalpha = 0.5\nperiod = 1.0\n[drag]\ntau = 10.0\n\
+         [collisions]\nmodel = \"paper\"\ntau_c = 0.02\nrestitution = 0.1\n[run]\nt_end = 1000.0\n",
+    )?;
+    apply_override(&mut t, "particles.count", &n.to_string())?;
+    let mut sim = Simulation::new(Scene::from_table(t)?)?;
+    for _ in 0..10 {
+        sim.step()?; // the first sort starts from the unsorted initial state
+    }
+    let d0 = sim.dispersion()?.d;
+    let (h, wh) = measure(&mut sim, 300)?;
+    for _ in 0..settle {
+        sim.step()?;
+    }
+    let d1 = sim.dispersion()?.d;
+    let (c, wc) = measure(&mut sim, 300)?;
+    println!("N = {n}, dt = {}, one-thread setting from RAYON_NUM_THREADS", sim.plan().dt);
+    println!("homogeneous (t = 0.01, D = {d0:.2}): {h:.3e} particle-steps/s, {wh:.1} candidates per initiation");
+    println!(
+        "clustered   (t = {:.1}, D = {d1:.1}): {c:.3e} particle-steps/s, {wc:.1} candidates per initiation",
+        sim.time()
+    );
+    println!("clustered step costs {:.2}x the homogeneous one", h / c);
+    Ok(())
+}
