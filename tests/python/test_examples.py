@@ -24,7 +24,19 @@ def run(args: list[str], cwd: pathlib.Path) -> str:
 
 
 def test_examples_folder_is_covered() -> None:
-    assert {p.name for p in EXAMPLES.glob("*.py")} == {"paper_panel.py", "quickstart.py"}
+    # reproduce.py has its own test (test_reproduce.py); phase_diagram.py needs sandstir.sweep
+    # and is exercised by its --help only.
+    assert {p.name for p in EXAMPLES.glob("*.py")} == {
+        "paper_panel.py",
+        "quickstart.py",
+        "reproduce.py",
+        "phase_diagram.py",
+    }
+
+
+def test_phase_diagram_help(tmp_path: pathlib.Path) -> None:
+    out = run([str(EXAMPLES / "phase_diagram.py"), "--help"], tmp_path)
+    assert "sandstir.sweep" in out
 
 
 def test_quickstart(tmp_path: pathlib.Path) -> None:
