@@ -649,7 +649,7 @@ def fig3c_outputs(out: Path, plan: Plan, res: dict[str, list[dict[str, Any]]]) -
     for ax in axs:
         ax.set_xlabel("t")
     axs[0].legend(fontsize=7)
-    save(fig, out / "fig3c_diagnostics.png")
+    save(fig, out / "fig3c_diagnostics.png", dpi=70)
     (out / "fig3c.md").write_text(
         "Figure 3c (N = 500, alpha = 0.5, T = 1, tau = 10, tau_c = 0.1), seed 1; probes at every "
         "record: largest number of particles within the collision radius R of one particle, "
