@@ -18,11 +18,9 @@ The sweep tool's axes are scene keys, so a rectangular grid in (x, y) is one swe
 y (tau_c fixed) over drag.tau = x tau_c and the restitution; the rows are concatenated.
 Writes OUT/phase_sweep.csv (the concatenated ``.table``) and OUT/phase_sweep.png.
 
-API assumed (issue "Parameter sweeps on Dask"): ``sandstir.sweep(base, axes, out=DIR,
-client=None)`` with ``axes`` a mapping from dotted scene keys to value lists (their product is
-run), returning an object whose ``.table`` is a pandas DataFrame with one column per axis plus
-``seed``, ``dispersion``, ``dispersion_se``, ``energy``, ``collision_rate``, ``status``. Seeds
-are given as the axis ``run.seed``; if the tool takes them otherwise, change ``SEED_AXIS``.
+Each row is ``sandstir.sweep(base, axes, out=DIR, client=None, seeds=..., overrides=...)``
+(docs/sweeps.md); its ``.table`` has one column per axis plus ``seed``, ``dispersion``,
+``dispersion_se``, ``energy``, ``collision_rate`` and ``status``.
 """
 
 from __future__ import annotations
@@ -37,7 +35,6 @@ Y = [0.03, 0.1, 0.3, 1.0, 3.0]  # tau_c / tau_f
 R = [0.6, 0.99]
 SEEDS = [1, 2]
 T_END = 150.0
-SEED_AXIS = "run.seed"
 BASE = "paper/fig3c"  # N = 500, alpha = 0.5, T = 1, the paper's collision model
 
 
@@ -64,7 +61,7 @@ def main() -> None:
 
     import sandstir
 
-    sweep = sandstir.sweep  # type: ignore[attr-defined, unused-ignore]  # the sweep tool (issue "Parameter sweeps on Dask")
+    sweep = sandstir.sweep
     client = None
     if args.scheduler:
         from dask.distributed import Client  # type: ignore[import-not-found, import-untyped, unused-ignore]
@@ -81,9 +78,8 @@ def main() -> None:
         axes = {
             "collisions.restitution": R,
             "drag.tau": [x * tau_c for x in xs],
-            SEED_AXIS: seeds,
         }
-        res = sweep(sandstir.Simulation(BASE, overrides).scene, axes, out=args.out / f"tau_c_{y:g}", client=client)
+        res = sweep(BASE, axes, out=args.out / f"tau_c_{y:g}", client=client, seeds=seeds, overrides=overrides)
         t = res.table.copy()
         t["tau_over_tau_c"] = t["drag.tau"] / tau_c
         t["tau_c_over_tau_f"] = y
