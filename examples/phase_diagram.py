@@ -81,7 +81,8 @@ def main() -> None:
         }
         res = sweep(BASE, axes, out=args.out / f"tau_c_{y:g}", client=client, seeds=seeds, overrides=overrides)
         t = res.table.copy()
-        t["tau_over_tau_c"] = t["drag.tau"] / tau_c
+        # drag.tau / tau_c is x only up to rounding: map each run back to its grid value.
+        t["tau_over_tau_c"] = [min(xs, key=lambda x: abs(math.log(v / (x * tau_c)))) for v in t["drag.tau"]]
         t["tau_c_over_tau_f"] = y
         frames.append(t)
     table = pd.concat(frames, ignore_index=True)

@@ -160,7 +160,8 @@ def phase(
     single value). The colour scale is logarithmic and centred on the null level D = 1 (white:
     as uniform as independent grains; red: clustered; blue: more regular than random); the
     black line is D = 1 + 3 sd, the clustering threshold of one snapshot of N uniform grains.
-    A log-range axis is drawn on a log scale. Cells where a run failed are hatched (blank if
+    A log-range axis (or a list of positive values spanning a factor of 20 or more) is drawn on
+    a log scale. Cells where a run failed are hatched (blank if
     every seed failed); cells not yet run are blank.
     """
     from matplotlib import colors
@@ -202,8 +203,11 @@ def phase(
         vals = np.asarray(axes[key].values)
         numeric = vals.dtype.kind in "iuf" and vals.size > 1
         if numeric and np.all(np.diff(vals.astype(float)) > 0):
-            log = axes[key].log
-            centres[key] = vals.astype(float)
+            fv = vals.astype(float)
+            # A log-range axis, or a list spanning more than a decade and a quarter of positive
+            # values (a linear axis would squeeze all but the last cells into a sliver).
+            log = axes[key].log or bool(fv[0] > 0 and fv[-1] / fv[0] >= 20)
+            centres[key] = fv
             if log:
                 set_scale("log")
         else:
