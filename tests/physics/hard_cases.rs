@@ -422,3 +422,103 @@ fn ten_million_steps_without_drift() {
     assert!((m1[0] - m0[0]).abs() < 1e-10 * scale && (m1[1] - m0[1]).abs() < 1e-10 * scale, "{m0:?} -> {m1:?}");
     check_state(&sim, "1e7 steps");
 }
+
+/// Extreme but valid parameter sets, drawn at random: every scene that validates builds (or is
+/// refused with a typed error before running) and keeps the invariants over a few steps; a
+/// scene that fails to build must fail with a message, never a panic.
+mod extreme_scenes {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Values spanning many decades, with the special ones (0 and inf where they mean
+    /// something) mixed in.
+    fn decades(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
+        (lo.log10()..hi.log10()).prop_map(|e| 10f64.powf(e))
+    }
+
+    fn tau() -> impl Strategy<Value = String> {
+        prop_oneof![Just("0".to_string()), Just("inf".to_string()), decades(1e-9, 1e6).prop_map(|v| format!("{v:e}"))]
+    }
+
+    fn flow() -> impl Strategy<Value = String> {
+        prop_oneof![
+            (decades(1e-6, 1e3), decades(1e-3, 1e3), prop_oneof![Just("paper"), Just("displacement")]).prop_map(
+                |(a, t, amp)| format!("kind = \"sine\"\nalpha = {a:e}\nperiod = {t:e}\namplitude = \"{amp}\"\n")
+            ),
+            (decades(1e-6, 1e3), prop_oneof![Just(2usize), Just(4), Just(8)], decades(1e-6, 0.5), decades(1e-3, 1e3))
+                .prop_map(|(u, c, b, w)| format!(
+                    "kind = \"cellular\"\nspeed = {u:e}\ncells = {c}\noscillation = {b:e}\nomega = {w:e}\n"
+                )),
+            Just("kind = \"still\"\n".to_string()),
+            (-1e3..1e3f64, -1e3..1e3f64).prop_map(|(a, b)| format!("kind = \"uniform\"\nvelocity = [{a:e}, {b:e}]\n")),
+        ]
+    }
+
+    fn collisions() -> impl Strategy<Value = String> {
+        prop_oneof![
+            Just("model = \"none\"\n".to_string()),
+            (
+                prop_oneof![Just("paper"), Just("hard-disk"), Just("maxwell")],
+                decades(1e-4, 1e4),
+                0.0..=1.0f64,
+                prop_oneof![Just(""), Just("tc = 1e-3\n"), Just("on_collapse = \"stop\"\n")],
+                prop_oneof![Just("hard-disk"), Just("isotropic")],
+            )
+                .prop_map(|(m, tc, r, extra, normal)| format!(
+                    "model = \"{m}\"\ntau_c = {tc:e}\nrestitution = {r}\nnormal = \"{normal}\"\n{extra}"
+                )),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        #[test]
+        fn valid_extreme_scenes_keep_the_invariants(
+            count in 5usize..400,
+            length in decades(1e-3, 1e3),
+            init in prop_oneof![Just("fluid"), Just("rest"), Just("maxwell")],
+            temperature in decades(1e-6, 1e6),
+            flow in flow(),
+            tau in tau(),
+            scheme in prop_oneof![Just("etd2"), Just("exp1"), Just("rk4"), Just("euler")],
+            coll in collisions(),
+            dt in prop_oneof![Just("\"auto\"".to_string()), decades(1e-6, 10.0).prop_map(|v| format!("{v:e}"))],
+            seed in 0u64..1000,
+        ) {
+            let text = format!(
+                "[box]\nlength = {length:e}\n[particles]\ncount = {count}\ninit = \"{init}\"\ntemperature = {temperature:e}\n\
+                 [flow]\n{flow}[drag]\ntau = {tau}\nscheme = \"{scheme}\"\n[collisions]\n{coll}\
+                 [run]\nt_end = 1e3\ndt = {dt}\nseed = {seed}\n"
+            );
+            let scene = match scene(&text, &[]) {
+                Ok(s) => s,
+                // Invalid combinations (collisions for tracers, say) are refused with a message.
+                Err(e) => { prop_assert!(!e.to_string().is_empty()); return Ok(()); }
+            };
+            let mut sim = match Simulation::new(scene) {
+                Ok(s) => s,
+                Err(e) => {
+                    // Refused before running: a time step past a scheme's limit, and so on.
+                    prop_assert!(matches!(e, Error::TimeStep { .. } | Error::Inconsistent(_) | Error::Parameter { .. }), "{e}\n{text}");
+                    return Ok(());
+                }
+            };
+            for _ in 0..5 {
+                match sim.step() {
+                    Ok(_) => {}
+                    Err(e) => { prop_assert!(matches!(e, Error::Collapse { .. }), "{e}\n{text}"); break; }
+                }
+            }
+            let p = sim.particles();
+            let l = p.length;
+            for (&x, &y) in p.x.iter().zip(&p.y) {
+                prop_assert!(x.is_finite() && y.is_finite() && (0.0..l).contains(&x) && (0.0..l).contains(&y), "({x}, {y}) outside [0, {l})\n{text}");
+            }
+            for v in p.vx.iter().chain(&p.vy) {
+                prop_assert!(v.is_finite(), "velocity {v}\n{text}");
+            }
+            prop_assert!(sim.energy().is_finite(), "E = {}\n{text}", sim.energy());
+        }
+    }
+}
