@@ -66,7 +66,7 @@ def main() -> None:
     if args.scheduler:
         from dask.distributed import Client  # type: ignore[import-not-found, import-untyped, unused-ignore]
 
-        client = Client(args.scheduler)
+        client = Client(args.scheduler)  # type: ignore[no-untyped-call, unused-ignore]
     xs, ys, seeds, t_end = (X, Y, SEEDS, T_END) if not args.quick else ([1.0, 10.0], [0.3, 3.0], [1], 20.0)
     lam, _ = sandstir.lyapunov(BASE, {"drag.tau": 0.0, "collisions.model": "none"},
                                particles=500, periods=500, discard=50, seed=1)
