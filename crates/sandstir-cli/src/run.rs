@@ -4,7 +4,8 @@ use crate::cli::RunArgs;
 use crate::error::{CliResult, EXIT_INTERRUPTED, Fail, input, runtime};
 use crate::output::read::RunFile;
 use crate::output::resume::{Continuation, continuation};
-use crate::output::write::{Meta, Writer};
+use crate::output::swap::SafeWriter;
+use crate::output::write::Meta;
 use crate::report::num;
 use crate::scene_arg;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -71,7 +72,7 @@ fn live_message(sim: &Simulation) -> String {
 /// What a run starts from.
 struct Start {
     sim: Simulation,
-    writer: Writer,
+    writer: SafeWriter,
     scene_name: String,
     overrides: Vec<String>,
 }
@@ -80,7 +81,7 @@ fn fresh(args: &RunArgs, spec: &str) -> CliResult<Start> {
     let loaded = scene_arg::load(spec, &args.set, args.seed)?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from(format!("{}.h5", loaded.stem)));
     let sim = Simulation::new(loaded.scene)?;
-    let writer = Writer::create(&out, args.force)?;
+    let writer = SafeWriter::create(&out, args.force)?;
     Ok(Start { sim, writer, scene_name: spec.to_owned(), overrides: loaded.overrides })
 }
 
@@ -112,11 +113,11 @@ fn resume(args: &RunArgs, from: &Path) -> CliResult<Start> {
     overrides.extend(args.set.iter().cloned());
     let writer = match &args.out {
         Some(out) if !same_file(out, from) => {
-            let mut w = Writer::create(out, args.force)?;
-            w.prefix = prefix;
+            let mut w = SafeWriter::create(out, args.force)?;
+            w.set_prefix(prefix);
             w
         }
-        _ => Writer::reopen(from, &snapshots, prefix)?,
+        _ => SafeWriter::reopen(from, &snapshots, prefix)?,
     };
     Ok(Start { sim, writer, scene_name, overrides })
 }
@@ -169,7 +170,8 @@ pub fn run(args: RunArgs, command_line: &str) -> CliResult<i32> {
     });
     bar.finish_and_clear();
     if let Some(e) = write_error {
-        return Err(e.context(format!("writing {}", writer.path().display())));
+        // The message names the file; the file holds everything up to the last checkpoint.
+        return Err(e);
     }
     let end = match result {
         Ok(end) => end,

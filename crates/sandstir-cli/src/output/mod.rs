@@ -1,11 +1,13 @@
 //! The HDF5 output file (layout in `docs/output.md`) and its XDMF sidecar.
 //!
-//! One file per run. It is written in place and flushed after every snapshot, so a run that is
-//! killed leaves a readable file holding everything up to its last snapshot; the final state is
-//! rewritten at each snapshot too (a checkpoint), so such a file can be resumed.
+//! One file per run. `sandstir run` checkpoints it after every snapshot (series, final state,
+//! P(m)) through two alternating copies that are renamed into place ([`swap`]), so a run that
+//! is killed at any moment leaves a readable file holding everything up to its last checkpoint,
+//! which `--resume` continues.
 
 pub mod read;
 pub mod resume;
+pub mod swap;
 pub mod write;
 pub mod xdmf;
 

@@ -65,6 +65,10 @@ pub fn continuation(
             keep -= 1;
         }
     }
+    // A simulation at step 0 records its initial state itself.
+    if fin.step == 0 {
+        keep = 0;
+    }
     prefix.truncate(keep);
     let snapshots = rf.snapshots()?.into_iter().filter(|s| s.step <= fin.step).collect();
     Ok(Continuation {

@@ -71,15 +71,28 @@ pub struct Writer {
     file: File,
     path: PathBuf,
     next_snapshot: usize,
-    snaps: Vec<xdmf::Snap>,
+    pub(super) snaps: Vec<xdmf::Snap>,
     last_snapshot_step: Option<u64>,
     /// Series recorded before a resume (empty for a fresh run).
     pub prefix: SeriesData,
     compress: bool,
-    /// Whether checkpoints rewrite the XDMF sidecar (a [`Staged`] file writes it on commit).
-    sidecar: bool,
+    /// Whether checkpoints rewrite the XDMF sidecar (a [`Staged`] file and the two files of a
+    /// [`super::swap::SafeWriter`] leave it to their owner).
+    pub(super) sidecar: bool,
     /// Particles in the last checkpoint.
-    particles: usize,
+    pub(super) particles: usize,
+}
+
+/// File options of a file being written: no raw-data chunk cache, so that every chunk reaches
+/// the file inside the write call and a failed write (disk full, file size limit) is reported
+/// there. With a cache, chunks are written when their dataset is closed, where HDF5 drops the
+/// error and leaves the dataset half-closed, and the next flush of any file then crashes the
+/// process (HDF5 2.2, seen on a full tmpfs). Snapshot chunks are written once and in full, so
+/// the cache saved nothing.
+fn uncached() -> hdf5::FileBuilder {
+    let mut b = File::with_options();
+    b.with_fapl(|p| p.chunk_cache(521, 0, 1.0));
+    b
 }
 
 /// Opens `path` for a fresh file: refuses an existing one unless `force`, and turns an
@@ -108,7 +121,7 @@ impl Writer {
     /// Creates a new file at `path`.
     pub fn create(path: &Path, force: bool) -> CliResult<Writer> {
         claim(path, force)?;
-        let file = File::create(path).map_err(|e| Fail::from(e).context(path.display()))?;
+        let file = uncached().create(path).map_err(|e| Fail::from(e).context(path.display()))?;
         file.create_group("series")?;
         file.create_group("snapshots")?;
         for name in SERIES {
@@ -135,7 +148,7 @@ impl Writer {
     /// Reopens an existing run file to continue it in place; `keep` lists the snapshots that
     /// stay (those not after the resumed state), the others are removed.
     pub fn reopen(path: &Path, keep: &[super::read::SnapMeta], prefix: SeriesData) -> CliResult<Writer> {
-        let file = File::open_rw(path).map_err(|e| Fail::from(e).context(path.display()))?;
+        let file = uncached().open_rw(path).map_err(|e| Fail::from(e).context(path.display()))?;
         let snaps_group = file.group("snapshots")?;
         for name in snaps_group.member_names()? {
             if !keep.iter().any(|k| k.name == name) {
@@ -287,6 +300,35 @@ impl Writer {
             b = b.shuffle().deflate(4);
         }
         b.shape((n, 2)).create(name)?.write_raw(data)?;
+        Ok(())
+    }
+
+    /// Copies snapshot `snap` from `from` (another run file of the same run, which already
+    /// holds it) into this file as its next snapshot: the same group name, attributes and data.
+    pub(super) fn copy_snapshot(&mut self, from: &Writer, snap: &xdmf::Snap) -> CliResult<()> {
+        let name = snapshot_name(self.next_snapshot);
+        if name != snap.name {
+            return Err(Fail::Runtime(format!(
+                "snapshot {} copied out of order (next is {name})",
+                snap.name
+            )));
+        }
+        let src = from.file.group(&format!("snapshots/{name}"))?;
+        let t: f64 = src.attr("t")?.read_scalar()?;
+        let step: u64 = src.attr("step")?.read_scalar()?;
+        let g = self.file.create_group(&format!("snapshots/{name}"))?;
+        set_attr(&g, "t", &t)?;
+        set_attr(&g, "step", &step)?;
+        for (what, stored) in [("positions", snap.positions), ("velocities", snap.velocities)] {
+            if stored {
+                let ds = src.dataset(what)?;
+                let n = ds.shape().first().copied().unwrap_or(0);
+                self.pairs(&g, what, &ds.read_raw::<f64>()?, n)?;
+            }
+        }
+        self.snaps.push(snap.clone());
+        self.next_snapshot += 1;
+        self.last_snapshot_step = Some(step);
         Ok(())
     }
 

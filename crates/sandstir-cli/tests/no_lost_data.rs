@@ -1,0 +1,364 @@
+//! No lost data: a run killed with SIGKILL at a random moment leaves a run file that HDF5
+//! opens, whose final state is its last snapshot's, and `--resume` from it ends bit for bit
+//! where an uninterrupted run ends; a full disk, a file size limit or an unwritable path give
+//! one clear error line and never truncate an existing file.
+//!
+//! Real processes are killed and real file systems filled: a small tmpfs (needs root, as on
+//! CI; skipped with a printed reason where `mount` is refused) and RLIMIT_FSIZE (always).
+//! `SANDSTIR_KILLS=N` changes the number of kills (default 16).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_sandstir");
+
+/// A fresh temporary folder, removed (with everything in it) when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> TempDir {
+        let d = std::env::temp_dir().join(format!("sandstir-nolost-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).expect("temp dir");
+        TempDir(d)
+    }
+}
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A tmpfs of `size` mounted on a fresh folder, unmounted and removed when dropped.
+struct Tmpfs(TempDir);
+
+impl Tmpfs {
+    /// The mount, or why it could not be made.
+    fn mount(name: &str, size: &str, read_only: bool) -> Result<Tmpfs, String> {
+        let d = TempDir::new(name);
+        let opts = format!("size={size}{}", if read_only { ",ro" } else { "" });
+        let out = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &opts, "tmpfs"])
+            .arg(&*d)
+            .output()
+            .map_err(|e| format!("cannot run mount: {e}"))?;
+        if !out.status.success() {
+            return Err(format!("mount -t tmpfs refused: {}", String::from_utf8_lossy(&out.stderr).trim()));
+        }
+        Ok(Tmpfs(d))
+    }
+}
+
+impl std::ops::Deref for Tmpfs {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let ok = Command::new("umount").arg(&*self.0).status().is_ok_and(|s| s.success());
+        if !ok {
+            // Busy (a child still running after a failed assertion): detach it lazily.
+            let _ = Command::new("umount").arg("-l").arg(&*self.0).status();
+        }
+    }
+}
+
+fn sandstir(dir: &Path, args: &[&str]) -> Output {
+    Command::new(BIN).args(args).current_dir(dir).output().expect("runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// A failed run: the exit code, exactly one stderr line `error: ...`, no panic or backtrace.
+fn one_line_error(out: &Output, code: i32) -> String {
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(code), "exit code; stderr: {err}");
+    assert!(err.starts_with("error: "), "{err}");
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(!err.contains("panicked") && !err.contains("backtrace") && !err.contains("RUST_"), "{err}");
+    err
+}
+
+/// A small, write-heavy run: 4000 particles, a snapshot (and checkpoint) every 6 steps.
+const RUN: [&str; 8] = [
+    "--set",
+    "particles.count=4000",
+    "--set",
+    "output.snapshot_every=0.003",
+    "--set",
+    "output.velocities=true",
+    "--set",
+    "run.t_end=0.15",
+];
+
+/// xorshift64*: the kill times, reproducible from the seed.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+}
+
+/// Everything a continued run must reproduce: the final state and counters, and the series.
+fn fingerprint(path: &Path) -> Vec<Vec<u8>> {
+    let f = hdf5::File::open(path).expect("open");
+    let g = f.group("final").expect("final");
+    let mut out = Vec::new();
+    for name in ["positions", "velocities", "last_collision"] {
+        if g.link_exists(name) {
+            let v = g.dataset(name).expect("ds").read_raw::<f64>().expect("read");
+            out.push(v.iter().flat_map(|x| x.to_le_bytes()).collect());
+        }
+    }
+    let ids = g.dataset("ids").expect("ids").read_raw::<u32>().expect("read");
+    out.push(ids.iter().flat_map(|x| x.to_le_bytes()).collect());
+    for a in ["step", "collisions", "initiations", "lonely", "still", "tc_elastic"] {
+        out.push(g.attr(a).expect("attr").read_scalar::<u64>().expect("read").to_le_bytes().to_vec());
+    }
+    out.push(g.attr("dissipated").expect("attr").read_scalar::<f64>().expect("read").to_le_bytes().to_vec());
+    for n in ["t", "energy", "temperature", "dispersion", "dissipated"] {
+        let v = f.dataset(&format!("series/{n}")).expect("ds").read_raw::<f64>().expect("read");
+        out.push(v.iter().flat_map(|x| x.to_le_bytes()).collect());
+    }
+    let c = f.dataset("series/collisions").expect("ds").read_raw::<u64>().expect("read");
+    out.push(c.iter().flat_map(|x| x.to_le_bytes()).collect());
+    out
+}
+
+/// Checks a killed run's file: it opens, every snapshot reads, and `/final` is the state of
+/// the last snapshot (every snapshot is followed by a checkpoint). Returns the snapshot count.
+fn check_killed_file(path: &Path) -> Result<usize, String> {
+    let f = hdf5::File::open(path).map_err(|e| format!("HDF5 cannot open it: {e}"))?;
+    let snaps = f.group("snapshots").map_err(|e| format!("/snapshots: {e}"))?;
+    let mut names = snaps.member_names().map_err(|e| format!("listing /snapshots: {e}"))?;
+    names.sort();
+    let mut last = (0u64, Vec::new());
+    for name in &names {
+        let g = snaps.group(name).map_err(|e| format!("{name}: {e}"))?;
+        let step = g.attr("step").and_then(|a| a.read_scalar::<u64>()).map_err(|e| format!("{name}: {e}"))?;
+        let pos =
+            g.dataset("positions").and_then(|d| d.read_raw::<f64>()).map_err(|e| format!("{name}: {e}"))?;
+        if g.link_exists("velocities") {
+            g.dataset("velocities").and_then(|d| d.read_raw::<f64>()).map_err(|e| format!("{name}: {e}"))?;
+        }
+        last = (step, pos);
+    }
+    let fin = f.group("final").map_err(|e| format!("/final: {e}"))?;
+    let step = fin.attr("step").and_then(|a| a.read_scalar::<u64>()).map_err(|e| format!("/final: {e}"))?;
+    let pos =
+        fin.dataset("positions").and_then(|d| d.read_raw::<f64>()).map_err(|e| format!("/final: {e}"))?;
+    let ids = fin.dataset("ids").and_then(|d| d.read_raw::<u32>()).map_err(|e| format!("/final: {e}"))?;
+    let mut by_id = vec![f64::NAN; pos.len()];
+    for (s, &id) in ids.iter().enumerate() {
+        by_id[2 * id as usize] = pos[2 * s];
+        by_id[2 * id as usize + 1] = pos[2 * s + 1];
+    }
+    if step != last.0 || by_id != last.1 {
+        return Err(format!("/final (step {step}) is not the last snapshot (step {})", last.0));
+    }
+    Ok(names.len())
+}
+
+#[test]
+fn sigkill_at_random_times_never_loses_the_last_checkpoint() {
+    let kills: usize = std::env::var("SANDSTIR_KILLS").ok().and_then(|k| k.parse().ok()).unwrap_or(16);
+    let d = TempDir::new("kill");
+    let mut args = vec!["run", "paper/fig1b", "--out", "whole.h5", "--quiet"];
+    args.extend_from_slice(&RUN);
+    let start = Instant::now();
+    let out = sandstir(&d, &args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    // Kills land anywhere in a run of this length (most of it is spent writing snapshots).
+    let span = start.elapsed().as_micros() as u64;
+    let whole = fingerprint(&d.join("whole.h5"));
+
+    let mut rng = Rng(0x5eed_0000_0000_0001);
+    let (mut during, mut snapshots) = (0, 0);
+    for k in 0..kills {
+        let file = d.join("killed.h5");
+        let _ = std::fs::remove_file(&file);
+        let mut args = vec!["run", "paper/fig1b", "--out", "killed.h5", "--quiet", "--force"];
+        args.extend_from_slice(&RUN);
+        let mut child = Command::new(BIN)
+            .args(&args)
+            .current_dir(&*d)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawn");
+        // The file appears with the first checkpoint (a kill before it leaves no file).
+        let t0 = Instant::now();
+        while !file.exists() && t0.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        std::thread::sleep(Duration::from_micros(rng.next() % span));
+        child.kill().expect("SIGKILL");
+        let status = child.wait().expect("wait");
+        if status.code().is_none() {
+            during += 1;
+        }
+        let n = check_killed_file(&file).unwrap_or_else(|e| panic!("kill {k}: {e}"));
+        snapshots += n;
+        // `--resume` continues it to t_end: the same bits as the run that never stopped.
+        let out = sandstir(&d, &["run", "--resume", "killed.h5", "--quiet"]);
+        if status.code().is_none() {
+            assert!(out.status.success(), "kill {k}: resume: {}", text(&out.stderr));
+        }
+        let resumed = fingerprint(&file);
+        // Which part differs, not the bytes (they would fill the screen).
+        let differs: Vec<usize> =
+            (0..whole.len().max(resumed.len())).filter(|&i| whole.get(i) != resumed.get(i)).collect();
+        assert!(differs.is_empty(), "kill {k} after {n} snapshots: resumed run differs in parts {differs:?}");
+        let leftovers: Vec<_> = std::fs::read_dir(&*d)
+            .expect("ls")
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(leftovers.is_empty(), "kill {k}: temporary files left after the resume: {leftovers:?}");
+    }
+    eprintln!("{kills} kills ({during} during the run), {snapshots} snapshots in the killed files");
+    assert!(during >= kills / 2, "only {during} of {kills} kills landed during the run");
+}
+
+/// A run that fills the disk, or hits the file size limit, fails with one error line naming
+/// the file and the reason.
+fn assert_space_error(out: &Output, file: &str, reason: &str) {
+    let err = one_line_error(out, 1);
+    assert!(err.contains(file), "names the file: {err}");
+    assert!(err.to_lowercase().contains(reason), "says `{reason}`: {err}");
+}
+
+/// A run big enough to fill a 3 MiB disk: 20 000 particles (320 KB a snapshot).
+const BIG: [&str; 6] =
+    ["--set", "particles.count=20000", "--set", "output.snapshot_every=0.005", "--set", "run.t_end=0.2"];
+
+#[test]
+fn full_disk_gives_a_clear_error_and_keeps_an_existing_file() {
+    let disk = match Tmpfs::mount("full", "3m", false) {
+        Ok(m) => m,
+        Err(why) => {
+            eprintln!("skipped: {why} (the file size limit test covers the same path)");
+            return;
+        }
+    };
+    let mut args = vec!["run", "paper/fig1b", "--out", "new.h5", "--quiet"];
+    args.extend_from_slice(&BIG);
+    let out = sandstir(&disk, &args);
+    assert_space_error(&out, "new.h5", "no space");
+    // What fitted is a complete file up to its last checkpoint.
+    check_killed_file(&disk.join("new.h5")).expect("the last checkpoint survives");
+
+    // An existing file (2.5 MiB of recognisable bytes, so that not even the first checkpoint
+    // fits beside it) and --force: the failing run leaves it exactly as it was, and frees the
+    // space of its temporary copies.
+    let _ = std::fs::remove_file(disk.join("new.h5"));
+    let _ = std::fs::remove_file(disk.join("new.xmf"));
+    let old: Vec<u8> = (0..5u32 << 19).map(|i| (i % 251) as u8).collect();
+    std::fs::write(disk.join("old.h5"), &old).expect("write");
+    let mut args = vec!["run", "paper/fig1b", "--out", "old.h5", "--quiet", "--force"];
+    args.extend_from_slice(&BIG);
+    let out = sandstir(&disk, &args);
+    assert_space_error(&out, "old.h5", "no space");
+    assert!(std::fs::read(disk.join("old.h5")).expect("read") == old, "the existing file changed");
+    let names: Vec<_> =
+        std::fs::read_dir(&*disk).expect("ls").filter_map(|e| e.ok()).map(|e| e.file_name()).collect();
+    assert_eq!(names.len(), 1, "only the old file is left: {names:?}");
+}
+
+#[test]
+fn full_disk_mid_run_keeps_the_last_checkpoint_resumable() {
+    let disk = match Tmpfs::mount("midrun", "3m", false) {
+        Ok(m) => m,
+        Err(why) => {
+            eprintln!("skipped: {why}");
+            return;
+        }
+    };
+    // Small snapshots: several checkpoints fit before the disk is full.
+    let mut args = vec!["run", "paper/fig1b", "--out", "r.h5", "--quiet"];
+    args.extend_from_slice(&["--set", "particles.count=4000", "--set", "output.snapshot_every=0.005"]);
+    args.extend_from_slice(&["--set", "run.t_end=5"]);
+    let out = sandstir(&disk, &args);
+    assert_space_error(&out, "r.h5", "no space");
+    let n = check_killed_file(&disk.join("r.h5")).expect("the last checkpoint survives");
+    assert!(n >= 2, "{n} snapshots");
+    // Moved to a disk with room, it resumes.
+    let room = TempDir::new("room");
+    std::fs::copy(disk.join("r.h5"), room.join("r.h5")).expect("copy");
+    let out = sandstir(&room, &["run", "--resume", "r.h5", "--quiet", "--set", "run.t_end=0.2"]);
+    assert!(out.status.success() || text(&out.stderr).contains("already reached"), "{}", text(&out.stderr));
+}
+
+/// `sandstir run` under RLIMIT_FSIZE (bash's `ulimit -f`, in KiB) with SIGXFSZ ignored, so
+/// that a write past the limit fails with EFBIG instead of killing the process.
+fn limited(dir: &Path, kib: u64, args: &[&str]) -> Output {
+    let script = format!("trap '' XFSZ; ulimit -f {kib} && exec \"$0\" \"$@\"");
+    Command::new("bash").arg("-c").arg(script).arg(BIN).args(args).current_dir(dir).output().expect("bash")
+}
+
+#[test]
+fn file_size_limit_gives_a_clear_error_and_keeps_an_existing_file() {
+    let d = TempDir::new("fsize");
+    let mut args = vec!["run", "paper/fig1b", "--out", "new.h5", "--quiet"];
+    args.extend_from_slice(&BIG);
+    let out = limited(&d, 4096, &args);
+    assert_space_error(&out, "new.h5", "file too large");
+    check_killed_file(&d.join("new.h5")).expect("the last checkpoint survives");
+
+    // With a limit below the first checkpoint, an existing file stays as it was.
+    let old: Vec<u8> = (0..1u32 << 20).map(|i| (i % 251) as u8).collect();
+    std::fs::write(d.join("old.h5"), &old).expect("write");
+    let mut args = vec!["run", "paper/fig1b", "--out", "old.h5", "--quiet", "--force"];
+    args.extend_from_slice(&BIG);
+    let out = limited(&d, 100, &args);
+    assert_space_error(&out, "old.h5", "file too large");
+    assert!(std::fs::read(d.join("old.h5")).expect("read") == old, "the existing file changed");
+    let tmp: Vec<_> = std::fs::read_dir(&*d)
+        .expect("ls")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(tmp.is_empty(), "temporary copies left: {tmp:?}");
+}
+
+#[test]
+fn unwritable_paths_give_clear_errors() {
+    let d = TempDir::new("unwritable");
+    std::fs::create_dir(d.join("folder")).expect("mkdir");
+    let run =
+        |out: &str| sandstir(&d, &["run", "paper/fig1a", "--out", out, "--quiet", "--set", "run.t_end=0.1"]);
+    let err = one_line_error(&run("no/such/dir/x.h5"), 2);
+    assert!(err.contains("`no/such/dir/x.h5`") && err.contains("no such directory"), "{err}");
+    let err = one_line_error(&run("folder"), 2);
+    assert!(err.contains("`folder`") && err.contains("is a directory"), "{err}");
+    let err = one_line_error(&run("/proc/x.h5"), 2);
+    assert!(err.contains("`/proc/x.h5`"), "{err}");
+
+    // A read-only folder: root ignores permission bits, so a read-only mount shows it.
+    match Tmpfs::mount("ro", "1m", true) {
+        Ok(ro) => {
+            let target = ro.join("x.h5");
+            let err = one_line_error(&run(&target.to_string_lossy()), 2);
+            assert!(err.contains(&*target.to_string_lossy()) && err.contains("Read-only"), "{err}");
+        }
+        Err(why) => eprintln!("read-only folder part skipped: {why}"),
+    }
+}
