@@ -11,11 +11,27 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_sandstir");
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("sandstir-cli-tests-{}", std::process::id())).join(name);
+/// A fresh temporary folder, removed with its contents when dropped.
+struct TempDir(PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn tmp(name: &str) -> TempDir {
+    let d = std::env::temp_dir().join(format!("sandstir-cli-tests-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("temp dir");
-    d
+    TempDir(d)
 }
 
 fn sandstir(dir: &Path, args: &[&str]) -> Output {
@@ -239,7 +255,7 @@ fn ctrl_c_leaves_a_valid_file() {
     let d = tmp("sigint");
     let child = Command::new(BIN)
         .args(["run", "paper/fig1b", "--out", "long.h5", "--set", "output.snapshot_every=0.05"])
-        .current_dir(&d)
+        .current_dir(&*d)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
