@@ -111,6 +111,12 @@ impl Histogram {
     }
 }
 
+/// Largest number of steps of one `lyapunov` measurement (about an hour for 50 particles).
+const MAX_LYAPUNOV_STEPS: f64 = 1e9;
+
+/// Largest number of flow periods `lyapunov` measures or discards.
+const MAX_LYAPUNOV_PERIODS: usize = 1_000_000;
+
 /// Largest number of initial conditions `lyapunov` accepts.
 const MAX_LYAPUNOV_PARTICLES: usize = 1 << 24;
 
@@ -167,10 +173,10 @@ pub fn lyapunov(
     py: Python<'_>,
     scene: &Bound<'_, PyAny>,
     overrides: Option<&Bound<'_, PyAny>>,
-    particles: usize,
-    periods: usize,
-    discard: usize,
-    seed: Option<u64>,
+    #[pyo3(from_py_with = convert::count_particles)] particles: usize,
+    #[pyo3(from_py_with = convert::count_periods)] periods: usize,
+    #[pyo3(from_py_with = convert::count_discard)] discard: usize,
+    #[pyo3(from_py_with = convert::count_seed)] seed: Option<u64>,
     dt: Option<f64>,
     kwargs: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<(f64, f64)> {
@@ -200,6 +206,15 @@ pub fn lyapunov(
     if periods == 0 {
         return Err(ParameterError::new_err("periods = 0 is invalid: must be at least 1"));
     }
+    // The driver runs with the GIL released and cannot be interrupted: a huge count would
+    // hang the interpreter, so bound the work (10^6 periods is far beyond what converges).
+    for (name, v) in [("periods", periods), ("discard", discard)] {
+        if v > MAX_LYAPUNOV_PERIODS {
+            return Err(ParameterError::new_err(format!(
+                "{name} = {v} is invalid: at most {MAX_LYAPUNOV_PERIODS} flow periods"
+            )));
+        }
+    }
     let tracer = scene.drag.tau == 0.0;
     let sine = matches!(scene.flow, FlowSpec::Sine { .. });
     let dt = match dt {
@@ -215,6 +230,14 @@ pub fn lyapunov(
         }
     };
     let per_period = ((period / dt).round() as usize).max(1);
+    // As for the periods: bound the work, which cannot be interrupted.
+    let steps = (periods + discard) as f64 * (period / dt).round().max(1.0);
+    if steps > MAX_LYAPUNOV_STEPS {
+        return Err(ParameterError::new_err(format!(
+            "dt = {dt} is invalid: {periods} + {discard} periods of T = {period} would take {steps:e} \
+             steps, more than {MAX_LYAPUNOV_STEPS:e}"
+        )));
+    }
     // Renormalise once a period for tracers; inertial particles have a strongly contracting
     // direction (rate 1/tau), so every min(T, tau) there.
     let spr = if tracer {

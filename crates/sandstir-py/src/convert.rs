@@ -1,8 +1,9 @@
 //! Scenes from Python: a bundled name, a path or a dict, plus overrides; and TOML values to
 //! Python objects for `Simulation.scene`.
 
+use crate::errors::ParameterError;
 use crate::errors::{IntoPyResult, SceneError, SceneNotFoundError};
-use pyo3::exceptions::{PyMemoryError, PyOSError, PyTypeError};
+use pyo3::exceptions::{PyMemoryError, PyOSError, PyOverflowError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use sandstir::scene::{self, Scene};
@@ -223,4 +224,57 @@ fn available_memory() -> Option<u64> {
     let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
     let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib.saturating_mul(1024))
+}
+
+/// A count argument (steps, particles, periods): a Python int >= 0 that fits in 64 bits.
+/// Negative or huge values raise ParameterError (a ValueError) naming the argument, instead
+/// of the OverflowError of a plain unsigned conversion; other types raise TypeError.
+fn count(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<u64> {
+    if !obj.is_instance_of::<PyInt>() && !obj.hasattr("__index__")? {
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be an int, not {}",
+            obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+        )));
+    }
+    match obj.extract::<u64>() {
+        Ok(v) => Ok(v),
+        Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => Err(ParameterError::new_err(format!(
+            "{name} = {obj} is invalid: must be a whole number in [0, 2^64)"
+        ))),
+        Err(e) => Err(e),
+    }
+}
+
+/// `n` of `Simulation.step` (see [`count`]).
+pub fn count_n(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
+    count(obj, "n")
+}
+/// `particles` of `lyapunov` (see [`count`]).
+pub fn count_particles(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    count(obj, "particles").map(|v| usize::try_from(v).unwrap_or(usize::MAX))
+}
+/// `periods` of `lyapunov` (see [`count`]).
+pub fn count_periods(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    count(obj, "periods").map(|v| usize::try_from(v).unwrap_or(usize::MAX))
+}
+/// `discard` of `lyapunov` (see [`count`]).
+pub fn count_discard(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    count(obj, "discard").map(|v| usize::try_from(v).unwrap_or(usize::MAX))
+}
+
+/// `seed` of `lyapunov`: None or a count (see [`count`]).
+pub fn count_seed(obj: &Bound<'_, PyAny>) -> PyResult<Option<u64>> {
+    if obj.is_none() { Ok(None) } else { count(obj, "seed").map(Some) }
+}
+
+/// A sequence index (`RunFile.snapshot`): any Python int; one beyond 64 bits is out of range
+/// like any other (IndexError later), not an OverflowError.
+pub fn index(obj: &Bound<'_, PyAny>) -> PyResult<isize> {
+    match obj.extract::<isize>() {
+        Ok(v) => Ok(v),
+        Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => {
+            Ok(if obj.lt(0)? { isize::MIN } else { isize::MAX })
+        }
+        Err(e) => Err(e),
+    }
 }

@@ -346,7 +346,11 @@ impl PyRunFile {
         PyArray1::from_vec(py, t)
     }
     /// Snapshot number `index` (negative counts from the end), read from the file.
-    fn snapshot(&self, py: Python<'_>, index: isize) -> PyResult<Snapshot> {
+    fn snapshot(
+        &self,
+        py: Python<'_>,
+        #[pyo3(from_py_with = convert::index)] index: isize,
+    ) -> PyResult<Snapshot> {
         let k = self.snaps.len();
         let i = if index < 0 { k as isize + index } else { index };
         if i < 0 || i as usize >= k {

@@ -92,6 +92,10 @@ impl PySimulation {
     }
 }
 
+/// Largest magnitude of a state entry that `set_state` accepts: squares and sums of squares
+/// of N <= 2^32 such values stay far below f64::MAX (1.8e308).
+const MAX_STATE_VALUE: f64 = 1e100;
+
 /// (N, 2) float64 array from a Python argument, checked: an ndarray, float64, shape (n, 2),
 /// finite entries.
 fn state_array(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<(Vec<f64>, Vec<f64>)> {
@@ -121,6 +125,12 @@ fn state_array(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<(Vec<f6
     for (j, v) in [&c0, &c1].into_iter().enumerate() {
         if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
             return Err(StateError::new_err(format!("{name}[{i}, {j}] = {x} is not finite")));
+        }
+        // E = <|v|^2> and the flight's v dt must stay finite: squares above ~1e308 overflow.
+        if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| x.abs() > MAX_STATE_VALUE) {
+            return Err(StateError::new_err(format!(
+                "{name}[{i}, {j}] = {x:e} is too large: entries must lie within +-{MAX_STATE_VALUE:e}"
+            )));
         }
     }
     Ok((c0, c1))
@@ -372,7 +382,7 @@ impl PySimulation {
 
     /// Advances `n` steps (the GIL is released; Ctrl-C stops at a step boundary).
     #[pyo3(signature = (n = 1))]
-    fn step(slf: &Bound<'_, Self>, n: u64) -> PyResult<()> {
+    fn step(slf: &Bound<'_, Self>, #[pyo3(from_py_with = convert::count_n)] n: u64) -> PyResult<()> {
         let target = slf.try_borrow()?.engine.step_index().saturating_add(n);
         run::advance(slf, Until { target, final_record: false }, None, None, false)
     }

@@ -140,6 +140,11 @@ impl RunFile {
     /// `/series`.
     pub fn series(&self) -> CliResult<SeriesData> {
         let g = self.file.group("series").map_err(|_| self.missing("/series"))?;
+        for name in super::SERIES {
+            if let Ok(d) = g.dataset(name) {
+                self.fits(&d, &format!("/series/{name}"), d.size(), 8)?;
+            }
+        }
         let f = |name: &str| -> CliResult<Vec<f64>> {
             g.dataset(name)
                 .and_then(|d| d.read_raw::<f64>())
@@ -197,12 +202,54 @@ impl RunFile {
         if shape.len() != 2 || shape[1] != 2 {
             return Err(self.missing(&format!("{path} of shape (N, 2)")));
         }
+        self.fits(&ds, path, shape[0], 2 * 8)?;
         Ok((ds.read_raw::<f64>()?, shape[0]))
+    }
+
+    /// Refuses to read `rows` rows of `bytes` each from dataset `ds` (at `path`) when they
+    /// could not have been written by sandstir, or would not fit in the memory available: a
+    /// damaged or hostile file can declare a dataset of 2^60 rows that HDF5 stores in a few
+    /// bytes (chunks never written read as zeros), and allocating for it would abort the
+    /// process. sandstir writes every chunk of every dataset, deflate compresses by at most
+    /// about 1000:1, so more than 1100 bytes of data per stored byte means a damaged file.
+    fn fits(&self, ds: &hdf5::Dataset, path: &str, rows: usize, bytes: usize) -> CliResult<()> {
+        let need = (rows as u128) * (bytes as u128);
+        let stored = u128::from(ds.storage_size()).saturating_mul(1100).max(1 << 20);
+        let avail = available_memory().map_or(u128::MAX, u128::from);
+        if need <= stored.min(avail) {
+            return Ok(());
+        }
+        let gib = |b: u128| b as f64 / f64::from(1u32 << 30);
+        let why = if need > stored {
+            format!("but stores only {} bytes", ds.storage_size())
+        } else {
+            format!("more than the {:.1} GiB of memory available", gib(avail))
+        };
+        Err(input(format!(
+            "`{}`: {path} declares {rows} rows ({:.1} GiB), {why} (the file is damaged or was not \
+             written by sandstir)",
+            self.path.display(),
+            gib(need)
+        )))
     }
 
     /// `/final`.
     pub fn final_state(&self) -> CliResult<FinalState> {
         let g = self.file.group("final").map_err(|_| self.missing("/final state"))?;
+        // The engine that continues the state needs its own buffers too: check the memory
+        // for both before reading anything.
+        if let Ok(ds) = self.file.dataset("final/positions") {
+            let n = ds.shape().first().copied().unwrap_or(0);
+            self.fits(&ds, "/final/positions", n, 16)?;
+            let avail = available_memory().map_or(u128::MAX, u128::from);
+            if (n as u128) * (ENGINE_BYTES_PER_PARTICLE as u128) > avail {
+                return Err(input(format!(
+                    "`{}`: continuing its {n} particles needs more than the {:.1} GiB of memory available",
+                    self.path.display(),
+                    avail as f64 / f64::from(1u32 << 30)
+                )));
+            }
+        }
         let (pos, n) = self.pairs("final/positions")?;
         let (vx, vy) = if g.link_exists("velocities") {
             let (v, nv) = self.pairs("final/velocities")?;
@@ -214,6 +261,11 @@ impl RunFile {
             (Vec::new(), Vec::new())
         };
         let (x, y) = unzip(&pos);
+        for name in ["ids", "last_collision"] {
+            if let Ok(d) = g.dataset(name) {
+                self.fits(&d, &format!("/final/{name}"), d.size(), 8)?;
+            }
+        }
         let id =
             g.dataset("ids").and_then(|d| d.read_raw::<u32>()).map_err(|_| self.missing("/final/ids"))?;
         let last_collision = if g.link_exists("last_collision") {
@@ -264,6 +316,18 @@ impl RunFile {
             ky: u("ky"),
         }))
     }
+}
+
+/// Bytes per particle of a continued state: its columns as read (48) and the engine's own
+/// buffers (80, the estimate of crates/sandstir-py `check_memory`).
+const ENGINE_BYTES_PER_PARTICLE: usize = 128;
+
+/// MemAvailable from /proc/meminfo (Linux); None elsewhere.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib.saturating_mul(1024))
 }
 
 fn unzip(v: &[f64]) -> (Vec<f64>, Vec<f64>) {
