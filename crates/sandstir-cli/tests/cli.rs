@@ -319,3 +319,21 @@ fn thread_count_does_not_change_the_file_contents() {
     assert_eq!(read_final(&d.join("one.h5")), read_final(&d.join("two.h5")));
     assert_eq!(read_series(&d.join("one.h5")), read_series(&d.join("two.h5")));
 }
+
+/// The same scene and seed give the same bytes: no object in the file records a time stamp,
+/// so two runs made at different moments in different folders compare equal byte for byte
+/// (the sweep tool and users compare files with `cmp` or a hash).
+#[test]
+fn same_scene_and_seed_give_byte_identical_files() {
+    let a = tmp("bytes-a");
+    let b = tmp("bytes-b");
+    assert!(short_run(&a, "paper/fig1b", "x", &[]).status.success());
+    // HDF5 time stamps have one-second resolution: a later second would show in them.
+    std::thread::sleep(std::time::Duration::from_millis(1100));
+    assert!(short_run(&b, "paper/fig1b", "x", &[]).status.success());
+    let (fa, fb) = (std::fs::read(a.join("x.h5")).expect("a"), std::fs::read(b.join("x.h5")).expect("b"));
+    assert!(fa == fb, "two runs of one scene and seed differ in their bytes");
+    // And a different seed does differ (the comparison can fail).
+    assert!(short_run(&b, "paper/fig1b", "y", &["--seed", "2"]).status.success());
+    assert!(std::fs::read(b.join("y.h5")).expect("y") != fa, "a different seed gave the same file");
+}

@@ -89,10 +89,20 @@ pub struct Writer {
 /// error and leaves the dataset half-closed, and the next flush of any file then crashes the
 /// process (HDF5 2.2, seen on a full tmpfs). Snapshot chunks are written once and in full, so
 /// the cache saved nothing.
+///
+/// No object records modification times (datasets already do not, by default; the root
+/// group and the groups below are created with time tracking off), so the same run gives the
+/// same bytes: two files of one scene and seed compare equal with `cmp`.
 fn uncached() -> hdf5::FileBuilder {
     let mut b = File::with_options();
     b.with_fapl(|p| p.chunk_cache(521, 0, 1.0));
+    b.with_fcpl(|p| p.obj_track_times(false));
     b
+}
+
+/// A new group without time stamps (see [`uncached`]).
+fn new_group(parent: &hdf5::Group, name: &str) -> hdf5::Result<hdf5::Group> {
+    parent.create_group_builder().obj_track_times(false).create(name)
 }
 
 /// Opens `path` for a fresh file: refuses an existing one unless `force`, and turns an
@@ -122,8 +132,8 @@ impl Writer {
     pub fn create(path: &Path, force: bool) -> CliResult<Writer> {
         claim(path, force)?;
         let file = uncached().create(path).map_err(|e| Fail::from(e).context(path.display()))?;
-        file.create_group("series")?;
-        file.create_group("snapshots")?;
+        new_group(&file, "series")?;
+        new_group(&file, "snapshots")?;
         for name in SERIES {
             let b = file.group("series")?;
             if name == "collisions" {
@@ -242,7 +252,7 @@ impl Writer {
         if self.file.link_exists("scene") {
             self.file.unlink("scene")?;
         }
-        let g = self.file.create_group("scene")?;
+        let g = new_group(&self.file, "scene")?;
         let value = toml::Value::try_from(scene).map_err(|e| Fail::Runtime(format!("scene: {e}")))?;
         let mut leaves = Vec::new();
         flatten("", &value, &mut leaves);
@@ -277,7 +287,7 @@ impl Writer {
             return Ok(());
         }
         let name = snapshot_name(self.next_snapshot);
-        let g = self.file.create_group(&format!("snapshots/{name}"))?;
+        let g = new_group(&self.file, &format!("snapshots/{name}"))?;
         set_attr(&g, "t", &sim.time())?;
         set_attr(&g, "step", &step)?;
         let n = p.len();
@@ -316,7 +326,7 @@ impl Writer {
         let src = from.file.group(&format!("snapshots/{name}"))?;
         let t: f64 = src.attr("t")?.read_scalar()?;
         let step: u64 = src.attr("step")?.read_scalar()?;
-        let g = self.file.create_group(&format!("snapshots/{name}"))?;
+        let g = new_group(&self.file, &format!("snapshots/{name}"))?;
         set_attr(&g, "t", &t)?;
         set_attr(&g, "step", &step)?;
         for (what, stored) in [("positions", snap.positions), ("velocities", snap.velocities)] {
@@ -387,7 +397,7 @@ impl Writer {
         let g = if self.file.link_exists("final") {
             self.file.group("final")?
         } else {
-            self.file.create_group("final")?
+            new_group(&self.file, "final")?
         };
         let put_pairs = |name: &str, a: &[f64], b: &[f64]| -> CliResult<()> {
             let data: Vec<f64> = a.iter().zip(b).flat_map(|(x, y)| [*x, *y]).collect();
@@ -439,7 +449,7 @@ impl Writer {
         if self.file.link_exists("pm") {
             self.file.unlink("pm")?;
         }
-        let g = self.file.create_group("pm")?;
+        let g = new_group(&self.file, "pm")?;
         let m: Vec<u64> = (0..h.boxes_with.len() as u64).collect();
         g.new_dataset::<u64>().shape(m.len()).create("m")?.write_raw(m.as_slice())?;
         g.new_dataset::<u64>().shape(m.len()).create("boxes_with")?.write_raw(h.boxes_with.as_slice())?;
