@@ -134,8 +134,8 @@ def test_results_equal_runs_done_one_by_one(tmp_path: pathlib.Path, client: Any)
         mine = tmp_path / f"mine-{row.Index}.h5"
         one_by_one(mine, {**TINY, "collisions.restitution": row[1], "run.seed": row.seed})
         # Same scene and seed: every dataset and attribute bit for bit (results do not depend
-        # on the thread count: the worker used one, this process the default). Not the raw
-        # bytes: HDF5 stamps each object header with its modification time (1 s resolution).
+        # on the thread count: the worker used one, this process the default). Compared by
+        # content, since provenance attributes (scene_name) may differ between the two paths.
         theirs = contents(tmp_path / "s" / row.file)
         assert theirs == contents(mine)
         assert len(theirs) > 50 and "/final/positions" in theirs and "/@scene_toml" in theirs
