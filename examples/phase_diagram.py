@@ -30,23 +30,14 @@ import math
 from pathlib import Path
 from typing import Any
 
+from sandstir.stats import regime
+
 X = [0.1, 1.0, 10.0, 100.0]  # tau / tau_c
 Y = [0.03, 0.1, 0.3, 1.0, 3.0]  # tau_c / tau_f
 R = [0.6, 0.99]
 SEEDS = [1, 2]
 T_END = 150.0
 BASE = "paper/fig3c"  # N = 500, alpha = 0.5, T = 1, the paper's collision model
-
-
-def regime(d: float, se: float) -> str:
-    """Clustered when D exceeds the null value 1 by more than 3 se (MODEL.md 7)."""
-    if not (math.isfinite(d) and math.isfinite(se)):
-        return "undetermined"
-    if d - 1.0 > 3.0 * se:
-        return "clustered"
-    if 1.0 - d > 3.0 * se:
-        return "sub-Poisson"
-    return "homogeneous"
 
 
 def main() -> None:

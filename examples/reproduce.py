@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sandstir.stats import regime
+
 import numpy as np
 
 PANELS = ["1a", "1b", "1c", "1d", "3a", "3b", "3c", "3d"]
@@ -179,16 +181,6 @@ def pooled(runs: list[dict[str, Any]], name: str = "dispersion") -> tuple[float,
     means = np.array([r["summary"][name] for r in runs], dtype=float)
     ses = np.array([r["summary"][f"{name}_se"] for r in runs], dtype=float)
     return float(means.mean()), float(np.sqrt(np.sum(ses**2)) / len(runs))
-
-
-def regime(d: float, se: float) -> str:
-    if not (math.isfinite(d) and math.isfinite(se)):
-        return "undetermined"
-    if d - 1.0 > 3.0 * se:
-        return "clustered"
-    if 1.0 - d > 3.0 * se:
-        return "sub-Poisson"
-    return "homogeneous"
 
 
 def truncated(run: dict[str, Any], t_end: float) -> dict[str, Any]:

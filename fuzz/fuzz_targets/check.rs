@@ -48,7 +48,10 @@ pub fn check(data: &[u8]) {
     let p = sim.particles();
     let l = p.length;
     for (&x, &y) in p.x.iter().zip(&p.y) {
-        assert!(x.is_finite() && y.is_finite() && (0.0..l).contains(&x) && (0.0..l).contains(&y), "position ({x}, {y}) outside [0, {l})");
+        assert!(
+            x.is_finite() && y.is_finite() && (0.0..l).contains(&x) && (0.0..l).contains(&y),
+            "position ({x}, {y}) outside [0, {l})"
+        );
     }
     for v in p.vx.iter().chain(&p.vy) {
         assert!(v.is_finite(), "velocity {v}");

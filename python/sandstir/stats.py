@@ -22,7 +22,7 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["Estimate", "Summary", "block_average", "steady_start", "summarize"]
+__all__ = ["Estimate", "Summary", "block_average", "regime", "steady_start", "summarize"]
 
 #: Relative energy fluctuation below which a window counts as steady (the paper's "a small
 #: percentage of E").
@@ -160,3 +160,17 @@ def summarize(series: Mapping[str, ArrayLike], n: int, *, blocks: int = 10, rel:
         collision_rate=rate,
         records=int(t.size - i0),
     )
+
+
+def regime(d: float, se: float) -> str:
+    """The clustering regime of a mean index of dispersion ``d`` with standard error ``se``
+    (MODEL.md 7): "clustered" when D exceeds the null value 1 by more than 3 se,
+    "sub-Poisson" when it falls below by as much, "homogeneous" in between, "undetermined"
+    when either number is not finite."""
+    if not (np.isfinite(d) and np.isfinite(se)):
+        return "undetermined"
+    if d - 1.0 > 3.0 * se:
+        return "clustered"
+    if 1.0 - d > 3.0 * se:
+        return "sub-Poisson"
+    return "homogeneous"

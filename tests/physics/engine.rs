@@ -5,22 +5,14 @@
 mod common;
 
 use common::*;
+use sandstir::Error;
 use sandstir::collide::fixed_rate::{FixedRate, FixedRateParams};
 use sandstir::collide::{Normal, Restitution};
 use sandstir::flight::{Drag, Scheme, advance};
 use sandstir::flow::{Amplitude, Sine};
 use sandstir::scene::{Scene, apply_override, parse_toml};
 use sandstir::sim::Simulation;
-use sandstir::{Error, Result};
 use std::ops::ControlFlow;
-
-fn scene(text: &str, overrides: &[(&str, &str)]) -> Result<Scene> {
-    let mut t = parse_toml(text)?;
-    for (k, v) in overrides {
-        apply_override(&mut t, k, v)?;
-    }
-    Scene::from_table(t)
-}
 
 const PAPER_1C: &str = r#"
 description = "Figure 1c: r = 0.6, tau_c << tau_f"

@@ -12,21 +12,12 @@
 mod common;
 
 use common::*;
+use sandstir::Error;
 use sandstir::flight::{Drag, Scheme, advance};
 use sandstir::flow::{Amplitude, Sine};
-use sandstir::scene::{Scene, apply_override, parse_toml};
 use sandstir::sim::{DiagnosticKind, Simulation};
-use sandstir::{Error, Result};
 
 use std::ops::ControlFlow;
-
-fn scene(text: &str, overrides: &[(&str, &str)]) -> Result<Scene> {
-    let mut t = parse_toml(text)?;
-    for (k, v) in overrides {
-        apply_override(&mut t, k, v)?;
-    }
-    Scene::from_table(t)
-}
 
 fn sim_of(text: &str, overrides: &[(&str, &str)]) -> Simulation {
     Simulation::new(scene(text, overrides).expect("valid scene")).expect("plans")
@@ -151,7 +142,10 @@ fn collapse_r01_n1e4_clusters_with_and_without_tc() {
         if tc.is_some() {
             assert!(sim.totals().tc_elastic > 0, "{what}: the TC guard never acted");
         }
-        eprintln!("{what}: D = {:.1}, candidates per initiation {w0:.1} (homogeneous) -> {w1:.1} (clustered), largest stencil {crowd}", d.d);
+        eprintln!(
+            "{what}: D = {:.1}, candidates per initiation {w0:.1} (homogeneous) -> {w1:.1} (clustered), largest stencil {crowd}",
+            d.d
+        );
     }
 }
 
@@ -180,7 +174,9 @@ fn all_particles_at_one_point() {
             let what = format!("{model}, one point, same velocity = {same_velocity}");
             let ov = [("collisions.model", model)];
             let mut sim = sim_of(&text, &ov);
-            let v = if same_velocity { (vec![0.3; n], vec![-0.2; n]) } else {
+            let v = if same_velocity {
+                (vec![0.3; n], vec![-0.2; n])
+            } else {
                 (sim.particles().vx.clone(), sim.particles().vy.clone())
             };
             sim.set_state(vec![0.5; n], vec![0.5; n], v.0, v.1).expect("state");
@@ -235,8 +231,9 @@ fn stiff_drag_is_stable_or_refused() {
             assert!(vmax <= 1.5 * u_max, "{what}: |v| = {vmax}");
         }
         for scheme in ["rk4", "euler"] {
-            let err = Simulation::new(scene(base, &[("drag.tau", tau), ("drag.scheme", scheme)]).expect("scene"))
-                .expect_err("explicit scheme refused at h/tau >> 1");
+            let err =
+                Simulation::new(scene(base, &[("drag.tau", tau), ("drag.scheme", scheme)]).expect("scene"))
+                    .expect_err("explicit scheme refused at h/tau >> 1");
             assert!(err.to_string().contains("run.dt"), "{scheme}: {err}");
         }
     }
@@ -258,7 +255,12 @@ fn tracers_and_no_drag() {
     assert_eq!(sim.particles().vy, v0.1);
     let mut sim = sim_of(
         base,
-        &[("drag.tau", "inf"), ("collisions.model", "paper"), ("collisions.tau_c", "0.05"), ("collisions.restitution", "0.3")],
+        &[
+            ("drag.tau", "inf"),
+            ("collisions.model", "paper"),
+            ("collisions.tau_c", "0.05"),
+            ("collisions.restitution", "0.3"),
+        ],
     );
     let m0 = momentum_exact(sim.particles());
     run_checked(&mut sim, 1000, 100, "no drag, collisions");
@@ -386,14 +388,28 @@ fn dt_not_dividing_the_half_period() {
     // Jacobian has norm <= 1 + (T/2) U 2 pi = 1 + pi^2 < 11, so a rounding of ~1.1e-16 made in
     // any of the 30 steps grows by at most 11^6 = 1.8e6 by t = 3: worst case 30 * 1.1e-16 *
     // 1.8e6 = 6e-9. A flight that ignored the switch would be off by O(0.1).
-    let worst = a.particles().x.iter().zip(&b.particles().x).chain(a.particles().y.iter().zip(&b.particles().y))
-        .map(|(p, q)| { let d = (p - q).abs(); d.min(1.0 - d) })
+    let worst = a
+        .particles()
+        .x
+        .iter()
+        .zip(&b.particles().x)
+        .chain(a.particles().y.iter().zip(&b.particles().y))
+        .map(|(p, q)| {
+            let d = (p - q).abs();
+            d.min(1.0 - d)
+        })
         .fold(0.0, f64::max);
     assert!(worst < 1e-8, "dt = 0.3 vs 0.1: {worst:e}");
     // Inertial particles and collisions: valid with the off-grid dt too.
     let mut sim = sim_of(
         base,
-        &[("run.dt", "0.003"), ("drag.tau", "0.5"), ("collisions.model", "paper"), ("collisions.tau_c", "0.1"), ("collisions.restitution", "0.5")],
+        &[
+            ("run.dt", "0.003"),
+            ("drag.tau", "0.5"),
+            ("collisions.model", "paper"),
+            ("collisions.tau_c", "0.1"),
+            ("collisions.restitution", "0.5"),
+        ],
     );
     run_checked(&mut sim, 1000, 100, "off-grid dt with collisions");
 }
@@ -419,7 +435,10 @@ fn ten_million_steps_without_drift() {
     assert!(sim.totals().collisions > 200_000, "{:?}", sim.totals());
     assert!((k1 - k0).abs() < 1e-10 * k0, "K {k0} -> {k1}");
     let scale = k0.sqrt();
-    assert!((m1[0] - m0[0]).abs() < 1e-10 * scale && (m1[1] - m0[1]).abs() < 1e-10 * scale, "{m0:?} -> {m1:?}");
+    assert!(
+        (m1[0] - m0[0]).abs() < 1e-10 * scale && (m1[1] - m0[1]).abs() < 1e-10 * scale,
+        "{m0:?} -> {m1:?}"
+    );
     check_state(&sim, "1e7 steps");
 }
 
@@ -437,20 +456,31 @@ mod extreme_scenes {
     }
 
     fn tau() -> impl Strategy<Value = String> {
-        prop_oneof![Just("0".to_string()), Just("inf".to_string()), decades(1e-9, 1e6).prop_map(|v| format!("{v:e}"))]
+        prop_oneof![
+            Just("0".to_string()),
+            Just("inf".to_string()),
+            decades(1e-9, 1e6).prop_map(|v| format!("{v:e}"))
+        ]
     }
 
     fn flow() -> impl Strategy<Value = String> {
         prop_oneof![
-            (decades(1e-6, 1e3), decades(1e-3, 1e3), prop_oneof![Just("paper"), Just("displacement")]).prop_map(
-                |(a, t, amp)| format!("kind = \"sine\"\nalpha = {a:e}\nperiod = {t:e}\namplitude = \"{amp}\"\n")
-            ),
-            (decades(1e-6, 1e3), prop_oneof![Just(2usize), Just(4), Just(8)], decades(1e-6, 0.5), decades(1e-3, 1e3))
+            (decades(1e-6, 1e3), decades(1e-3, 1e3), prop_oneof![Just("paper"), Just("displacement")])
+                .prop_map(|(a, t, amp)| format!(
+                    "kind = \"sine\"\nalpha = {a:e}\nperiod = {t:e}\namplitude = \"{amp}\"\n"
+                )),
+            (
+                decades(1e-6, 1e3),
+                prop_oneof![Just(2usize), Just(4), Just(8)],
+                decades(1e-6, 0.5),
+                decades(1e-3, 1e3)
+            )
                 .prop_map(|(u, c, b, w)| format!(
                     "kind = \"cellular\"\nspeed = {u:e}\ncells = {c}\noscillation = {b:e}\nomega = {w:e}\n"
                 )),
             Just("kind = \"still\"\n".to_string()),
-            (-1e3..1e3f64, -1e3..1e3f64).prop_map(|(a, b)| format!("kind = \"uniform\"\nvelocity = [{a:e}, {b:e}]\n")),
+            (-1e3..1e3f64, -1e3..1e3f64)
+                .prop_map(|(a, b)| format!("kind = \"uniform\"\nvelocity = [{a:e}, {b:e}]\n")),
         ]
     }
 

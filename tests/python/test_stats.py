@@ -63,3 +63,10 @@ def test_summarize_rates_and_fallback() -> None:
     drifting = dict(series, energy=1 + t)
     s2 = stats.summarize(drifting, 10)
     assert not s2.steady and np.isnan(s2.steady_from) and s2.records == 51
+
+
+def test_regime_uses_three_standard_errors() -> None:
+    assert stats.regime(1.31, 0.1) == "clustered"
+    assert stats.regime(1.29, 0.1) == "homogeneous"
+    assert stats.regime(0.69, 0.1) == "sub-Poisson"
+    assert stats.regime(float("nan"), 0.1) == "undetermined"

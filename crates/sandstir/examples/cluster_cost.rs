@@ -44,7 +44,9 @@ fn main() -> sandstir::Result<()> {
     let d1 = sim.dispersion()?.d;
     let (c, wc) = measure(&mut sim, 300)?;
     println!("N = {n}, dt = {}, one-thread setting from RAYON_NUM_THREADS", sim.plan().dt);
-    println!("homogeneous (t = 0.01, D = {d0:.2}): {h:.3e} particle-steps/s, {wh:.1} candidates per initiation");
+    println!(
+        "homogeneous (t = 0.01, D = {d0:.2}): {h:.3e} particle-steps/s, {wh:.1} candidates per initiation"
+    );
     println!(
         "clustered   (t = {:.1}, D = {d1:.1}): {c:.3e} particle-steps/s, {wc:.1} candidates per initiation",
         sim.time()

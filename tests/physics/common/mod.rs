@@ -4,6 +4,7 @@
 use sandstir::collide::ntc::{Kernel, Ntc, NtcParams};
 use sandstir::collide::{Normal, Restitution};
 use sandstir::rng::{Purpose, stream};
+use sandstir::scene::{Scene, apply_override, parse_toml};
 use sandstir::state::Particles;
 
 /// N particles, uniform in the unit box, Gaussian velocities of temperature `t` per component
@@ -102,4 +103,13 @@ pub fn momentum_exact(p: &Particles) -> [f64; 2] {
         s + c
     };
     [sum(&p.vx), sum(&p.vy)]
+}
+
+/// A scene from TOML text with dotted-key overrides applied (as `--set` does).
+pub fn scene(text: &str, overrides: &[(&str, &str)]) -> sandstir::Result<Scene> {
+    let mut t = parse_toml(text)?;
+    for (k, v) in overrides {
+        apply_override(&mut t, k, v)?;
+    }
+    Scene::from_table(t)
 }

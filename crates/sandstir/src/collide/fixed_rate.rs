@@ -309,7 +309,9 @@ impl FixedRate {
                 continue;
             }
             keys.clear();
-            keys.extend(self.order[a..b].iter().map(|&j| sub_key(&self.grid, k, x[j as usize], y[j as usize]) as u16));
+            keys.extend(
+                self.order[a..b].iter().map(|&j| sub_key(&self.grid, k, x[j as usize], y[j as usize]) as u16),
+            );
             counts.iter_mut().for_each(|v| *v = 0);
             for &key in &keys {
                 counts[key as usize + 1] += 1;
