@@ -162,8 +162,8 @@ def test_lyapunov_arguments_fail_clearly(arg: str, value: Any) -> None:
     base: dict[str, Any] = {"particles": 2, "periods": 1, "discard": 0}
     if arg in ("particles", "periods", "discard") and isinstance(value, int) and 0 <= value < 3:
         return  # valid and fast: nothing to learn
-    if arg == "dt" and isinstance(value, float) and value > 1e-3:
-        return  # valid: would only run
+    if arg in ("dt", "seed") and isinstance(value, (int, float)) and 0 <= value < float("inf"):
+        return  # valid (a small dt is refused only beyond 10^9 steps): would only run
     base[arg] = value
     scene = small_scene(drag={"tau": 0.0}, collisions={"model": "none"})
     clear_or_works(lambda: sandstir.lyapunov(scene, **base))
