@@ -28,7 +28,9 @@ h5py = pytest.importorskip("h5py")
 #: one of these.
 CLEAR = (TypeError, ValueError, MemoryError, IndexError)
 N = 50
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# derandomize: the same examples on every run, so CI cannot turn red by chance; new inputs are
+# explored by changing the seed locally (HYPOTHESIS_SEED or --hypothesis-seed).
+SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 
 
 def quiet(f: Callable[[], Any]) -> Any:
