@@ -5,33 +5,18 @@
 //! Snapshots live in `tests/snapshots/`; run with `UPDATE_SNAPSHOTS=1` to rewrite them after an
 //! intended change (and review the diff).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_sandstir");
 
-/// A fresh temporary folder, removed with its contents when dropped.
-struct TempDir(PathBuf);
-
-impl std::ops::Deref for TempDir {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+#[path = "common/mod.rs"]
+mod common;
+use common::{TempDir, final_columns};
 
 fn tmp(name: &str) -> TempDir {
-    let d = std::env::temp_dir().join(format!("sandstir-cli-tests-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    TempDir(d)
+    TempDir::new("cli-tests", name)
 }
 
 fn sandstir(dir: &Path, args: &[&str]) -> Output {
@@ -196,15 +181,7 @@ fn existing_output_is_kept_without_force() {
 fn read_final(path: &Path) -> Vec<Vec<u8>> {
     let f = hdf5::File::open(path).expect("open");
     let g = f.group("final").expect("final");
-    let mut out = Vec::new();
-    for name in ["positions", "velocities", "last_collision"] {
-        if g.link_exists(name) {
-            let v = g.dataset(name).expect("ds").read_raw::<f64>().expect("read");
-            out.push(v.iter().flat_map(|x| x.to_le_bytes()).collect());
-        }
-    }
-    let ids = g.dataset("ids").expect("ids").read_raw::<u32>().expect("read");
-    out.push(ids.iter().flat_map(|x| x.to_le_bytes()).collect());
+    let mut out = final_columns(&g);
     let step = g.attr("step").expect("step").read_scalar::<u64>().expect("read");
     let coll = g.attr("collisions").expect("collisions").read_scalar::<u64>().expect("read");
     out.push([step.to_le_bytes(), coll.to_le_bytes()].concat());

@@ -7,35 +7,19 @@
 //! CI; skipped with a printed reason where `mount` is refused) and RLIMIT_FSIZE (always).
 //! `SANDSTIR_KILLS=N` changes the number of kills (default 16).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_sandstir");
 
-/// A fresh temporary folder, removed (with everything in it) when dropped.
-struct TempDir(PathBuf);
+#[path = "common/mod.rs"]
+mod common;
+use common::{TempDir, final_columns};
 
-impl TempDir {
-    fn new(name: &str) -> TempDir {
-        let d = std::env::temp_dir().join(format!("sandstir-nolost-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).expect("temp dir");
-        TempDir(d)
-    }
-}
-
-impl std::ops::Deref for TempDir {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// A fresh temporary folder for this file's tests.
+fn tmp(name: &str) -> TempDir {
+    TempDir::new("nolost", name)
 }
 
 /// A tmpfs of `size` mounted on a fresh folder, unmounted and removed when dropped.
@@ -44,7 +28,7 @@ struct Tmpfs(TempDir);
 impl Tmpfs {
     /// The mount, or why it could not be made.
     fn mount(name: &str, size: &str, read_only: bool) -> Result<Tmpfs, String> {
-        let d = TempDir::new(name);
+        let d = tmp(name);
         let opts = format!("size={size}{}", if read_only { ",ro" } else { "" });
         let out = Command::new("mount")
             .args(["-t", "tmpfs", "-o", &opts, "tmpfs"])
@@ -120,15 +104,7 @@ impl Rng {
 fn fingerprint(path: &Path) -> Vec<Vec<u8>> {
     let f = hdf5::File::open(path).expect("open");
     let g = f.group("final").expect("final");
-    let mut out = Vec::new();
-    for name in ["positions", "velocities", "last_collision"] {
-        if g.link_exists(name) {
-            let v = g.dataset(name).expect("ds").read_raw::<f64>().expect("read");
-            out.push(v.iter().flat_map(|x| x.to_le_bytes()).collect());
-        }
-    }
-    let ids = g.dataset("ids").expect("ids").read_raw::<u32>().expect("read");
-    out.push(ids.iter().flat_map(|x| x.to_le_bytes()).collect());
+    let mut out = final_columns(&g);
     for a in ["step", "collisions", "initiations", "lonely", "still", "tc_elastic"] {
         out.push(g.attr(a).expect("attr").read_scalar::<u64>().expect("read").to_le_bytes().to_vec());
     }
@@ -179,7 +155,7 @@ fn check_killed_file(path: &Path) -> Result<usize, String> {
 #[test]
 fn sigkill_at_random_times_never_loses_the_last_checkpoint() {
     let kills: usize = std::env::var("SANDSTIR_KILLS").ok().and_then(|k| k.parse().ok()).unwrap_or(16);
-    let d = TempDir::new("kill");
+    let d = tmp("kill");
     let mut args = vec!["run", "paper/fig1b", "--out", "whole.h5", "--quiet"];
     args.extend_from_slice(&RUN);
     let start = Instant::now();
@@ -301,7 +277,7 @@ fn full_disk_mid_run_keeps_the_last_checkpoint_resumable() {
     let n = check_killed_file(&disk.join("r.h5")).expect("the last checkpoint survives");
     assert!(n >= 2, "{n} snapshots");
     // Moved to a disk with room, it resumes.
-    let room = TempDir::new("room");
+    let room = tmp("room");
     std::fs::copy(disk.join("r.h5"), room.join("r.h5")).expect("copy");
     let out = sandstir(&room, &["run", "--resume", "r.h5", "--quiet", "--set", "run.t_end=0.2"]);
     assert!(out.status.success() || text(&out.stderr).contains("already reached"), "{}", text(&out.stderr));
@@ -316,7 +292,7 @@ fn limited(dir: &Path, kib: u64, args: &[&str]) -> Output {
 
 #[test]
 fn file_size_limit_gives_a_clear_error_and_keeps_an_existing_file() {
-    let d = TempDir::new("fsize");
+    let d = tmp("fsize");
     let mut args = vec!["run", "paper/fig1b", "--out", "new.h5", "--quiet"];
     args.extend_from_slice(&BIG);
     let out = limited(&d, 4096, &args);
@@ -341,7 +317,7 @@ fn file_size_limit_gives_a_clear_error_and_keeps_an_existing_file() {
 
 #[test]
 fn unwritable_paths_give_clear_errors() {
-    let d = TempDir::new("unwritable");
+    let d = tmp("unwritable");
     std::fs::create_dir(d.join("folder")).expect("mkdir");
     let run =
         |out: &str| sandstir(&d, &["run", "paper/fig1a", "--out", out, "--quiet", "--set", "run.t_end=0.1"]);
