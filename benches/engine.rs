@@ -12,23 +12,17 @@ use sandstir::collide::ntc::{Kernel, Ntc, NtcParams};
 use sandstir::collide::{Normal, Restitution};
 use sandstir::flight::{Drag, Scheme, advance};
 use sandstir::flow::{Amplitude, Sine, Still};
-use sandstir::scene::{Scene, apply_override, parse_toml};
+use sandstir::scene::{Scene, benchmark_scene};
 use sandstir::sim::Simulation;
 use sandstir::state::Particles;
 use std::hint::black_box;
 
 const SIZES: [usize; 3] = [10_000, 100_000, 1_000_000];
 
-/// The paper's scene physics at N particles: sine flow (alpha = 10, T = 10), tau = 0.1, ETD2,
-/// fixed-rate collisions with tau_c = 20 dt, r = 0.6.
+/// The paper's scene physics at N particles (`benchmark_scene("paper", n)`): sine flow
+/// (alpha = 10, T = 10), tau = 0.1, ETD2, fixed-rate collisions with tau_c = 20 dt, r = 0.6.
 fn paper_scene(n: usize) -> Scene {
-    let mut t = parse_toml(
-        "[flow]\nkind = \"sine\"\nalpha = 10.0\nperiod = 10.0\n[drag]\ntau = 0.1\n\
-         [collisions]\nmodel = \"paper\"\ntau_c = 0.01\nrestitution = 0.6\n[run]\nt_end = 1.0\ndt = 0.0005\n",
-    )
-    .expect("bench scene");
-    apply_override(&mut t, "particles.count", &n.to_string()).expect("override");
-    Scene::from_table(t).expect("valid bench scene")
+    benchmark_scene("paper", n).expect("bench scene")
 }
 
 fn state(n: usize) -> Particles {
@@ -97,26 +91,26 @@ fn collision_step(c: &mut Criterion) {
                 black_box(fr.step(&mut p, 5e-4, 0.0, step, 1));
             })
         });
-        // Bird's NTC, elastic hard disks at rest, ~15 particles per cell, each particle
-        // colliding about once every 10 steps (nu dt = 0.1).
-        let mut p = state(n);
-        let cells = ((n as f64 / 15.0).sqrt() as usize).max(1);
-        let t = p.temperature();
-        let sigma = 1.0 / (2.0 * (n as f64 - 1.0) * (std::f64::consts::PI * t).sqrt());
+        // Bird's NTC in the DSMC benchmark setting (`benchmark_scene("ntc", n)`): elastic
+        // hard disks at rest, ~15 particles per cell, nu dt = 0.1, 0.3 cells per step. The
+        // flight is a separate pass here (the engine fuses the cell counting into it: see
+        // full_step/ntc_dsmc).
+        let sim = Simulation::new(benchmark_scene("ntc", n).expect("bench scene")).expect("sim");
+        let (mut p, plan) = (sim.particles().clone(), sim.plan().clone());
         let mut ntc = Ntc::new(
             NtcParams {
-                kernel: Kernel::HardDisk { diameter: sigma },
+                kernel: Kernel::HardDisk { diameter: plan.diameter.expect("diameter") },
                 restitution: Restitution { r: 1.0, tc: None },
                 normal: Normal::HardDisk,
-                cells,
+                cells: plan.cells.expect("cells"),
             },
             1.0,
         );
         g.bench_with_input(BenchmarkId::new("ntc_hard_disk", n), &n, |b, _| {
             b.iter(|| {
                 step += 1;
-                advance(&mut p, &Still, 0.0, 0.1, Drag::Free, Scheme::Exp1, true);
-                black_box(ntc.step(&mut p, 0.1, 0.0, step, 1));
+                advance(&mut p, &Still, 0.0, plan.dt, Drag::Free, Scheme::Exp1, true);
+                black_box(ntc.step(&mut p, plan.dt, 0.0, step, 1));
             })
         });
     }
@@ -129,6 +123,10 @@ fn full_step(c: &mut Criterion) {
         g.throughput(Throughput::Elements(n as u64));
         let mut sim = Simulation::new(paper_scene(n)).expect("sim");
         g.bench_with_input(BenchmarkId::new("paper_scene", n), &n, |b, _| {
+            b.iter(|| black_box(sim.step().expect("step")))
+        });
+        let mut sim = Simulation::new(benchmark_scene("ntc", n).expect("bench scene")).expect("sim");
+        g.bench_with_input(BenchmarkId::new("ntc_dsmc", n), &n, |b, _| {
             b.iter(|| black_box(sim.step().expect("step")))
         });
     }

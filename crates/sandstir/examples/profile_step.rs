@@ -1,30 +1,34 @@
-//! Runs the paper scene's step at a given N for profiling (`perf record`, callgrind):
-//! `cargo run --profile profiling -p sandstir --example profile_step -- 1000000 200`.
-use sandstir::scene::{Scene, apply_override, parse_toml};
+//! Runs one benchmark scene's step at a given N for profiling (`perf record`, callgrind) and
+//! prints the throughput:
+//! `cargo run --profile profiling -p sandstir --example profile_step -- 1000000 200 [paper|ntc]`.
+//! The scenes are [`sandstir::scene::benchmark_scene`]'s: `paper` (default), the paper scene
+//! of the performance issue, and `ntc`, elastic hard disks at rest in a standard DSMC setting.
+use sandstir::scene::benchmark_scene;
 use sandstir::sim::Simulation;
 
 fn main() -> sandstir::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1_000_000);
     let steps: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(100);
-    let mut t = parse_toml(
-        "[flow]\nkind = \"sine\"\nalpha = 10.0\nperiod = 10.0\n[drag]\ntau = 0.1\n\
-         [collisions]\nmodel = \"paper\"\ntau_c = 0.01\nrestitution = 0.6\n[run]\nt_end = 1.0\ndt = 0.0005\n",
-    )?;
-    apply_override(&mut t, "particles.count", &n.to_string())?;
-    let mut sim = Simulation::new(Scene::from_table(t)?)?;
+    let kind = args.get(3).map(String::as_str).unwrap_or("paper");
+    let mut sim = Simulation::new(benchmark_scene(kind, n)?)?;
     for _ in 0..10 {
         sim.step()?; // warm-up: the first sort starts from the unsorted initial state
     }
     let start = std::time::Instant::now();
-    let mut coll = 0;
+    let (mut coll, mut cand) = (0, 0);
     for _ in 0..steps {
-        coll += sim.step()?.collisions;
+        let s = sim.step()?;
+        coll += s.collisions;
+        cand += s.candidates;
     }
     let secs = start.elapsed().as_secs_f64();
+    let ps = n as f64 * steps as f64;
     println!(
-        "N = {n}, {steps} steps: {:.3e} particle-steps/s, {coll} collisions, {} bytes/particle",
-        (n as f64) * steps as f64 / secs,
+        "{kind}: N = {n}, {steps} steps: {:.3e} particle-steps/s, {:.4} collisions and {:.4} candidates per particle-step, {} bytes/particle",
+        ps / secs,
+        2.0 * coll as f64 / ps,
+        cand as f64 / ps,
         sim.bytes() / n
     );
     Ok(())

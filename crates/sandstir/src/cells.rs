@@ -370,7 +370,7 @@ fn run_chunks(rows: &mut [u32], cells: usize, f: impl Fn(usize, &mut [u32]) + Sy
 }
 
 /// Permutes every per-particle column: slot k receives old slot perm[k].
-fn gather_all(p: &mut Particles, perm: &[u32], scratch: &mut Vec<f64>) {
+pub(crate) fn gather_all(p: &mut Particles, perm: &[u32], scratch: &mut Vec<f64>) {
     gather(&mut p.x, perm, scratch);
     gather(&mut p.y, perm, scratch);
     gather(&mut p.vx, perm, scratch);

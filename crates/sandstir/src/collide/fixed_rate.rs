@@ -31,7 +31,7 @@
 //! law at O(1) expected cost per initiation whatever the density; after max(32, m/2) rejections
 //! (m particles in the stencil) the exact scan takes over (the mixture is still exact, since each branch samples the target law).
 
-use super::{CollisionStats, Normal, Restitution, collide, sample_normal};
+use super::{CollisionStats, Normal, Restitution, collide, prefetch, sample_normal};
 use crate::cells::{CellGrid, Counter, SharedMut};
 use crate::rng::{Purpose, Stream, stream};
 use crate::state::{Particles, min_image};
@@ -843,18 +843,6 @@ impl Ctx<'_> {
 fn round_up(x: f64) -> f32 {
     let r = x as f32;
     if (r as f64) < x { r.next_up() } else { r }
-}
-
-/// A hint to bring the cache line holding `ptr` closer; never faults, whatever the address.
-#[inline(always)]
-fn prefetch<T>(ptr: *const T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: prefetching is only a hint: it never faults and changes no state.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(ptr.cast::<i8>())
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = ptr;
 }
 
 enum Skip {

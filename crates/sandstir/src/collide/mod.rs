@@ -24,9 +24,16 @@ pub enum Normal {
 /// Draws the collision normal for relative velocity `g`.
 #[inline]
 pub fn sample_normal(rng: &mut Stream, g: [f64; 2], law: Normal) -> [f64; 2] {
+    let norm = if law == Normal::HardDisk { g[0].hypot(g[1]) } else { 0.0 };
+    sample_normal_with_norm(rng, g, norm, law)
+}
+
+/// [`sample_normal`] for a caller that already knows `norm` = |g| (only the hard-disk law
+/// reads it).
+#[inline]
+pub fn sample_normal_with_norm(rng: &mut Stream, g: [f64; 2], norm: f64, law: Normal) -> [f64; 2] {
     match law {
         Normal::HardDisk => {
-            let norm = g[0].hypot(g[1]);
             if norm == 0.0 {
                 return [1.0, 0.0]; // g = 0: the collision changes nothing whatever n is
             }
@@ -41,6 +48,18 @@ pub fn sample_normal(rng: &mut Stream, g: [f64; 2], law: Normal) -> [f64; 2] {
             [cos_2pi(phi), sin_2pi(phi)]
         }
     }
+}
+
+/// A hint to bring the cache line holding `ptr` closer; never faults, whatever the address.
+#[inline(always)]
+pub(crate) fn prefetch<T>(ptr: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: prefetching is only a hint: it never faults and changes no state.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(ptr.cast::<i8>())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = ptr;
 }
 
 /// Applies the collision rule v_i' = v_i - (1+r)/2 (g.n) n, v_j' = v_j + (1+r)/2 (g.n) n with

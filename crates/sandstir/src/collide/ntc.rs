@@ -13,10 +13,20 @@
 //! - The fractional part of N_cand is resolved by stochastic rounding (floor(N_cand + U))
 //!   instead of a remainder carried in each cell: the same expected count, and no cell state.
 //!
-//! Cells are independent: they run in parallel, each with its own stream (seed, step, cell).
+//! **Index, not sort.** The particles are not moved into cell order every step: the step
+//! builds an index (`order[start(c)..start(c + 1)]` lists the slots of cell c, stable), with
+//! the cell keys counted inside the free flight when the engine runs it, and physically
+//! reorders the state only every [`REORDER_EVERY`] steps (a schedule fixed by the step
+//! number, so a resumed run reorders when the uninterrupted one would). Particles move a
+//! fraction of a cell per step in a DSMC run, so between reorders the slots of one cell stay
+//! within a few rows of cells in memory, and the indirect reads hit the cache. A full sort
+//! every step gathered all six columns through a scratch column: 40 % of the step.
+//!
+//! Cells are independent: blocks of CELL_BLOCK cells run in parallel, each block with its own
+//! stream (seed, step, block), so the result is the same for any thread count.
 
-use super::{CollisionStats, Normal, Restitution, collide, sample_normal};
-use crate::cells::{CellGrid, SharedMut};
+use super::{CollisionStats, Normal, Restitution, collide, prefetch, sample_normal_with_norm};
+use crate::cells::{CellGrid, Counter, SharedMut, gather_all};
 use crate::rng::{Purpose, stream};
 use crate::state::Particles;
 
@@ -48,22 +58,34 @@ pub struct NtcParams {
     pub cells: usize,
 }
 
-/// Cells per rayon task (fixed, so stats are merged in the same order for any thread count).
+/// Cells per rayon task and per random stream (fixed, so the draws and the merged stats do
+/// not depend on the thread count).
 const CELL_BLOCK: usize = 256;
+/// How many cells ahead the sweep asks for the velocities it will read. Between reorders the
+/// slots of a cell are spread over a few rows of cells, a pattern the hardware prefetcher
+/// does not follow; without the hint the first read of each line missed (14 % of the step).
+const AHEAD: usize = 4;
+/// Steps between two physical reorderings of the particles by cell.
+pub const REORDER_EVERY: u64 = 8;
 
 /// The NTC collision model with its grid and work buffers.
 #[derive(Clone, Debug)]
 pub struct Ntc {
     params: NtcParams,
     grid: CellGrid,
-    perm: Vec<u32>,
+    /// `order[start(c)..start(c + 1)]`: the slots of cell c.
+    order: Vec<u32>,
+    /// Work column: its first half, viewed as u32, holds the cell keys while indexing; the
+    /// periodic reorder gathers each column into it (a gather that writes in slot order runs
+    /// at streaming speed, where permuting in place along the cycles missed the cache at every
+    /// link: 39 % of the step).
     scratch: Vec<f64>,
 }
 
 impl Ntc {
     /// NTC on a box of side `length`.
     pub fn new(params: NtcParams, length: f64) -> Self {
-        Ntc { params, grid: CellGrid::new(params.cells, length), perm: Vec::new(), scratch: Vec::new() }
+        Ntc { params, grid: CellGrid::new(params.cells, length), order: Vec::new(), scratch: Vec::new() }
     }
     /// The parameters.
     pub fn params(&self) -> &NtcParams {
@@ -75,29 +97,53 @@ impl Ntc {
     }
     /// Memory held by the buffers, in bytes.
     pub fn bytes(&self) -> usize {
-        self.grid.bytes() + 4 * self.perm.capacity() + 8 * self.scratch.capacity()
+        self.grid.bytes() + 4 * self.order.capacity() + 8 * self.scratch.capacity()
     }
 
-    /// Sorts the particles into cells and runs one collision step.
+    /// The cell keys: the first `np` u32 of the scratch column.
+    fn keys(scratch: &mut Vec<f64>, np: usize) -> &mut [u32] {
+        scratch.resize(np, 0.0);
+        // SAFETY: an f64 buffer of np elements spans 2 np properly aligned u32 values, and the
+        // returned slice borrows the buffer mutably.
+        unsafe { std::slice::from_raw_parts_mut(scratch.as_mut_ptr().cast::<u32>(), np) }
+    }
+
+    /// A counter that indexes the particles by cell as it sees them; give it to the free
+    /// flight ([`crate::flight::advance_with`]) and then call [`Ntc::step_counted`].
+    pub fn counter(&mut self, np: usize) -> Counter<'_> {
+        let keys = Self::keys(&mut self.scratch, np);
+        self.grid.counter(keys)
+    }
+
+    /// Indexes the particles by cell and runs one collision step of length `dt` ending at
+    /// time `t`, step number `step`.
     pub fn step(&mut self, p: &mut Particles, dt: f64, t: f64, step: u64, seed: u64) -> CollisionStats {
+        self.counter(p.len()).count_all(&p.x, &p.y);
+        self.step_counted(p, dt, t, step, seed)
+    }
+
+    /// [`Ntc::step`] after a [`Ntc::counter`] saw the current positions of every particle.
+    pub fn step_counted(
+        &mut self,
+        p: &mut Particles,
+        dt: f64,
+        t: f64,
+        step: u64,
+        seed: u64,
+    ) -> CollisionStats {
+        assert_eq!(self.scratch.len(), p.len(), "step_counted without a counter over the particles");
+        self.grid.finish(&mut self.order, Self::keys(&mut self.scratch, p.len()));
+        if step.is_multiple_of(REORDER_EVERY) && self.grid.n() > 1 {
+            gather_all(p, &self.order, &mut self.scratch);
+            for (k, o) in self.order.iter_mut().enumerate() {
+                *o = k as u32;
+            }
+        }
         if p.len() < 2 {
             return CollisionStats::default();
         }
-        if self.grid.n() > 1 {
-            self.grid.sort(p, &mut self.perm, &mut self.scratch);
-        } else if self.grid.start(1) != p.len() {
-            // One cell: no reordering needed, only its extent.
-            self.grid.sort(p, &mut self.perm, &mut self.scratch);
-        }
-        self.collide_sorted(p, dt, t, step, seed)
-    }
-
-    /// The collision step on particles already sorted by [`Ntc::grid`] (positions frozen
-    /// since the sort). Exposed for homogeneous tests that never move the particles.
-    pub fn collide_sorted(&self, p: &mut Particles, dt: f64, t: f64, step: u64, seed: u64) -> CollisionStats {
         let cells = self.grid.cells();
         let side = self.grid.side();
-        let dt_over_area = dt / (side * side);
         let ctx = CellCtx {
             vx: SharedMut(p.vx.as_mut_ptr()),
             vy: SharedMut(p.vy.as_mut_ptr()),
@@ -106,18 +152,21 @@ impl Ntc {
             } else {
                 Some(SharedMut(p.last_collision.as_mut_ptr()))
             },
+            order: &self.order,
             grid: &self.grid,
             params: self.params,
-            dt_over_area,
+            dt_over_area: dt / (side * side),
             t,
-            seed,
-            step,
         };
         let blocks = cells.div_ceil(CELL_BLOCK);
         let run = |b: usize| {
             let mut st = CollisionStats::default();
+            let mut rng = stream(seed, Purpose::Ntc, step, b as u64);
             for c in b * CELL_BLOCK..((b + 1) * CELL_BLOCK).min(cells) {
-                ctx.cell(c, &mut st);
+                if AHEAD > 0 && c + AHEAD < cells {
+                    ctx.prefetch_cell(c + AHEAD);
+                }
+                ctx.cell(c, &mut rng, &mut st);
             }
             st
         };
@@ -142,53 +191,64 @@ struct CellCtx<'a> {
     vx: SharedMut<f64>,
     vy: SharedMut<f64>,
     last: Option<SharedMut<f64>>,
+    order: &'a [u32],
     grid: &'a CellGrid,
     params: NtcParams,
     dt_over_area: f64,
     t: f64,
-    seed: u64,
-    step: u64,
 }
 
 impl CellCtx<'_> {
-    fn cell(&self, c: usize, st: &mut CollisionStats) {
+    /// Asks for the cache lines holding the velocities of cell c's particles.
+    #[inline(always)]
+    fn prefetch_cell(&self, c: usize) {
+        let (lo, hi) = (self.grid.start(c), self.grid.start(c + 1));
+        for &j in &self.order[lo..hi] {
+            prefetch(self.vx.get().wrapping_add(j as usize).cast_const());
+            prefetch(self.vy.get().wrapping_add(j as usize).cast_const());
+        }
+    }
+
+    fn cell(&self, c: usize, rng: &mut crate::rng::Stream, st: &mut CollisionStats) {
         let lo = self.grid.start(c);
         let nc = self.grid.count(c);
         st.max_crowd = st.max_crowd.max(nc as u64);
         if nc < 2 {
             return;
         }
-        // SAFETY: the slots lo..lo + nc belong to cell c, and each cell is handled by
-        // exactly one task.
-        let (vx, vy) = unsafe {
-            (
-                std::slice::from_raw_parts_mut(self.vx.get().add(lo), nc),
-                std::slice::from_raw_parts_mut(self.vy.get().add(lo), nc),
-            )
+        let slots = &self.order[lo..lo + nc];
+        let (vx, vy) = (self.vx.get(), self.vy.get());
+        // SAFETY (every access through `vx`, `vy` and `last` below): `order` is a permutation
+        // of the slots, so the slots of cell c belong to this cell alone, and each cell is
+        // handled by exactly one task.
+        let v = |k: usize| unsafe {
+            let j = *slots.get_unchecked(k) as usize;
+            [*vx.add(j), *vy.add(j)]
         };
-        // SAFETY: as above.
-        let mut last = self.last.map(|p| unsafe { std::slice::from_raw_parts_mut(p.get().add(lo), nc) });
         let (w_bound, sigma_t) = match self.params.kernel {
             Kernel::HardDisk { diameter } => {
-                let (mut x0, mut x1, mut y0, mut y1) = (vx[0], vx[0], vy[0], vy[0]);
+                let [mut x0, mut y0] = v(0);
+                let (mut x1, mut y1) = (x0, y0);
+                // Plain comparisons, not f64::min/max (their NaN rules cost four instructions
+                // each): velocities are finite (the state is validated).
                 for k in 1..nc {
-                    x0 = x0.min(vx[k]);
-                    x1 = x1.max(vx[k]);
-                    y0 = y0.min(vy[k]);
-                    y1 = y1.max(vy[k]);
+                    let [a, b] = v(k);
+                    x0 = if a < x0 { a } else { x0 };
+                    x1 = if a > x1 { a } else { x1 };
+                    y0 = if b < y0 { b } else { y0 };
+                    y1 = if b > y1 { b } else { y1 };
                 }
                 // |v_i - v_j| never exceeds the diagonal of the velocities' bounding box.
-                let diag = (x1 - x0).hypot(y1 - y0);
-                (2.0 * diameter * diag, 2.0 * diameter)
+                (2.0 * diameter * norm([x1 - x0, y1 - y0]), 2.0 * diameter)
             }
             Kernel::Maxwell { k } => (k, 0.0),
         };
         if w_bound <= 0.0 {
             return;
         }
-        let mut rng = stream(self.seed, Purpose::Ntc, self.step, c as u64);
         let expected = 0.5 * (nc * (nc - 1)) as f64 * w_bound * self.dt_over_area;
-        let ncand = (expected + rng.uniform()).floor() as u64;
+        // Truncation is floor for the non-negative sum (and saturates as floor then `as` would).
+        let ncand = (expected + rng.uniform()) as u64;
         st.candidates += ncand;
         let ncu = nc as u32;
         let r0 = self.params.restitution.r;
@@ -198,30 +258,46 @@ impl CellCtx<'_> {
             if j >= i {
                 j += 1;
             }
-            let g = [vx[i] - vx[j], vy[i] - vy[j]];
-            let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
+            let (mut vi, mut vj) = (v(i), v(j));
+            let g = [vi[0] - vj[0], vi[1] - vj[1]];
+            let gn = norm(g);
             if let Kernel::HardDisk { .. } = self.params.kernel
                 && rng.uniform() * w_bound >= sigma_t * gn
             {
                 continue;
             }
             st.max_g = st.max_g.max(gn);
-            let nrm = sample_normal(&mut rng, g, self.params.normal);
+            let nrm = sample_normal_with_norm(rng, g, gn, self.params.normal);
+            let (si, sj) = (slots[i] as usize, slots[j] as usize);
             let mut r = r0;
-            if let Some(last) = last.as_deref_mut() {
+            if let Some(last) = self.last {
+                let last = last.get();
+                // SAFETY: see above.
+                let (li, lj) = unsafe { (&mut *last.add(si), &mut *last.add(sj)) };
                 if let Some(tc) = self.params.restitution.tc
-                    && (self.t - last[i] < tc || self.t - last[j] < tc)
+                    && (self.t - *li < tc || self.t - *lj < tc)
                 {
                     r = 1.0;
                     st.tc_elastic += 1;
                 }
-                last[i] = self.t;
-                last[j] = self.t;
+                *li = self.t;
+                *lj = self.t;
             }
-            let (mut vi, mut vj) = ([vx[i], vy[i]], [vx[j], vy[j]]);
             st.dissipated += collide(&mut vi, &mut vj, nrm, r);
             st.collisions += 1;
-            (vx[i], vy[i], vx[j], vy[j]) = (vi[0], vi[1], vj[0], vj[1]);
+            // SAFETY: see above.
+            unsafe {
+                (*vx.add(si), *vy.add(si)) = (vi[0], vi[1]);
+                (*vx.add(sj), *vy.add(sj)) = (vj[0], vj[1]);
+            }
         }
     }
+}
+
+/// |g|, as `hypot` but without its cost (a libm call, 10 % of an NTC step) when the squares
+/// neither overflow nor lose precision to underflow.
+#[inline(always)]
+fn norm(g: [f64; 2]) -> f64 {
+    let s = g[0] * g[0] + g[1] * g[1];
+    if s.is_finite() && s > 1e-290 { s.sqrt() } else { g[0].hypot(g[1]) }
 }

@@ -2,7 +2,7 @@
 //! Puglisi's figures 1 and 3 with the parameters of their captions (MODEL.md 8). The files
 //! live in `crates/sandstir/scenes/` and are compiled into the library.
 
-use super::Scene;
+use super::{Scene, apply_override, parse_toml};
 use crate::error::{Error, Result};
 
 /// (name, TOML text) of every bundled scene.
@@ -30,9 +30,43 @@ pub fn bundled(name: &str) -> Result<Scene> {
     Scene::from_toml(bundled_text(name)?)
 }
 
+/// The two scenes of the performance benchmarks (`BENCHMARKS.md`) at `n` particles, so that
+/// `cargo bench`, the profiling example and the bench scripts time the same physics.
+/// - `"paper"`: sine flow (alpha = 10, T = 10), tau = 0.1, ETD2, the paper's fixed-rate
+///   collisions with tau_c = 20 dt (dt = 5e-4), r = 0.6.
+/// - `"ntc"`: the setting of a standard DSMC benchmark. Elastic hard disks (Bird's NTC) at
+///   rest: no flow, no drag, Maxwellian velocities at T = 1; about 15 particles per cell;
+///   each particle colliding about once every 10 steps (nu dt = 0.1); and, as in a DSMC run,
+///   cells about a third of the mean free path, so that a particle crosses about 0.3 of a
+///   cell per step: dt = 0.3 s / v_mean, with s the cell side and v_mean = sqrt(pi T / 2).
+pub fn benchmark_scene(kind: &str, n: usize) -> Result<Scene> {
+    let mut t = match kind {
+        "paper" => parse_toml(
+            "[flow]\nkind = \"sine\"\nalpha = 10.0\nperiod = 10.0\n[drag]\ntau = 0.1\n\
+             [collisions]\nmodel = \"paper\"\ntau_c = 0.01\nrestitution = 0.6\n\
+             [run]\nt_end = 1.0\ndt = 0.0005\n",
+        )?,
+        "ntc" => {
+            let cells = ((n as f64 / 15.0).sqrt().round() as usize).max(1);
+            let dt = 0.3 / (cells as f64 * (std::f64::consts::PI / 2.0).sqrt());
+            parse_toml(&format!(
+                "[particles]\ninit = \"maxwell\"\n[flow]\nkind = \"still\"\n[drag]\ntau = inf\n\
+                 [collisions]\nmodel = \"hard-disk\"\ntau_c = {tau_c:e}\ncells = {cells}\n\
+                 [run]\nt_end = {t_end:e}\ndt = {dt:e}\n",
+                tau_c = 10.0 * dt,
+                t_end = 1e6 * dt,
+            ))?
+        }
+        other => return Err(Error::Scene(format!("no benchmark scene `{other}`; there are: paper, ntc"))),
+    };
+    apply_override(&mut t, "particles.count", &n.to_string())?;
+    Scene::from_table(t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::CollisionSpec;
 
     #[test]
     fn every_bundled_scene_is_valid_and_plans() {
@@ -42,5 +76,24 @@ mod tests {
             assert!(sim.plan().steps > 0, "{name}");
         }
         assert!(bundled("paper/fig9").expect_err("unknown").to_string().contains("paper/fig1a"));
+    }
+
+    /// The NTC benchmark scene is the setting it claims: 15 particles per cell, nu dt = 0.1
+    /// and 0.3 cells per step at the mean speed (to the rounding of the cell count).
+    #[test]
+    fn benchmark_scenes_are_what_they_say() {
+        let sc = benchmark_scene("ntc", 1_000_000).expect("scene");
+        let sim = crate::sim::Simulation::new(sc.clone()).expect("plans");
+        let cells = sim.plan().cells.expect("cells");
+        assert_eq!(cells, 258);
+        let per_cell = 1e6 / (cells * cells) as f64;
+        assert!((per_cell - 15.0).abs() < 0.1, "{per_cell}");
+        let dt = sim.plan().dt;
+        let crossing = dt * (std::f64::consts::PI / 2.0).sqrt() * cells as f64;
+        assert!((crossing - 0.3).abs() < 1e-9, "{crossing}");
+        let CollisionSpec::HardDisk { tau_c: Some(tau_c), .. } = sc.collisions else { panic!("hard disks") };
+        assert!((dt / tau_c - 0.1).abs() < 1e-12);
+        assert!(benchmark_scene("paper", 1000).is_ok());
+        assert!(benchmark_scene("bogus", 1000).expect_err("unknown").to_string().contains("paper, ntc"));
     }
 }

@@ -10,7 +10,7 @@ mod overrides;
 mod plan;
 mod validate;
 
-pub use bundled::{BUNDLED, bundled, bundled_text};
+pub use bundled::{BUNDLED, benchmark_scene, bundled, bundled_text};
 pub use overrides::{apply_override, parse_toml};
 pub use plan::{Plan, TimeScales};
 

@@ -58,6 +58,13 @@ impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
             }
             return c.step_counted(p, dt, t1, step, seed);
         }
+        if let Collider::Ntc(c) = &mut self.collider {
+            {
+                let counter = c.counter(p.len());
+                flight::advance_with(p, &self.flow, t0, dt, self.drag, self.scheme, true, &counter);
+            }
+            return c.step_counted(p, dt, t1, step, seed);
+        }
         flight::advance(p, &self.flow, t0, dt, self.drag, self.scheme, true);
         match &mut self.collider {
             Collider::None => CollisionStats::default(),
@@ -182,34 +189,41 @@ mod tests {
 
     /// The engine counts cells inside the flight (a `flight::Hook`); the plain path flies, then
     /// indexes in a pass of its own. Both must give the same bits, on the steps that only index
-    /// and on the steps that also reorder the particles, across a flow switch. 40000 particles:
-    /// above the size at which counting splits into one range per thread.
+    /// and on the steps that also reorder the particles, across a flow switch, for the paper's
+    /// model and for NTC. 40000 particles: above the size at which counting splits into one
+    /// range per thread.
     #[test]
     fn fused_cell_counting_matches_the_separate_pass() {
-        let table = parse_toml(
-            "[particles]\ncount = 40000\n[flow]\nkind = \"sine\"\nalpha = 1.0\nperiod = 0.02\n\
-             [drag]\ntau = 0.1\n[collisions]\nmodel = \"paper\"\ntau_c = 0.01\nrestitution = 0.8\n\
-             [run]\nt_end = 1.0\ndt = 0.0005\n",
-        )
-        .expect("a valid scene");
-        let scene = Scene::from_table(table).expect("a valid scene");
-        let sim = crate::sim::Simulation::new(scene.clone()).expect("a valid scene");
-        let plan = sim.plan().clone();
-        let mut fused = build(&scene, &plan).expect("an engine");
-        let mut plain = fused.clone_box();
-        let (mut a, mut b) = (sim.particles().clone(), sim.particles().clone());
-        let dt = plan.dt;
-        let (mut ca, mut cb) = (0, 0);
-        for step in 0..40u64 {
-            let t0 = step as f64 * dt;
-            ca += fused.step(&mut a, t0, dt, step, 9).collisions;
-            cb += plain.step_unfused(&mut b, t0, dt, step, 9).collisions;
+        let models = [
+            "model = \"paper\"\ntau_c = 0.01\nrestitution = 0.8\n",
+            "model = \"hard-disk\"\ntau_c = 0.01\nrestitution = 0.8\ncells = 50\n",
+            "model = \"maxwell\"\ntau_c = 0.01\nrestitution = 0.8\ncells = 50\n",
+        ];
+        for model in models {
+            let table = parse_toml(&format!(
+                "[particles]\ncount = 40000\n[flow]\nkind = \"sine\"\nalpha = 1.0\nperiod = 0.02\n\
+                 [drag]\ntau = 0.1\n[collisions]\n{model}[run]\nt_end = 1.0\ndt = 0.0005\n"
+            ))
+            .expect("a valid scene");
+            let scene = Scene::from_table(table).expect("a valid scene");
+            let sim = crate::sim::Simulation::new(scene.clone()).expect("a valid scene");
+            let plan = sim.plan().clone();
+            let mut fused = build(&scene, &plan).expect("an engine");
+            let mut plain = fused.clone_box();
+            let (mut a, mut b) = (sim.particles().clone(), sim.particles().clone());
+            let dt = plan.dt;
+            let (mut ca, mut cb) = (0, 0);
+            for step in 0..40u64 {
+                let t0 = step as f64 * dt;
+                ca += fused.step(&mut a, t0, dt, step, 9).collisions;
+                cb += plain.step_unfused(&mut b, t0, dt, step, 9).collisions;
+            }
+            assert!(ca > 0, "the scene collides: {model}");
+            assert_eq!(ca, cb, "{model}");
+            for (u, v) in [(&a.x, &b.x), (&a.y, &b.y), (&a.vx, &b.vx), (&a.vy, &b.vy)] {
+                assert!(u.iter().zip(v).all(|(p, q)| p.to_bits() == q.to_bits()), "states differ: {model}");
+            }
+            assert_eq!(a.id, b.id, "{model}");
         }
-        assert!(ca > 0, "the scene collides");
-        assert_eq!(ca, cb);
-        for (u, v) in [(&a.x, &b.x), (&a.y, &b.y), (&a.vx, &b.vx), (&a.vy, &b.vy)] {
-            assert!(u.iter().zip(v).all(|(p, q)| p.to_bits() == q.to_bits()), "states differ");
-        }
-        assert_eq!(a.id, b.id);
     }
 }
