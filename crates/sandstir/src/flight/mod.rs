@@ -14,7 +14,7 @@ mod kernels;
 
 pub use kernels::{Coefficients, etd2_one, exp1_one};
 
-use crate::flow::Flow;
+use crate::flow::{Field, Flow};
 use crate::state::Particles;
 use serde::{Deserialize, Serialize};
 
@@ -164,7 +164,16 @@ fn substep<F: Flow, H: Hook>(
             let f0 = flow.field(t, mid);
             match scheme {
                 Scheme::Euler | Scheme::Exp1 => kernels::tracer_euler(p, &f0, h, l, inv, hook),
-                Scheme::Etd2 => kernels::tracer_heun(p, &f0, &flow.field(t + h, mid), h, l, inv, hook),
+                Scheme::Etd2 => {
+                    let f1 = flow.field(t + h, mid);
+                    if f0.tracer_velocity_constant(&f1) {
+                        // Heun's x + h/2 (u0 + u1) with u1 = u0: the same bits as x + h u0
+                        // (halving and doubling are exact), at one field evaluation.
+                        kernels::tracer_euler(p, &f0, h, l, inv, hook)
+                    } else {
+                        kernels::tracer_heun(p, &f0, &f1, h, l, inv, hook)
+                    }
+                }
                 Scheme::Rk4 => {
                     let fm = flow.field(mid, mid);
                     kernels::tracer_rk4(p, &f0, &fm, &flow.field(t + h, mid), h, l, inv, hook)
@@ -186,5 +195,62 @@ fn substep<F: Flow, H: Hook>(
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flow::{Amplitude, Cellular, Sine};
+    use crate::rng::{Purpose, stream};
+
+    fn tracers(n: usize) -> Particles {
+        let mut r = stream(2, Purpose::Analysis, 0, 0);
+        let mut p = Particles { length: 1.0, ..Default::default() };
+        for i in 0..n {
+            p.x.push(r.uniform());
+            p.y.push(r.uniform());
+            p.id.push(i as u32);
+        }
+        p
+    }
+
+    /// Tracers in the sine flow take the one-evaluation path under ETD2, which must give
+    /// Heun's bits; in both halves of the period and across a switch (where the step is split
+    /// and the two sub-steps see different fields). The cellular flow is not a shear: it keeps
+    /// Heun, and Euler's result differs from it (so the comparison can fail).
+    #[test]
+    fn one_evaluation_tracer_path_gives_heuns_bits() {
+        let flow = Sine::new(1.3, 2.0, 1.0, Amplitude::Paper);
+        let h = 0.037;
+        for t0 in [0.1, 0.98, 1.5, 1.99] {
+            let mut fast = tracers(1000);
+            advance(&mut fast, &flow, t0, h, Drag::Tracer, Scheme::Etd2, true);
+            let mut heun = tracers(1000);
+            let mut t = t0;
+            let end = t0 + h;
+            while t < end {
+                let s = flow.next_switch(t).min(end);
+                let (l, inv) = (heun.length, 1.0 / heun.length);
+                let mid = t + 0.5 * (s - t);
+                kernels::tracer_heun(
+                    &mut heun,
+                    &flow.field(t, mid),
+                    &flow.field(s, mid),
+                    s - t,
+                    l,
+                    inv,
+                    &NoHook,
+                );
+                t = s;
+            }
+            assert!(fast.x.iter().zip(&heun.x).all(|(a, b)| a.to_bits() == b.to_bits()), "t0 = {t0}");
+            assert!(fast.y.iter().zip(&heun.y).all(|(a, b)| a.to_bits() == b.to_bits()), "t0 = {t0}");
+        }
+        let cell = Cellular { speed: 1.0, cells: 2, oscillation: 0.0, omega: 0.0, length: 1.0 };
+        let (mut a, mut b) = (tracers(1000), tracers(1000));
+        advance(&mut a, &cell, 0.0, 0.05, Drag::Tracer, Scheme::Etd2, true);
+        advance(&mut b, &cell, 0.0, 0.05, Drag::Tracer, Scheme::Exp1, true);
+        assert_ne!(a.x, b.x);
     }
 }

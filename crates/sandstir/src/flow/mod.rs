@@ -19,6 +19,14 @@ pub trait Field: Copy + Send + Sync {
     fn velocity(&self, x: f64, y: f64) -> [f64; 2];
     /// Velocity gradient `g[i][j] = d u_i / d x_j` at (x, y).
     fn gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2];
+    /// Whether a tracer keeps its velocity along its path while this field and `later` (the
+    /// field at a later time of the same step) apply: true for a steady shear, whose
+    /// velocity depends only on the coordinate it does not move along. Then every scheme's
+    /// tracer step is x + h u(x), exactly, and the flight evaluates the field once.
+    fn tracer_velocity_constant(&self, later: &Self) -> bool {
+        let _ = later;
+        false
+    }
 }
 
 /// A time-dependent velocity field.

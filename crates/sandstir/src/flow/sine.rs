@@ -84,6 +84,10 @@ impl Field for SineField {
             [[0.0, 0.0], [-self.speed * k * cos_2pi(x * self.inv_length), 0.0]]
         }
     }
+    /// Each half period is a steady shear: u_x(y) moves x only, u_y(x) moves y only.
+    fn tracer_velocity_constant(&self, later: &Self) -> bool {
+        self.along_x == later.along_x && self.speed == later.speed && self.inv_length == later.inv_length
+    }
 }
 
 impl Flow for Sine {
