@@ -1,11 +1,14 @@
 //! Cost of a step in a clustered state against a homogeneous one (issue 5: at most 2x).
 //!
-//! The scene is figure 3c's flow and drag (heavy grains) with the paper's collisions at
-//! r = 0.1 and five times the paper's rate, which clusters strongly within t ~ 5-10. The step
-//! is timed right after the start (homogeneous) and again once clusters have formed:
-//! `cargo run --release -p sandstir --example cluster_cost -- 100000 10000`
-//! (N, steps before the second measurement).
-use sandstir::scene::{Scene, apply_override, parse_toml};
+//! `cargo run --release -p sandstir --example cluster_cost -- N SETTLE [TIMED] [SCENE]`
+//! times TIMED steps (default 300) right after the start (homogeneous), runs SETTLE more
+//! steps, and times TIMED steps again once clusters have formed. SCENE is
+//! - `stress` (default): figure 3c's flow and drag (heavy grains) with the paper's collisions
+//!   at r = 0.1 and five times the paper's rate, which clusters ever more strongly (D ~ 150 by
+//!   t ~ 9, then towards collapse): no steady state, the worst case;
+//! - `fig3c`: the bundled figure 3c scene itself (r = 0.75, tau_c = 0.1) at N particles, whose
+//!   clustered steady state (D ~ 2-4, MODEL.md's figure 3c) is the issue's target case.
+use sandstir::scene::{Scene, apply_override, bundled_text, parse_toml};
 use sandstir::sim::Simulation;
 use std::time::Instant;
 
@@ -27,22 +30,34 @@ fn main() -> sandstir::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(100_000);
     let settle: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(10_000);
-    let mut t = parse_toml(
-        "[flow]\nkind = \"sine\"\nalpha = 0.5\nperiod = 1.0\n[drag]\ntau = 10.0\n\
-         [collisions]\nmodel = \"paper\"\ntau_c = 0.02\nrestitution = 0.1\n[run]\nt_end = 1000.0\n",
-    )?;
+    let timed: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(300);
+    let mut t = match args.get(4).map(String::as_str).unwrap_or("stress") {
+        "stress" => parse_toml(
+            "[flow]\nkind = \"sine\"\nalpha = 0.5\nperiod = 1.0\n[drag]\ntau = 10.0\n\
+             [collisions]\nmodel = \"paper\"\ntau_c = 0.02\nrestitution = 0.1\n[run]\nt_end = 1000.0\n",
+        )?,
+        "fig3c" => {
+            let mut t = parse_toml(bundled_text("paper/fig3c")?)?;
+            apply_override(&mut t, "run.t_end", "1e6")?;
+            t
+        }
+        other => {
+            eprintln!("unknown scene {other:?}: give stress or fig3c");
+            std::process::exit(2);
+        }
+    };
     apply_override(&mut t, "particles.count", &n.to_string())?;
     let mut sim = Simulation::new(Scene::from_table(t)?)?;
     for _ in 0..10 {
         sim.step()?; // the first sort starts from the unsorted initial state
     }
     let d0 = sim.dispersion()?.d;
-    let (h, wh) = measure(&mut sim, 300)?;
+    let (h, wh) = measure(&mut sim, timed)?;
     for _ in 0..settle {
         sim.step()?;
     }
     let d1 = sim.dispersion()?.d;
-    let (c, wc) = measure(&mut sim, 300)?;
+    let (c, wc) = measure(&mut sim, timed)?;
     println!("N = {n}, dt = {}, one-thread setting from RAYON_NUM_THREADS", sim.plan().dt);
     println!(
         "homogeneous (t = 0.01, D = {d0:.2}): {h:.3e} particle-steps/s, {wh:.1} candidates per initiation"

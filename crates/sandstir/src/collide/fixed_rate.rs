@@ -113,6 +113,10 @@ struct SubIndex {
     /// For the m-th sub-indexed cell, k*k + 1 slot offsets (absolute positions in `order`)
     /// at `starts[m * (k*k + 1)..]`.
     starts: Vec<u32>,
+    /// Work buffers of the build, kept between steps (sized by the most crowded cell).
+    counts: Vec<u32>,
+    keys: Vec<u16>,
+    sorted: Vec<u32>,
 }
 
 /// Cells with more particles than this get a second index level.
@@ -178,6 +182,8 @@ impl FixedRate {
             + 4 * (self.order.capacity() + self.chosen.capacity())
             + std::mem::size_of::<Hull>() * self.hulls.capacity()
             + 4 * (self.sub.cells.capacity() + self.sub.starts.capacity())
+            + 4 * (self.sub.counts.capacity() + self.sub.sorted.capacity())
+            + 2 * self.sub.keys.capacity()
     }
 
     /// Whether a step of length `dt` does nothing (fewer than two particles or no rate).
@@ -300,27 +306,31 @@ impl FixedRate {
             return;
         }
         let kk = k * k;
-        let mut counts = vec![0u32; kk + 1];
-        let mut keys: Vec<u16> = Vec::new();
-        let mut sorted: Vec<u32> = Vec::new();
+        let n = self.grid.n();
+        let SubIndex { cells: crowded, starts, counts, keys, sorted } = &mut self.sub;
+        counts.resize(kk + 1, 0);
         for c in 0..self.grid.cells() {
             let (a, b) = (self.grid.start(c), self.grid.start(c + 1));
             if b - a <= SUB_MIN {
                 continue;
             }
+            // Every member lies in cell c (the index says so): its sub-cell is measured from
+            // the cell's corner without locating the cell again.
+            let (cx, cy) = (c % n, c / n);
             keys.clear();
-            keys.extend(
-                self.order[a..b].iter().map(|&j| sub_key(&self.grid, k, x[j as usize], y[j as usize]) as u16),
-            );
+            keys.extend(self.order[a..b].iter().map(|&j| {
+                let (sx, sy) = sub_local(&self.grid, k, cx, cy, x[j as usize], y[j as usize]);
+                (sy * k + sx) as u16
+            }));
             counts.iter_mut().for_each(|v| *v = 0);
-            for &key in &keys {
+            for &key in keys.iter() {
                 counts[key as usize + 1] += 1;
             }
             for q in 0..kk {
                 counts[q + 1] += counts[q];
             }
-            self.sub.cells.push(c as u32);
-            self.sub.starts.extend(counts.iter().map(|&v| a as u32 + v));
+            crowded.push(c as u32);
+            starts.extend(counts.iter().map(|&v| a as u32 + v));
             sorted.clear();
             sorted.resize(b - a, 0);
             for (m, &key) in keys.iter().enumerate() {
@@ -328,53 +338,64 @@ impl FixedRate {
                 sorted[*at as usize] = self.order[a + m];
                 *at += 1;
             }
-            self.order[a..b].copy_from_slice(&sorted);
+            self.order[a..b].copy_from_slice(sorted);
         }
     }
 }
 
-/// Sub-cell of (x, y) within its cell, row-major in 0..k*k: measured from the cell's own
-/// corner, so that it agrees with [`CellGrid::coords`] exactly.
-#[inline]
-fn sub_key(grid: &CellGrid, k: usize, x: f64, y: f64) -> usize {
-    let (sx, sy) = sub_coords(grid, k, x, y);
-    (sy % k) * k + sx % k
-}
-
-/// Global sub-cell column and row of (x, y): cell column * k + sub-column, likewise for rows.
-#[inline]
-fn sub_coords(grid: &CellGrid, k: usize, x: f64, y: f64) -> (usize, usize) {
-    let (cx, cy) = grid.coords(x, y);
+/// Sub-cell column and row of (x, y) within its cell (cx, cy), each in 0..k: measured from
+/// the cell's own corner, so that it agrees with [`CellGrid::coords`] exactly.
+#[inline(always)]
+fn sub_local(grid: &CellGrid, k: usize, cx: usize, cy: usize, x: f64, y: f64) -> (usize, usize) {
     let side = grid.side();
     let per = k as f64 / side;
     let top = k as i64 - 1;
     let sx = (((x - cx as f64 * side) * per) as i64).clamp(0, top) as usize;
     let sy = (((y - cy as f64 * side) * per) as i64).clamp(0, top) as usize;
-    (cx * k + sx, cy * k + sy)
+    (sx, sy)
 }
 
 /// The 3 x 3 sub-cells around (x, y) (sub-cells wider than R: every neighbour is in them).
 /// Sub-cells of a cell without a sub-index stand for the whole cell, taken once.
 fn near(grid: &CellGrid, k: usize, sub: &SubIndex, x: f64, y: f64) -> Stencil {
     let n = grid.n();
-    let nk = n * k;
-    let (gx, gy) = sub_coords(grid, k, x, y);
+    let (cx, cy) = grid.coords(x, y);
+    let (sx, sy) = sub_local(grid, k, cx, cy, x, y);
+    // (cell, sub-cell) coordinates one sub-cell before, at and after, wrapping around the box:
+    // no integer division (the first version's `%` and `/` were a tenth of a clustered step).
+    let around = |c: usize, s: usize| -> [(usize, usize); 3] {
+        let before = if s > 0 { (c, s - 1) } else { (if c > 0 { c - 1 } else { n - 1 }, k - 1) };
+        let after = if s + 1 < k { (c, s + 1) } else { (if c + 1 < n { c + 1 } else { 0 }, 0) };
+        [before, (c, s), after]
+    };
     let mut s =
         Stencil { ranges: std::array::from_fn(|_| 0..0), nranges: 0, cells: [0; 9], ncells: 0, total: 0 };
     let kk1 = k * k + 1;
-    for dy in [nk - 1, 0, 1] {
-        let row = (gy + dy) % nk;
-        for dx in [nk - 1, 0, 1] {
-            let col = (gx + dx) % nk;
-            let c = (row / k) * n + col / k;
-            let found = sub.cells.binary_search(&(c as u32));
+    // The block spans at most 2 x 2 cells: each is looked up in the sub-index once.
+    let mut seen: [(usize, Option<usize>); 4] = [(usize::MAX, None); 4];
+    let mut nseen = 0;
+    let cols = around(cx, sx);
+    for (row, ry) in around(cy, sy) {
+        for &(col, rx) in &cols {
+            let c = row * n + col;
+            let found = match seen[..nseen].iter().find(|e| e.0 == c) {
+                Some(e) => e.1,
+                None => {
+                    let m = sub.cells.binary_search(&(c as u32)).ok();
+                    if nseen < 4 {
+                        seen[nseen] = (c, m);
+                        nseen += 1;
+                    }
+                    m
+                }
+            };
             let r = match found {
-                Ok(m) => {
-                    let q = (row % k) * k + col % k;
+                Some(m) => {
+                    let q = ry * k + rx;
                     let st = &sub.starts[m * kk1..(m + 1) * kk1];
                     st[q] as usize..st[q + 1] as usize
                 }
-                Err(_) => {
+                None => {
                     if s.cells[..s.ncells].contains(&c) {
                         continue;
                     }
