@@ -241,7 +241,7 @@ impl FixedRate {
         // 4e9 steps, or after a jump), old stamps are cleared so none can pass for current.
         let tag = (step % u32::MAX as u64) as u32 + 1;
         if self.hulls.len() != cells {
-            self.hulls = vec![Hull::default(); cells];
+            self.hulls = zeroed_hulls(cells);
         } else if tag <= self.last_tag {
             self.hulls.iter_mut().for_each(|h| h.stamp = 0);
         }
@@ -291,6 +291,27 @@ impl FixedRate {
             }
         }
         total
+    }
+}
+
+/// `n` never-computed hulls (all bits zero: centre 0, radius 0, stamp 0) from zeroed memory.
+/// `vec![Hull::default(); n]` would write every element, mapping all the pages: 5.3 bytes per
+/// particle of resident memory in homogeneous states that never read a hull. Zeroed pages
+/// stay unmapped until a crowded stencil first touches them.
+fn zeroed_hulls(n: usize) -> Vec<Hull> {
+    if n == 0 {
+        return Vec::new();
+    }
+    let layout = std::alloc::Layout::array::<Hull>(n).expect("hull array fits the address space");
+    // SAFETY: the layout has non-zero size; all-zero bits are a valid Hull (two f32 zeros, an
+    // f32 zero and a u32 zero; repr(C), no padding), so the n elements are initialised; the
+    // pointer comes from the global allocator with Vec's layout for n Hulls.
+    unsafe {
+        let ptr = std::alloc::alloc_zeroed(layout).cast::<Hull>();
+        if ptr.is_null() {
+            std::alloc::handle_alloc_error(layout);
+        }
+        Vec::from_raw_parts(ptr, n, n)
     }
 }
 
