@@ -17,10 +17,15 @@ pub struct CellGrid {
     n: usize,
     length: f64,
     cells_per_length: f64,
-    /// start[c]..start[c + 1] are the slots of cell c after [`CellGrid::sort`].
+    /// start[c]..start[c + 1] are the slots of cell c after an index build. While one runs,
+    /// `start[..cells]` is the first range's histogram and then its write cursors, so that the
+    /// build needs one row of `cells` counters less (1.3 bytes per particle at the paper's
+    /// three particles per cell).
     start: Vec<u32>,
-    /// Per-chunk counts, then per-chunk write cursors (chunks x cells).
+    /// The other ranges' counts, then their write cursors ((chunks - 1) x cells).
     counts: Vec<u32>,
+    /// Ranges of the current index build (set by [`CellGrid::counter`]).
+    chunks: usize,
 }
 
 impl CellGrid {
@@ -35,6 +40,7 @@ impl CellGrid {
             cells_per_length: n as f64 / length,
             start: vec![0; n * n + 1],
             counts: Vec::new(),
+            chunks: 1,
         }
     }
     /// Cells per side.
@@ -123,9 +129,12 @@ impl CellGrid {
         let chunks = if np >= PAR_MIN { rayon::current_num_threads().max(1) } else { 1 };
         #[cfg(not(feature = "parallel"))]
         let chunks = 1;
+        self.chunks = chunks;
+        self.start[..cells].fill(0);
         self.counts.clear();
-        self.counts.resize(chunks * cells, 0);
+        self.counts.resize((chunks - 1) * cells, 0);
         Counter {
+            first_row: SharedMut(self.start.as_mut_ptr()),
             n: self.n,
             cells,
             cells_per_length: self.cells_per_length,
@@ -144,16 +153,20 @@ impl CellGrid {
     pub fn finish(&mut self, order: &mut Vec<u32>, keys: &mut [u32]) {
         let np = keys.len();
         let cells = self.cells();
-        let chunks = self.counts.len() / cells.max(1);
-        let chunk_len = np.div_ceil(chunks.max(1)).max(1);
+        let chunks = self.chunks.max(1);
+        debug_assert_eq!(self.counts.len(), (chunks - 1) * cells);
+        let chunk_len = np.div_ceil(chunks).max(1);
         order.resize(np, 0);
         let mut counts = std::mem::take(&mut self.counts);
-        // 2. Exclusive prefix over (cell, chunk): the cursor of chunk q in cell c.
+        // 2. Exclusive prefix over (cell, chunk): the cursor of chunk q in cell c, chunk 0's
+        //    in start[c] (which held its count), the others' in their rows of `counts`.
         let mut running = 0u32;
         for c in 0..cells {
+            let m = self.start[c];
             self.start[c] = running;
-            for q in 0..chunks {
-                let k = q * cells + c;
+            running += m;
+            for q in 1..chunks {
+                let k = (q - 1) * cells + c;
                 let m = counts[k];
                 counts[k] = running;
                 running += m;
@@ -179,8 +192,30 @@ impl CellGrid {
                     unsafe { *dst.get().add(k) = i as u32 };
                 }
             };
-            run_chunks(&mut counts, cells, scatter_chunk);
+            let mut rows: Vec<&mut [u32]> =
+                std::iter::once(&mut self.start[..cells]).chain(counts.chunks_mut(cells)).collect();
+            #[cfg(feature = "parallel")]
+            if rows.len() > 1 {
+                use rayon::prelude::*;
+                rows.par_iter_mut().enumerate().for_each(|(q, row)| scatter_chunk(q, row));
+            } else {
+                scatter_chunk(0, rows[0]);
+            }
+            #[cfg(not(feature = "parallel"))]
+            for (q, row) in rows.iter_mut().enumerate() {
+                scatter_chunk(q, row);
+            }
         }
+        // 4. The cursors of the last chunk end where each cell ends, which is where the next
+        //    one starts: the cell starts, back in `start`.
+        if chunks == 1 {
+            self.start.copy_within(0..cells, 1);
+        } else {
+            let last = &counts[(chunks - 2) * cells..];
+            self.start[1..].copy_from_slice(last);
+        }
+        self.start[0] = 0;
+        debug_assert_eq!(self.start[cells] as usize, np);
         self.counts = counts;
     }
 
@@ -260,6 +295,8 @@ pub struct Counter<'a> {
     chunks: usize,
     chunk_len: usize,
     np: usize,
+    /// Range 0's histogram (the grid's `start` row) and the other ranges' rows.
+    first_row: SharedMut<u32>,
     counts: SharedMut<u32>,
     keys: SharedMut<u32>,
     /// The histograms and keys stay borrowed while the counter lives.
@@ -295,10 +332,11 @@ impl Counter<'_> {
         // SAFETY: range q owns the keys of its slots; no other task writes them.
         let keys = unsafe { std::slice::from_raw_parts_mut(self.keys.get().add(first), x.len()) };
         cell_keys(self.n, self.cells_per_length, x, y, keys);
-        let hist = self.counts.get();
+        let hist =
+            if q == 0 { self.first_row.get() } else { self.counts.get().wrapping_add((q - 1) * self.cells) };
         for &c in keys.iter() {
-            // SAFETY: c < cells (cell_keys clamps), and range q owns row q of the histograms.
-            unsafe { *hist.add(q * self.cells + c as usize) += 1 };
+            // SAFETY: c < cells (cell_keys clamps), and range q owns its row of the histograms.
+            unsafe { *hist.add(c as usize) += 1 };
         }
     }
 }
@@ -353,19 +391,6 @@ impl crate::flight::Hook for Counter<'_> {
     }
     fn block(&self, range: usize, first: usize, x: &[f64], y: &[f64]) {
         Counter::block(self, range, first, x, y);
-    }
-}
-
-/// Runs `f(q, row_q)` for every chunk q, where row_q is the q-th `cells`-long row of `rows`.
-fn run_chunks(rows: &mut [u32], cells: usize, f: impl Fn(usize, &mut [u32]) + Sync + Send) {
-    #[cfg(feature = "parallel")]
-    if rows.len() > cells {
-        use rayon::prelude::*;
-        rows.par_chunks_mut(cells).enumerate().for_each(|(q, row)| f(q, row));
-        return;
-    }
-    for (q, row) in rows.chunks_mut(cells.max(1)).enumerate() {
-        f(q, row);
     }
 }
 
@@ -473,6 +498,34 @@ mod tests {
         g.sort(&mut p, &mut perm, &mut scratch);
         assert_eq!(by_index, p.id, "the index lists the slots in the order the sort puts them");
         assert_eq!(order, perm);
+    }
+
+    /// The index is the same whatever the number of counting ranges (threads): one range
+    /// keeps its histogram in the `start` row, the others in `counts`, and `start` must come
+    /// back as the cell starts in every case.
+    #[cfg(feature = "parallel")]
+    #[test]
+    fn index_is_the_same_for_any_number_of_ranges() {
+        let p = random_particles(3 * PAR_MIN, 21);
+        let build = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+            pool.install(|| {
+                let mut g = CellGrid::new(57, 2.0);
+                let (mut order, mut keys) = (Vec::new(), Vec::new());
+                // Twice, so that the second build starts from the first one's buffers.
+                g.index(&p, &mut order, &mut keys);
+                g.index(&p, &mut order, &mut keys);
+                assert_eq!(g.chunks, threads, "one range per thread above PAR_MIN");
+                (order, (0..=g.cells()).map(|c| g.start(c)).collect::<Vec<_>>())
+            })
+        };
+        let one = build(1);
+        assert_eq!(one.1[0], 0);
+        assert_eq!(*one.1.last().expect("cells"), p.len());
+        assert!(one.1.windows(2).all(|w| w[0] <= w[1]));
+        for threads in [2, 3, 4] {
+            assert_eq!(build(threads), one, "{threads} ranges");
+        }
     }
 
     #[test]
