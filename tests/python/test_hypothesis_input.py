@@ -165,7 +165,7 @@ def test_lyapunov_arguments_fail_clearly(arg: str, value: Any) -> None:
     if arg in ("particles", "periods", "discard") and isinstance(value, int) and 0 <= value < 3:
         return  # valid and fast: nothing to learn
     if arg in ("dt", "seed") and isinstance(value, (int, float)) and 0 <= value < float("inf"):
-        return  # valid (a small dt is refused only beyond 10^9 steps): would only run
+        return  # valid (dt is refused only beyond 10^9 steps or sub-steps): would only run
     base[arg] = value
     scene = small_scene(drag={"tau": 0.0}, collisions={"model": "none"})
     clear_or_works(lambda: sandstir.lyapunov(scene, **base))
@@ -255,6 +255,18 @@ def test_regression_tiny_lyapunov_time_step_does_not_hang() -> None:
     scene = small_scene(drag={"tau": 0.0}, collisions={"model": "none"})
     with pytest.raises(sandstir.ParameterError, match=r"dt = .* is invalid: 1 \+ 10 periods"):
         sandstir.lyapunov(scene, particles=2, periods=1, dt=1e-300)
+
+
+def test_regression_huge_lyapunov_time_step_does_not_hang() -> None:
+    # Was an uninterruptible computation: a step of 1e300 is split at every switch of the sine
+    # flow, 2e300 sub-steps per step.
+    scene = small_scene(drag={"tau": 0.0}, collisions={"model": "none"})
+    for dt in (1e300, 1e12):
+        with pytest.raises(sandstir.ParameterError, match=r"dt = .* is invalid: each step is split"):
+            sandstir.lyapunov(scene, particles=2, periods=1, dt=dt)
+    # A step of a few half periods is split into a few pieces and runs.
+    lam, err = sandstir.lyapunov(scene, particles=2, periods=2, discard=0, dt=1.5)
+    assert np.isfinite(lam) and np.isfinite(err)
 
 
 def test_regression_huge_velocities_are_rejected_by_set_state(sim: sandstir.Simulation) -> None:

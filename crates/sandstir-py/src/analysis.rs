@@ -230,12 +230,23 @@ pub fn lyapunov(
         }
     };
     let per_period = ((period / dt).round() as usize).max(1);
-    // As for the periods: bound the work, which cannot be interrupted.
+    // As for the periods: bound the work, which cannot be interrupted. A step longer than the
+    // sine flow's half period is split at every switch it contains (MODEL.md 1.3), so a huge
+    // dt costs as much as a tiny one: count the pieces, not the steps.
     let steps = (periods + discard) as f64 * (period / dt).round().max(1.0);
+    let pieces = if sine { steps * ((dt / (0.5 * period)).floor() + 1.0) } else { steps };
     if steps > MAX_LYAPUNOV_STEPS {
         return Err(ParameterError::new_err(format!(
             "dt = {dt} is invalid: {periods} + {discard} periods of T = {period} would take {steps:e} \
              steps, more than {MAX_LYAPUNOV_STEPS:e}"
+        )));
+    }
+    if pieces > MAX_LYAPUNOV_STEPS {
+        return Err(ParameterError::new_err(format!(
+            "dt = {dt} is invalid: each step is split at the flow's switches every T/2 = {}, so \
+             {periods} + {discard} periods would take {pieces:e} sub-steps, more than \
+             {MAX_LYAPUNOV_STEPS:e}; use dt <= T/2 (T/2 is exact for tracers in the sine flow)",
+            0.5 * period
         )));
     }
     // Renormalise once a period for tracers; inertial particles have a strongly contracting
