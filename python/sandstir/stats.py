@@ -12,6 +12,12 @@ such that, over every window of ``window`` records from t0 on, the energy's rela
 fluctuation (standard deviation / mean of the window) stays below ``rel`` and the window mean
 differs from the mean over [t0, end] by less than ``rel``. The paper calls a state steady when
 "energy fluctuations are a small percentage of E"; 5 % is the default here.
+
+Under periodic forcing (the sine flow, an oscillating cellular flow) E oscillates within each
+flow period, by about 9 % in the paper's series 1 and panels 1d and 3d, so the rule on the raw
+records never declares those runs steady. With ``period`` given, the rule runs on the means of
+E over whole periods [k T, (k + 1) T) instead (``window`` then counts periods), and the steady
+state starts at the first record of the first steady period.
 """
 
 from __future__ import annotations
@@ -60,13 +66,19 @@ def block_average(x: ArrayLike, blocks: int = 10) -> Estimate:
     return Estimate(float(means.mean()), se, k)
 
 
-def steady_start(t: ArrayLike, energy: ArrayLike, *, rel: float = STEADY_REL, window: int = 10) -> int | None:
+def steady_start(
+    t: ArrayLike, energy: ArrayLike, *, rel: float = STEADY_REL, window: int = 10, period: float | None = None
+) -> int | None:
     """Index of the first record of the steady state, or None if the series never settles.
 
     The rule is the module docstring's: from this record on, every run of ``window`` records has
     relative energy fluctuation below ``rel`` and a mean within ``rel`` of the steady mean. At
     least ``2 * window`` records must remain, so a steady state is never declared on the last
     few records alone. A series with zero mean energy (tracers at rest, say) is steady from 0.
+
+    ``period`` (the flow period T, same units as ``t``): apply the rule to the means of E over
+    the whole periods the records cover (a last, incomplete period is left out), with
+    ``window`` in periods.
     """
     tt = np.asarray(t, dtype=float).ravel()
     e = np.asarray(energy, dtype=float).ravel()
@@ -76,6 +88,25 @@ def steady_start(t: ArrayLike, energy: ArrayLike, *, rel: float = STEADY_REL, wi
         raise ValueError(f"rel = {rel}: must be in (0, 1)")
     if window < 2:
         raise ValueError(f"window = {window}: must be at least 2")
+    if period is not None:
+        if not (np.isfinite(period) and period > 0):
+            raise ValueError(f"period = {period}: must be a finite number > 0")
+        if tt.size == 0 or not np.all(np.isfinite(tt)):
+            return None
+        if np.any(np.diff(tt) < 0):
+            raise ValueError("t must be non-decreasing to be cut into periods")
+        k = np.floor(tt / period).astype(np.int64)
+        last_whole = int(np.floor(tt[-1] / period)) - 1  # the period holding t[-1] may be cut short
+        periods = np.arange(int(k[0]), last_whole + 1)
+        if periods.size == 0:
+            return None
+        first_rec = np.searchsorted(k, periods)
+        counts = np.searchsorted(k, periods, side="right") - first_rec
+        filled = counts > 0
+        periods, first_rec, counts = periods[filled], first_rec[filled], counts[filled]
+        means = np.array([e[a : a + c].mean() for a, c in zip(first_rec, counts)])
+        j = steady_start(periods * period, means, rel=rel, window=window)
+        return None if j is None else int(first_rec[j])
     n = e.size
     if n < 2 * window:
         return None
@@ -129,9 +160,17 @@ class Summary:
         return row
 
 
-def summarize(series: Mapping[str, ArrayLike], n: int, *, blocks: int = 10, rel: float = STEADY_REL) -> Summary:
+def summarize(
+    series: Mapping[str, ArrayLike],
+    n: int,
+    *,
+    blocks: int = 10,
+    rel: float = STEADY_REL,
+    period: float | None = None,
+) -> Summary:
     """Steady-state summary of a run's series (``Simulation.series`` or ``RunFile.series``)
-    for ``n`` particles.
+    for ``n`` particles. ``period``: detect the steady state on period means of E (see
+    :func:`steady_start`).
 
     D and E are block averages over the steady part; the collision rate is the number of
     collisions in that window divided by ``n`` and its duration (each collision involves two
@@ -145,7 +184,7 @@ def summarize(series: Mapping[str, ArrayLike], n: int, *, blocks: int = 10, rel:
     c = np.asarray(series["collisions"], dtype=float)
     if t.size < 2:
         raise ValueError(f"the series has {t.size} records: at least 2 are needed")
-    i0 = steady_start(t, e, rel=rel)
+    i0 = steady_start(t, e, rel=rel, period=period)
     steady = i0 is not None
     if i0 is None:
         i0 = t.size // 2

@@ -46,6 +46,33 @@ def test_steady_start_none_for_a_drift_and_for_short_series() -> None:
     assert stats.steady_start(t, np.zeros(100)) == 0
 
 
+def test_period_means_find_the_steady_state_of_a_periodic_series() -> None:
+    # The same relaxation under periodic forcing: E oscillates by 9 % within each period T = 1
+    # (as in the paper's series 1), sampled 10 times per period. Every 10-record window then has
+    # a relative sd of 0.09/sqrt(2) = 6.4 % > 5 %: the raw rule never declares it steady. The
+    # period means cancel the oscillation (10 equally spaced samples of a sine sum to zero), so
+    # the period rule finds the relaxation's end as above (t = 10 ln(80) = 43.8, within the
+    # 10-period window), at the first record of a period.
+    rng = np.random.default_rng(3)
+    t = np.round(np.arange(0.0, 300.0, 0.1), 10)
+    e = (1 + 4 * np.exp(-t / 10)) * (1 + 0.09 * np.sin(2 * np.pi * t)) + 0.005 * rng.standard_normal(t.size)
+    assert stats.steady_start(t, e) is None
+    i = stats.steady_start(t, e, period=1.0)
+    assert i is not None
+    assert 30 <= t[i] <= 50
+    assert abs(t[i] - round(t[i])) < 1e-9, "the steady state starts with a period"
+    s = stats.summarize({"t": t, "energy": e, "dispersion": np.ones_like(t), "collisions": t}, 10, period=1.0)
+    assert s.steady and s.steady_from == t[i]
+    # The oscillation averages out of E's steady mean (E -> 1): within 3 se of 1.
+    assert abs(s.energy.mean - 1.0) < 3 * s.energy.se + 1e-3
+    with pytest.raises(ValueError, match="period = 0"):
+        stats.steady_start(t, e, period=0.0)
+    with pytest.raises(ValueError, match="non-decreasing"):
+        stats.steady_start(t[::-1], e, period=1.0)
+    # Fewer than 2 * window whole periods: never steady.
+    assert stats.steady_start(t[:150], e[:150], period=1.0) is None
+
+
 def test_summarize_rates_and_fallback() -> None:
     t = np.arange(0.0, 101.0)
     series = {
