@@ -48,8 +48,8 @@ fn free_flight(c: &mut Criterion) {
     g.finish();
 }
 
-fn cell_sort(c: &mut Criterion) {
-    let mut g = c.benchmark_group("cell_sort");
+fn cell_index(c: &mut Criterion) {
+    let mut g = c.benchmark_group("cell_index");
     for n in SIZES {
         g.throughput(Throughput::Elements(n as u64));
         let mut p = state(n);
@@ -58,14 +58,18 @@ fn cell_sort(c: &mut Criterion) {
         let (mut perm, mut scratch) = (Vec::new(), Vec::new());
         grid.sort(&mut p, &mut perm, &mut scratch);
         let flow = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
+        let (mut order, mut keys) = (Vec::new(), Vec::new());
         let mut t = 0.0;
         // Each iteration: one flight step (so the order is slightly stale, as in a run) and the
-        // sort; the flight cost is measured separately above.
+        // cell index the collision models build every step (counting pass, prefix sums,
+        // scatter; the engine fuses the counting into the flight). The flight cost is measured
+        // separately above.
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| {
                 advance(&mut p, &flow, t, 5e-4, Drag::Stokes(0.1), Scheme::Exp1, true);
                 t += 5e-4;
-                grid.sort(&mut p, &mut perm, &mut scratch);
+                grid.index(&p, &mut order, &mut keys);
+                black_box(&order);
             })
         });
     }
@@ -106,6 +110,13 @@ fn collision_step(c: &mut Criterion) {
             },
             1.0,
         );
+        // The initial state is in random order: run up to its first physical reorder, as a
+        // run would, before timing.
+        for _ in 0..=sandstir::collide::ntc::REORDER_EVERY {
+            step += 1;
+            advance(&mut p, &Still, 0.0, plan.dt, Drag::Free, Scheme::Exp1, true);
+            ntc.step(&mut p, plan.dt, 0.0, step, 1);
+        }
         g.bench_with_input(BenchmarkId::new("ntc_hard_disk", n), &n, |b, _| {
             b.iter(|| {
                 step += 1;
@@ -146,5 +157,5 @@ fn box_counting(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, free_flight, cell_sort, collision_step, full_step, box_counting);
+criterion_group!(benches, free_flight, cell_index, collision_step, full_step, box_counting);
 criterion_main!(benches);
