@@ -63,7 +63,8 @@ pub struct NtcParams {
 const CELL_BLOCK: usize = 256;
 /// How many cells ahead the sweep asks for the velocities it will read. Between reorders the
 /// slots of a cell are spread over a few rows of cells, a pattern the hardware prefetcher
-/// does not follow; without the hint the first read of each line missed (14 % of the step).
+/// does not follow: the first read of each line was 14 % of the step's samples. The hint
+/// gains a few per cent in A/B runs (within this VM's noise; 4 and 12 cells ahead alike).
 const AHEAD: usize = 4;
 /// Steps between two physical reorderings of the particles by cell.
 pub const REORDER_EVERY: u64 = 8;
