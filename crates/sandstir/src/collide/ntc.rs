@@ -164,7 +164,7 @@ impl Ntc {
             let mut st = CollisionStats::default();
             let mut rng = stream(seed, Purpose::Ntc, step, b as u64);
             for c in b * CELL_BLOCK..((b + 1) * CELL_BLOCK).min(cells) {
-                if AHEAD > 0 && c + AHEAD < cells {
+                if c + AHEAD < cells {
                     ctx.prefetch_cell(c + AHEAD);
                 }
                 ctx.cell(c, &mut rng, &mut st);
