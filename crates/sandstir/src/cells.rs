@@ -151,6 +151,16 @@ impl CellGrid {
     /// scattered into `order` (stable). `keys` must be the buffer given to the counter; on
     /// return it holds `u32::MAX` everywhere.
     pub fn finish(&mut self, order: &mut Vec<u32>, keys: &mut [u32]) {
+        self.finish_impl::<true>(order, keys);
+    }
+
+    /// [`CellGrid::finish`] for a caller that does not need the keys afterwards: they are
+    /// left as they are (garbage to the caller), which saves writing every line of them back.
+    pub fn finish_unmarked(&mut self, order: &mut Vec<u32>, keys: &mut [u32]) {
+        self.finish_impl::<false>(order, keys);
+    }
+
+    fn finish_impl<const MARK: bool>(&mut self, order: &mut Vec<u32>, keys: &mut [u32]) {
         let np = keys.len();
         let cells = self.cells();
         let chunks = self.chunks.max(1);
@@ -176,7 +186,8 @@ impl CellGrid {
         debug_assert_eq!(running as usize, np, "the counter saw every particle once");
         // 3. Scatter slot numbers to their places. Chunks write disjoint places: each
         //    (cell, chunk) pair owns the range its cursor walks through.
-        //    Each key is overwritten with u32::MAX once read (its cache line is at hand).
+        //    With MARK, each key is overwritten with u32::MAX once read (its cache line is at
+        //    hand).
         {
             let keys = SharedMut(keys.as_mut_ptr());
             let dst = SharedMut(order.as_mut_ptr());
@@ -185,7 +196,13 @@ impl CellGrid {
                 let hi = ((q + 1) * chunk_len).min(np);
                 for i in lo..hi {
                     // SAFETY: i < np, and chunks cover disjoint particle ranges.
-                    let c = unsafe { std::mem::replace(&mut *keys.get().add(i), u32::MAX) } as usize;
+                    let c = unsafe {
+                        if MARK {
+                            std::mem::replace(&mut *keys.get().add(i), u32::MAX)
+                        } else {
+                            *keys.get().add(i)
+                        }
+                    } as usize;
                     let k = cursor[c] as usize;
                     cursor[c] += 1;
                     // SAFETY: k < np and no other chunk writes place k (see above).

@@ -133,7 +133,7 @@ impl Ntc {
         seed: u64,
     ) -> CollisionStats {
         assert_eq!(self.scratch.len(), p.len(), "step_counted without a counter over the particles");
-        self.grid.finish(&mut self.order, Self::keys(&mut self.scratch, p.len()));
+        self.grid.finish_unmarked(&mut self.order, Self::keys(&mut self.scratch, p.len()));
         if step.is_multiple_of(REORDER_EVERY) && self.grid.n() > 1 {
             gather_all(p, &self.order, &mut self.scratch);
             for (k, o) in self.order.iter_mut().enumerate() {
@@ -254,11 +254,8 @@ impl CellCtx<'_> {
         let ncu = nc as u32;
         let r0 = self.params.restitution.r;
         for _ in 0..ncand {
-            let i = rng.below(ncu) as usize;
-            let mut j = rng.below(ncu - 1) as usize;
-            if j >= i {
-                j += 1;
-            }
+            let (i, j) = rng.pair_below(ncu);
+            let (i, j) = (i as usize, j as usize);
             let (mut vi, mut vj) = (v(i), v(j));
             let g = [vi[0] - vj[0], vi[1] - vj[1]];
             let gn = norm(g);
