@@ -102,6 +102,12 @@ def _crowd(sim: Any) -> tuple[float, float, float]:
     return float(counts.max() + 1), float(counts.mean()), float(np.median(g))
 
 
+def _flow_period(scene: dict[str, Any]) -> float | None:
+    """The flow's period T when it is time-periodic (the sine flow), else None."""
+    period = scene.get("flow", {}).get("period")
+    return float(period) if period is not None else None
+
+
 def run_job(job: Job) -> dict[str, Any]:
     import sandstir
     from sandstir import stats
@@ -140,7 +146,10 @@ def run_job(job: Job) -> dict[str, Any]:
         status = f"collapse: {e}"
     out["wall"] = time.perf_counter() - t0
     series = sim.series
-    summary = stats.summarize(series, sim.n)
+    # The sine flow forces E periodically (about 9 % within a period in series 1), so the
+    # steady-state rule is applied to period means of E (stats.steady_start, period=).
+    period = _flow_period(sim.scene)
+    summary = stats.summarize(series, sim.n, period=period)
     out.update(
         status=status,
         n=sim.n,
@@ -148,6 +157,7 @@ def run_job(job: Job) -> dict[str, Any]:
         dt=sim.dt,
         steps=sim.steps,
         summary=summary.as_row(),
+        period=period,
         totals=sim.totals,
         diagnostics=[{k: (str(v) if k == "kind" else v) for k, v in d.items()} for d in sim.diagnostics],
         timescales=sim.timescales,
@@ -190,7 +200,7 @@ def truncated(run: dict[str, Any], t_end: float) -> dict[str, Any]:
     s = {k: np.asarray(v) for k, v in run["series"].items()}
     keep = s["t"] <= t_end + 1e-9
     s = {k: v[keep] for k, v in s.items()}
-    return dict(run, summary=stats.summarize(s, run["n"]).as_row())
+    return dict(run, summary=stats.summarize(s, run["n"], period=run.get("period")).as_row())
 
 
 def fmt(d: float, se: float) -> str:
