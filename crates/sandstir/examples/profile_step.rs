@@ -3,7 +3,11 @@
 //! `cargo run --profile profiling -p sandstir --example profile_step -- 1000000 200 [paper|ntc]`.
 //! The scenes are [`sandstir::scene::benchmark_scene`]'s: `paper` (default), the paper scene
 //! of the performance issue, and `ntc`, elastic hard disks at rest in a standard DSMC setting.
-use sandstir::scene::benchmark_scene;
+//! Two reductions of `ntc` time the parts of its step that do not depend on the collisions:
+//! `ntc-floor` shrinks the disks 1e12-fold (tau_c x 1e12), so the step does everything but
+//! draw candidates (flight, cell index, reorder, per-cell velocity bounds); `ntc-flight` has
+//! no collisions at all (the flight alone).
+use sandstir::scene::{CollisionSpec, benchmark_scene};
 use sandstir::sim::Simulation;
 
 fn main() -> sandstir::Result<()> {
@@ -11,7 +15,15 @@ fn main() -> sandstir::Result<()> {
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1_000_000);
     let steps: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(100);
     let kind = args.get(3).map(String::as_str).unwrap_or("paper");
-    let mut sim = Simulation::new(benchmark_scene(kind, n)?)?;
+    let mut scene = benchmark_scene(kind.strip_suffix("-floor").or(kind.strip_suffix("-flight")).unwrap_or(kind), n)?;
+    if kind.ends_with("-floor")
+        && let CollisionSpec::HardDisk { tau_c: Some(tau_c), .. } = &mut scene.collisions
+    {
+        *tau_c *= 1e12;
+    } else if kind.ends_with("-flight") {
+        scene.collisions = CollisionSpec::None {};
+    }
+    let mut sim = Simulation::new(scene)?;
     for _ in 0..10 {
         sim.step()?; // warm-up: the first sort starts from the unsorted initial state
     }
