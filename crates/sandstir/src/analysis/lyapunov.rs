@@ -147,6 +147,7 @@ fn check_length(length: f64) -> Result<()> {
 pub fn tracer_exponent<F: Flow>(flow: &F, length: f64, cfg: &LyapunovConfig) -> Result<LyapunovEstimate> {
     cfg.validate()?;
     check_length(length)?;
+    check_substeps(flow, cfg)?;
     let per_particle = per_particle(cfg.particles, |k| tracer_particle(flow, length, cfg, k))?;
     let (exponent, stderr) = mean_stderr(per_particle.iter().copied());
     Ok(LyapunovEstimate { exponent, stderr, time: cfg.measured_time() })
@@ -180,6 +181,7 @@ where
 {
     cfg.validate()?;
     check_length(length)?;
+    check_substeps(flow, cfg)?;
     if !(tau.is_finite() && tau > 0.0) {
         return Err(Error::param(
             "particles.tau",
@@ -222,6 +224,31 @@ fn mean_stderr(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
     let mean = s / n as f64;
     let ss: f64 = xs.map(|x| (x - mean) * (x - mean)).sum();
     (mean, (ss / ((n - 1) as f64 * n as f64)).sqrt())
+}
+
+/// Refuses a run whose steps, split at the flow's switches, would add up to more than 2^53
+/// pieces. A step longer than the interval between switches is cut at every switch in it
+/// (MODEL.md 1.3), so a huge dt costs as much as a tiny one, and beyond 2^53 pieces the
+/// switch times stop being distinct doubles (the split loop would make no progress).
+fn check_substeps<F: Flow>(flow: &F, cfg: &LyapunovConfig) -> Result<()> {
+    let first = flow.next_switch(0.0);
+    if !first.is_finite() {
+        return Ok(());
+    }
+    let gap = flow.next_switch(first) - first;
+    // validate() bounds the steps by 2^53, so this product is finite.
+    let steps = ((cfg.discard + cfg.renormalisations) * cfg.steps_per_renormalisation) as f64;
+    let pieces = steps * ((cfg.dt / gap).floor() + 2.0);
+    if !(gap > 0.0 && pieces <= (1u64 << 53) as f64) {
+        return Err(Error::param(
+            "lyapunov.dt",
+            cfg.dt,
+            format!(
+                "each step is cut at the flow's switches every {gap}, so the run would take                  {pieces:e} sub-steps, more than 2^53; use dt <= {gap}"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Calls `sub(t, h)` for the pieces of [t0, t0 + dt] between flow switches, with the same
@@ -520,6 +547,16 @@ mod tests {
         assert!(msg(inertial_spectrum(&flow, 0.0, 1.0, &good)).starts_with("box.length"));
         let rk4 = LyapunovConfig { scheme: Scheme::Rk4, ..good };
         assert!(msg(inertial_spectrum(&flow, 1.0, 1.0, &rk4)).starts_with("lyapunov.scheme"));
+        // dt = 1e300 in a flow switching every 0.5 would be 2e300 sub-steps per step: refused
+        // at once, for tracers and inertial particles alike, not run; a steady flow has no
+        // switches and takes any dt (one piece per step).
+        let huge = LyapunovConfig { dt: 1e300, ..good };
+        let e = tracer_exponent(&flow, 1.0, &huge).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.starts_with("lyapunov.dt") && e.contains("use dt <= 0.5"), "{e}");
+        assert!(msg(inertial_spectrum(&flow, 1.0, 1.0, &huge)).starts_with("lyapunov.dt"));
+        let still = crate::flow::Still;
+        assert!(check_substeps(&still, &huge).is_ok());
+        assert!(check_substeps(&flow, &good).is_ok());
     }
 
     #[test]
