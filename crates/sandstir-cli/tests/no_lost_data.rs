@@ -338,3 +338,55 @@ fn unwritable_paths_give_clear_errors() {
         Err(why) => eprintln!("read-only folder part skipped: {why}"),
     }
 }
+
+#[test]
+fn a_second_writer_of_the_same_file_is_refused_and_the_first_run_completes() {
+    // Run 1 writes `shared.h5` for a few seconds; while it holds its private copies, run 2
+    // (with --force, so that "already exists" does not stop it first) must be refused with one
+    // clear line, and run 1 must finish with a sound file and no temporary names left.
+    let d = tmp("second-writer");
+    let args = |force: bool| {
+        let mut a = vec!["run", "paper/fig1b", "--out", "shared.h5", "--quiet"];
+        if force {
+            a.push("--force");
+        }
+        a.extend_from_slice(&[
+            "--set",
+            "particles.count=4000",
+            "--set",
+            "output.snapshot_every=0.05",
+            "--set",
+            "run.t_end=6.0",
+        ]);
+        a
+    };
+    let mut first = Command::new(BIN)
+        .args(args(false))
+        .current_dir(&*d)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let copy = d.join(".shared.h5.a.tmp");
+    let t0 = Instant::now();
+    while !copy.exists() && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert!(copy.exists(), "run 1 never created its copy");
+    let second = sandstir(&d, &args(true));
+    assert!(
+        first.try_wait().expect("poll").is_none(),
+        "run 1 ended before run 2 was refused: the test did not overlap the two writers"
+    );
+    let err = one_line_error(&second, 2);
+    assert!(err.contains("`shared.h5` is being written by another sandstir run"), "{err}");
+    let status = first.wait().expect("wait");
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(first.stderr.as_mut().expect("piped"), &mut stderr).expect("read");
+    assert!(status.success(), "run 1 failed: {stderr}");
+    // 6.0 / 0.05 = 120 snapshots after the initial one, and /final is the last of them.
+    assert_eq!(check_killed_file(&d.join("shared.h5")), Ok(121));
+    for tmp in [".shared.h5.a.tmp", ".shared.h5.b.tmp"] {
+        assert!(!d.join(tmp).exists(), "{tmp} left behind");
+    }
+}
