@@ -87,6 +87,10 @@ def main() -> int:
     reps = 1 if q else 3
     at_big = {(kind, t): max(step(kind, big, steps, t) for _ in range(reps))
               for kind in ("paper", "ntc") for t in (1, 2)}
+    # The parts of the NTC step that do not depend on the candidates (disks 1e12 times smaller:
+    # flight, cell index, reorder, per-cell velocity bounds) and the flight alone: what any
+    # tuning of the collision loop can at best reach.
+    floor = {kind: max(step(kind, big, steps, 1) for _ in range(reps)) for kind in ("ntc-floor", "ntc-flight")}
     ladder = [10_000, 100_000] if q else [10_000, 100_000, 1_000_000, 10_000_000]
     flat = {kind: [step(kind, n, max(10, min(2000, int(2e8 // n))) if not q else 20, 1) for n in ladder]
             for kind in ("paper", "ntc")}
@@ -127,7 +131,7 @@ def main() -> int:
         "|---|---|---|",
         f"| paper scene N = {big:.0e}, one core >= 6e7 | {at_big[('paper', 1)]:.2e} | {'yes' if at_big[('paper', 1)] >= 6e7 else 'no'} |",
         f"| paper scene, two cores >= 1.8x one | {at_big[('paper', 2)]:.2e} = {at_big[('paper', 2)] / at_big[('paper', 1)]:.2f}x | {'yes' if at_big[('paper', 2)] >= 1.8 * at_big[('paper', 1)] else 'no'} |",
-        f"| NTC (DSMC setting) N = {big:.0e}, >= 6e7 per core | {at_big[('ntc', 1)]:.2e} (two cores {at_big[('ntc', 2)]:.2e}) | {'yes' if at_big[('ntc', 1)] >= 6e7 else 'no'} |",
+        f"| NTC (DSMC setting) N = {big:.0e}, >= 6e7 per core | {at_big[('ntc', 1)]:.2e} (two cores {at_big[('ntc', 2)]:.2e}); without candidates {floor['ntc-floor']:.2e}, flight alone {floor['ntc-flight']:.2e} | {'yes' if at_big[('ntc', 1)] >= 6e7 else 'no'} |",
         "| free flight >= 60 % of the triad | " + ", ".join(f"{s} {t} thr: {p} %" for t, s, p in flight_rows) + " | "
         + ("yes (ETD2)" if all(int(p) >= 60 for t, s, p in flight_rows if s == "ETD2") else "no") + " |",
         f"| cost flat within 1.5x over N = {', '.join(f'{n:.0e}' for n in ladder)} | paper {fl('paper')} ({spread(flat['paper']):.2f}x); NTC {fl('ntc')} ({spread(flat['ntc']):.2f}x) | {'yes' if max(spread(flat['paper']), spread(flat['ntc'])) <= 1.5 else 'no'} |",
