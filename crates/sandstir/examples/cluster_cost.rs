@@ -1,8 +1,10 @@
 //! Cost of a step in a clustered state against a homogeneous one (issue 5: at most 2x).
 //!
 //! `cargo run --release -p sandstir --example cluster_cost -- N SETTLE [TIMED] [SCENE]`
-//! times TIMED steps (default 300) right after the start (homogeneous), runs SETTLE more
-//! steps, and times TIMED steps again once clusters have formed. SCENE is
+//! runs one simulation SETTLE steps until clusters have formed, then times TIMED steps
+//! (default 300) of it and TIMED steps of a second simulation of the same scene right after
+//! its start (homogeneous), interleaved in 10 rounds so that the machine's drift over the
+//! settling time does not enter the ratio. SCENE is
 //! - `stress` (default): figure 3c's flow and drag (heavy grains) with the paper's collisions
 //!   at r = 0.1 and five times the paper's rate, which clusters ever more strongly (D ~ 150 by
 //!   t ~ 9, then towards collapse): no steady state, the worst case;
@@ -47,20 +49,33 @@ fn main() -> sandstir::Result<()> {
         }
     };
     apply_override(&mut t, "particles.count", &n.to_string())?;
-    let mut sim = Simulation::new(Scene::from_table(t)?)?;
-    for _ in 0..10 {
-        sim.step()?; // the first sort starts from the unsorted initial state
-    }
-    let d0 = sim.dispersion()?.d;
-    let (h, wh) = measure(&mut sim, timed)?;
+    let scene = Scene::from_table(t)?;
+    let mut clustered = Simulation::new(scene.clone())?;
     for _ in 0..settle {
-        sim.step()?;
+        clustered.step()?;
     }
-    let d1 = sim.dispersion()?.d;
-    let (c, wc) = measure(&mut sim, timed)?;
+    let mut homogeneous = Simulation::new(scene)?;
+    for _ in 0..10 {
+        homogeneous.step()?; // the first sort starts from the unsorted initial state
+    }
+    let d0 = homogeneous.dispersion()?.d;
+    const ROUNDS: u64 = 10;
+    let (mut th, mut tc, mut ch, mut cc) = (0.0, 0.0, 0.0, 0.0);
+    for _ in 0..ROUNDS {
+        let (r, w) = measure(&mut homogeneous, timed.div_ceil(ROUNDS))?;
+        (th, ch) = (th + 1.0 / r, ch + w);
+        let (r, w) = measure(&mut clustered, timed.div_ceil(ROUNDS))?;
+        (tc, cc) = (tc + 1.0 / r, cc + w);
+    }
+    // Seconds per particle-step summed over equal rounds: the rates of the whole timed spans.
+    let (h, c) = (ROUNDS as f64 / th, ROUNDS as f64 / tc);
+    let (wh, wc) = (ch / ROUNDS as f64, cc / ROUNDS as f64);
+    let d1 = clustered.dispersion()?.d;
+    let sim = &clustered;
     println!("N = {n}, dt = {}, one-thread setting from RAYON_NUM_THREADS", sim.plan().dt);
     println!(
-        "homogeneous (t = 0.01, D = {d0:.2}): {h:.3e} particle-steps/s, {wh:.1} candidates per initiation"
+        "homogeneous (t <= {:.2}, D = {d0:.2}): {h:.3e} particle-steps/s, {wh:.1} candidates per initiation",
+        homogeneous.time()
     );
     println!(
         "clustered   (t = {:.1}, D = {d1:.1}): {c:.3e} particle-steps/s, {wc:.1} candidates per initiation",
