@@ -15,7 +15,8 @@ fn main() -> sandstir::Result<()> {
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1_000_000);
     let steps: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(100);
     let kind = args.get(3).map(String::as_str).unwrap_or("paper");
-    let mut scene = benchmark_scene(kind.strip_suffix("-floor").or(kind.strip_suffix("-flight")).unwrap_or(kind), n)?;
+    let mut scene =
+        benchmark_scene(kind.strip_suffix("-floor").or(kind.strip_suffix("-flight")).unwrap_or(kind), n)?;
     if kind.ends_with("-floor")
         && let CollisionSpec::HardDisk { tau_c: Some(tau_c), .. } = &mut scene.collisions
     {

@@ -96,7 +96,9 @@ impl Stream {
             let (li, lj) = (mi as u32, mj as u32);
             // The thresholds 2^32 mod n are only computed when a low part is small enough to
             // possibly be rejected (as in `below`).
-            if (li >= n || li >= n.wrapping_neg() % n) && (lj >= n - 1 || lj >= (n - 1).wrapping_neg() % (n - 1)) {
+            if (li >= n || li >= n.wrapping_neg() % n)
+                && (lj >= n - 1 || lj >= (n - 1).wrapping_neg() % (n - 1))
+            {
                 let i = (mi >> 32) as u32;
                 let j = (mj >> 32) as u32;
                 return (i, j + (j >= i) as u32);
@@ -145,8 +147,7 @@ mod tests {
             assert!(i < n && j < n && i != j, "pair ({i}, {j}) out of range or equal");
             counts[(i * n + j) as usize] += 1;
         }
-        let pairs: Vec<u64> =
-            (0..n * n).filter(|k| k / n != k % n).map(|k| counts[k as usize]).collect();
+        let pairs: Vec<u64> = (0..n * n).filter(|k| k / n != k % n).map(|k| counts[k as usize]).collect();
         assert_eq!(pairs.len(), 42);
         let x = chi2(&pairs);
         assert!(x < 99.6, "chi^2 = {x} over 41 degrees of freedom");
