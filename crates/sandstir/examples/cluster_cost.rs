@@ -71,15 +71,14 @@ fn main() -> sandstir::Result<()> {
     let (h, c) = (ROUNDS as f64 / th, ROUNDS as f64 / tc);
     let (wh, wc) = (ch / ROUNDS as f64, cc / ROUNDS as f64);
     let d1 = clustered.dispersion()?.d;
-    let sim = &clustered;
-    println!("N = {n}, dt = {}, one-thread setting from RAYON_NUM_THREADS", sim.plan().dt);
+    println!("N = {n}, dt = {}, one-thread setting from RAYON_NUM_THREADS", clustered.plan().dt);
     println!(
         "homogeneous (t <= {:.2}, D = {d0:.2}): {h:.3e} particle-steps/s, {wh:.1} candidates per initiation",
         homogeneous.time()
     );
     println!(
         "clustered   (t = {:.1}, D = {d1:.1}): {c:.3e} particle-steps/s, {wc:.1} candidates per initiation",
-        sim.time()
+        clustered.time()
     );
     println!("clustered step costs {:.2}x the homogeneous one", h / c);
     Ok(())

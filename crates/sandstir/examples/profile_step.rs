@@ -15,14 +15,16 @@ fn main() -> sandstir::Result<()> {
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1_000_000);
     let steps: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(100);
     let kind = args.get(3).map(String::as_str).unwrap_or("paper");
-    let mut scene =
-        benchmark_scene(kind.strip_suffix("-floor").or(kind.strip_suffix("-flight")).unwrap_or(kind), n)?;
-    if kind.ends_with("-floor")
-        && let CollisionSpec::HardDisk { tau_c: Some(tau_c), .. } = &mut scene.collisions
-    {
-        *tau_c *= 1e12;
-    } else if kind.ends_with("-flight") {
-        scene.collisions = CollisionSpec::None {};
+    let (base, variant) = kind.split_once('-').unwrap_or((kind, ""));
+    let mut scene = benchmark_scene(base, n)?;
+    match (variant, &mut scene.collisions) {
+        ("", _) => {}
+        ("floor", CollisionSpec::HardDisk { tau_c: Some(tau_c), .. }) => *tau_c *= 1e12,
+        ("flight", _) => scene.collisions = CollisionSpec::None {},
+        _ => {
+            eprintln!("unknown kind {kind:?}: give paper, ntc, ntc-floor or ntc-flight");
+            std::process::exit(2);
+        }
     }
     let mut sim = Simulation::new(scene)?;
     for _ in 0..10 {
