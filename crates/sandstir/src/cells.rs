@@ -194,19 +194,23 @@ impl CellGrid {
             let scatter_chunk = |q: usize, cursor: &mut [u32]| {
                 let lo = (q * chunk_len).min(np);
                 let hi = ((q + 1) * chunk_len).min(np);
+                // The raw pointers in locals: read through the captured wrappers, the compiler
+                // reloaded both from the stack at every particle (the stores below might have
+                // aliased them), 11 instructions per particle instead of 7.
+                let (keys, dst, cursor) = (keys.get(), dst.get(), cursor.as_mut_ptr());
                 for i in lo..hi {
                     // SAFETY: i < np, and chunks cover disjoint particle ranges.
                     let c = unsafe {
-                        if MARK {
-                            std::mem::replace(&mut *keys.get().add(i), u32::MAX)
-                        } else {
-                            *keys.get().add(i)
-                        }
+                        if MARK { std::mem::replace(&mut *keys.add(i), u32::MAX) } else { *keys.add(i) }
                     } as usize;
-                    let k = cursor[c] as usize;
-                    cursor[c] += 1;
-                    // SAFETY: k < np and no other chunk writes place k (see above).
-                    unsafe { *dst.get().add(k) = i as u32 };
+                    debug_assert!(c < cells, "cell_keys clamps every key below the cell count");
+                    // SAFETY: c < cells, the length of every cursor row; k < np, and no other
+                    // chunk writes place k (see above).
+                    unsafe {
+                        let k = *cursor.add(c) as usize;
+                        *cursor.add(c) += 1;
+                        *dst.add(k) = i as u32;
+                    }
                 }
             };
             let mut rows: Vec<&mut [u32]> =
