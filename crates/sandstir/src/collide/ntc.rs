@@ -228,19 +228,10 @@ impl CellCtx<'_> {
         };
         let (w_bound, sigma_t) = match self.params.kernel {
             Kernel::HardDisk { diameter } => {
-                let [mut x0, mut y0] = v(0);
-                let (mut x1, mut y1) = (x0, y0);
-                // Plain comparisons, not f64::min/max (their NaN rules cost four instructions
-                // each): velocities are finite (the state is validated).
-                for k in 1..nc {
-                    let [a, b] = v(k);
-                    x0 = if a < x0 { a } else { x0 };
-                    x1 = if a > x1 { a } else { x1 };
-                    y0 = if b < y0 { b } else { y0 };
-                    y1 = if b > y1 { b } else { y1 };
-                }
+                // SAFETY: as above; `slots` holds at least two slots.
+                let extent = unsafe { velocity_extent(slots, vx, vy) };
                 // |v_i - v_j| never exceeds the diagonal of the velocities' bounding box.
-                (2.0 * diameter * norm([x1 - x0, y1 - y0]), 2.0 * diameter)
+                (2.0 * diameter * norm(extent), 2.0 * diameter)
             }
             Kernel::Maxwell { k } => (k, 0.0),
         };
@@ -292,10 +283,100 @@ impl CellCtx<'_> {
     }
 }
 
+/// The extent (max - min of vx, max - min of vy) of the velocities at `slots`.
+///
+/// Exact: a minimum or maximum rounds nothing, so the split into two accumulators and the
+/// packed form below give the same extent as a plain loop (up to the sign of a zero, which
+/// the diagonal squares away). Velocities are finite (the state is validated), so the
+/// comparisons need none of f64::min's NaN rules.
+///
+/// # Safety
+/// Every slot indexes both columns.
+#[inline(always)]
+unsafe fn velocity_extent(slots: &[u32], vx: *const f64, vy: *const f64) -> [f64; 2] {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE2 is part of x86-64; the slots index the columns (the caller's promise).
+    unsafe {
+        use std::arch::x86_64::{
+            __m128d, _mm_load_sd, _mm_loadh_pd, _mm_max_pd, _mm_min_pd, _mm_storeu_pd, _mm_sub_pd,
+        };
+        // (vx, vy) of one particle in one register: the bounds of both components take one
+        // min and one max, and two accumulator pairs halve the chain of dependent
+        // comparisons (4 cycles each), which bounded the plain loop at 4 cycles per particle.
+        let load = |j: u32| -> __m128d { _mm_loadh_pd(_mm_load_sd(vx.add(j as usize)), vy.add(j as usize)) };
+        let first = load(slots[0]);
+        let (mut lo0, mut hi0, mut lo1, mut hi1) = (first, first, first, first);
+        let mut pairs = slots[1..].chunks_exact(2);
+        for pair in &mut pairs {
+            let (a, b) = (load(pair[0]), load(pair[1]));
+            lo0 = _mm_min_pd(a, lo0);
+            hi0 = _mm_max_pd(a, hi0);
+            lo1 = _mm_min_pd(b, lo1);
+            hi1 = _mm_max_pd(b, hi1);
+        }
+        if let [j] = *pairs.remainder() {
+            let a = load(j);
+            lo0 = _mm_min_pd(a, lo0);
+            hi0 = _mm_max_pd(a, hi0);
+        }
+        let mut extent = [0.0; 2];
+        _mm_storeu_pd(extent.as_mut_ptr(), _mm_sub_pd(_mm_max_pd(hi0, hi1), _mm_min_pd(lo0, lo1)));
+        extent
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    // SAFETY: the slots index the columns (the caller's promise).
+    unsafe {
+        let v = |j: u32| [*vx.add(j as usize), *vy.add(j as usize)];
+        let [mut x0, mut y0] = v(slots[0]);
+        let (mut x1, mut y1) = (x0, y0);
+        for &j in &slots[1..] {
+            let [a, b] = v(j);
+            x0 = if a < x0 { a } else { x0 };
+            x1 = if a > x1 { a } else { x1 };
+            y0 = if b < y0 { b } else { y0 };
+            y1 = if b > y1 { b } else { y1 };
+        }
+        [x1 - x0, y1 - y0]
+    }
+}
+
 /// |g|, as `hypot` but without its cost (a libm call, 10 % of an NTC step) when the squares
 /// neither overflow nor lose precision to underflow.
 #[inline(always)]
 fn norm(g: [f64; 2]) -> f64 {
     let s = g[0] * g[0] + g[1] * g[1];
     if s.is_finite() && s > 1e-290 { s.sqrt() } else { g[0].hypot(g[1]) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::velocity_extent;
+    use crate::rng::{Purpose, stream};
+
+    /// The packed two-accumulator extent equals a plain pass over the same slots, for every
+    /// cell size from 2 to 40 (both parities of the remainder), slots in scrambled order and
+    /// velocities of both signs, including repeated values.
+    #[test]
+    fn velocity_extent_matches_a_plain_pass() {
+        let mut rng = stream(7, Purpose::Analysis, 0, 0);
+        let n = 64;
+        let vx: Vec<f64> = (0..n).map(|_| 4.0 * rng.uniform() - 2.0).collect();
+        let mut vy: Vec<f64> = (0..n).map(|_| 4.0 * rng.uniform() - 2.0).collect();
+        vy[5] = vy[9];
+        for len in 2..=40 {
+            let slots: Vec<u32> = (0..len).map(|_| rng.below(n as u32)).collect();
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for &j in &slots {
+                let v = [vx[j as usize], vy[j as usize]];
+                for d in 0..2 {
+                    lo[d] = lo[d].min(v[d]);
+                    hi[d] = hi[d].max(v[d]);
+                }
+            }
+            // SAFETY: every slot is below the columns' length.
+            let got = unsafe { velocity_extent(&slots, vx.as_ptr(), vy.as_ptr()) };
+            // Exact: min and max round nothing, and so does the one subtraction of each.
+            assert_eq!(got, [hi[0] - lo[0], hi[1] - lo[1]], "cell of {len} particles");
+        }
+    }
 }
