@@ -7,6 +7,9 @@
 
 use crate::state::Particles;
 
+mod reorder;
+pub(crate) use reorder::permute_local;
+
 /// Below this many particles the sort runs on the calling thread.
 #[cfg(feature = "parallel")]
 const PAR_MIN: usize = 32 * 1024;
@@ -241,12 +244,13 @@ impl CellGrid {
     }
 
     /// Sorts the particles by cell after an index build fed through [`CellGrid::counter`],
-    /// in place: the columns are permuted along the cycles of the permutation, so no scratch
-    /// column is needed (8 bytes per particle less than [`CellGrid::sort`]). `keys` as in
-    /// [`CellGrid::finish`]; on return `perm` is used up (its entries carry a mark bit).
+    /// without a scratch column (8 bytes per particle less than [`CellGrid::sort`]): block by
+    /// block through a small ring when the particles moved little since the last sort,
+    /// otherwise along the permutation's cycles (see `reorder`). `keys` as in
+    /// [`CellGrid::finish`]; on return `perm` is used up.
     pub fn sort_counted(&mut self, p: &mut Particles, perm: &mut Vec<u32>, keys: &mut [u32]) {
         self.finish(perm, keys);
-        permute_in_place(p, perm);
+        permute_local(p, perm);
     }
 }
 

@@ -20,13 +20,15 @@
 //! number, so a resumed run reorders when the uninterrupted one would). Particles move a
 //! fraction of a cell per step in a DSMC run, so between reorders the slots of one cell stay
 //! within a few rows of cells in memory, and the indirect reads hit the cache. A full sort
-//! every step gathered all six columns through a scratch column: 40 % of the step.
+//! every step gathered all six columns through a scratch column: 40 % of the step. The
+//! periodic reorder needs no scratch column either: that permutation is local, and
+//! `permute_local` rewrites the columns through a ring of a few thousand slots.
 //!
 //! Cells are independent: blocks of CELL_BLOCK cells run in parallel, each block with its own
 //! stream (seed, step, block), so the result is the same for any thread count.
 
 use super::{CollisionStats, Normal, Restitution, collide, prefetch, sample_normal_with_norm};
-use crate::cells::{CellGrid, Counter, SharedMut, gather_all};
+use crate::cells::{CellGrid, Counter, SharedMut, permute_local};
 use crate::rng::{Purpose, stream};
 use crate::state::Particles;
 
@@ -76,17 +78,14 @@ pub struct Ntc {
     grid: CellGrid,
     /// `order[start(c)..start(c + 1)]`: the slots of cell c.
     order: Vec<u32>,
-    /// Work column: its first half, viewed as u32, holds the cell keys while indexing; the
-    /// periodic reorder gathers each column into it (a gather that writes in slot order runs
-    /// at streaming speed, where permuting in place along the cycles missed the cache at every
-    /// link: 39 % of the step).
-    scratch: Vec<f64>,
+    /// The cell key of each slot while indexing.
+    keys: Vec<u32>,
 }
 
 impl Ntc {
     /// NTC on a box of side `length`.
     pub fn new(params: NtcParams, length: f64) -> Self {
-        Ntc { params, grid: CellGrid::new(params.cells, length), order: Vec::new(), scratch: Vec::new() }
+        Ntc { params, grid: CellGrid::new(params.cells, length), order: Vec::new(), keys: Vec::new() }
     }
     /// The parameters.
     pub fn params(&self) -> &NtcParams {
@@ -98,22 +97,14 @@ impl Ntc {
     }
     /// Memory held by the buffers, in bytes.
     pub fn bytes(&self) -> usize {
-        self.grid.bytes() + 4 * self.order.capacity() + 8 * self.scratch.capacity()
-    }
-
-    /// The cell keys: the first `np` u32 of the scratch column.
-    fn keys(scratch: &mut Vec<f64>, np: usize) -> &mut [u32] {
-        scratch.resize(np, 0.0);
-        // SAFETY: an f64 buffer of np elements spans 2 np properly aligned u32 values, and the
-        // returned slice borrows the buffer mutably.
-        unsafe { std::slice::from_raw_parts_mut(scratch.as_mut_ptr().cast::<u32>(), np) }
+        self.grid.bytes() + 4 * (self.order.capacity() + self.keys.capacity())
     }
 
     /// A counter that indexes the particles by cell as it sees them; give it to the free
     /// flight ([`crate::flight::advance_with`]) and then call [`Ntc::step_counted`].
     pub fn counter(&mut self, np: usize) -> Counter<'_> {
-        let keys = Self::keys(&mut self.scratch, np);
-        self.grid.counter(keys)
+        self.keys.resize(np, 0);
+        self.grid.counter(&mut self.keys)
     }
 
     /// Indexes the particles by cell and runs one collision step of length `dt` ending at
@@ -132,10 +123,10 @@ impl Ntc {
         step: u64,
         seed: u64,
     ) -> CollisionStats {
-        assert_eq!(self.scratch.len(), p.len(), "step_counted without a counter over the particles");
-        self.grid.finish_unmarked(&mut self.order, Self::keys(&mut self.scratch, p.len()));
+        assert_eq!(self.keys.len(), p.len(), "step_counted without a counter over the particles");
+        self.grid.finish_unmarked(&mut self.order, &mut self.keys);
         if step.is_multiple_of(REORDER_EVERY) && self.grid.n() > 1 {
-            gather_all(p, &self.order, &mut self.scratch);
+            permute_local(p, &mut self.order);
             for (k, o) in self.order.iter_mut().enumerate() {
                 *o = k as u32;
             }
