@@ -246,66 +246,12 @@ impl CellGrid {
     /// Sorts the particles by cell after an index build fed through [`CellGrid::counter`],
     /// without a scratch column (8 bytes per particle less than [`CellGrid::sort`]): block by
     /// block through a small ring when the particles moved little since the last sort,
-    /// otherwise along the permutation's cycles (see `reorder`). `keys` as in
-    /// [`CellGrid::finish`]; on return `perm` is used up.
+    /// otherwise through `keys` as a work column (see `reorder`). `keys` as in
+    /// [`CellGrid::finish`]: on return it holds `u32::MAX` everywhere; `perm` as there.
     pub fn sort_counted(&mut self, p: &mut Particles, perm: &mut Vec<u32>, keys: &mut [u32]) {
         self.finish(perm, keys);
-        permute_local(p, perm);
-    }
-}
-
-/// Permutes every per-particle column in place so that slot k receives old slot perm[k],
-/// walking each cycle of `perm` once and holding one particle aside. Visited entries of
-/// `perm` get the top bit set, so it is not a permutation any more on return.
-fn permute_in_place(p: &mut Particles, perm: &mut [u32]) {
-    const DONE: u32 = 1 << 31;
-    let n = perm.len();
-    assert!(n < DONE as usize && p.len() == n, "permutation of the wrong size");
-    let (vel, last) = (!p.vx.is_empty(), !p.last_collision.is_empty());
-    for start in 0..n {
-        if perm[start] & DONE != 0 {
-            continue;
-        }
-        if perm[start] as usize == start {
-            perm[start] |= DONE;
-            continue;
-        }
-        let held = (
-            p.x[start],
-            p.y[start],
-            if vel { [p.vx[start], p.vy[start]] } else { [0.0; 2] },
-            if last { p.last_collision[start] } else { 0.0 },
-            p.id[start],
-        );
-        let mut k = start;
-        loop {
-            let j = perm[k] as usize;
-            perm[k] |= DONE;
-            if j == start {
-                p.x[k] = held.0;
-                p.y[k] = held.1;
-                if vel {
-                    p.vx[k] = held.2[0];
-                    p.vy[k] = held.2[1];
-                }
-                if last {
-                    p.last_collision[k] = held.3;
-                }
-                p.id[k] = held.4;
-                break;
-            }
-            p.x[k] = p.x[j];
-            p.y[k] = p.y[j];
-            if vel {
-                p.vx[k] = p.vx[j];
-                p.vy[k] = p.vy[j];
-            }
-            if last {
-                p.last_collision[k] = p.last_collision[j];
-            }
-            p.id[k] = p.id[j];
-            k = j;
-        }
+        permute_local(p, perm, keys);
+        keys.fill(u32::MAX);
     }
 }
 

@@ -9,7 +9,8 @@
 //! new value of the block is one read from the ring. The few sources outside the window
 //! (particles that crossed the periodic boundary in y jump a whole box of slots) are read
 //! before anything is overwritten. A permutation with too many of those (the first sort of
-//! a random initial state) is applied along its cycles instead.
+//! a random initial state) is applied instead through a u32 work column the caller lends,
+//! half of each value at a time (`shuffle_f64`).
 //!
 //! Per column the buffers hold R values plus the far sources: at most an eighth of a column,
 //! and in the benchmark scenes 65 536 slots at N = 1e6 and 131 072 at 1e7 (NTC), 8 192 and
@@ -17,7 +18,6 @@
 //! column it replaces took a whole column (8 bytes per particle, 17 % of the NTC engine's
 //! memory), and the cycle walk a dependent cache miss per slot; both ran no faster.
 
-use super::permute_in_place;
 use crate::state::Particles;
 
 /// Slots per block: the unit of the front-to-back rewrite.
@@ -35,7 +35,7 @@ struct Plan {
 }
 
 impl Plan {
-    /// `None` when too many sources are far for the ring to pay (then the cycles run).
+    /// `None` when too many sources are far for the ring to pay (then the planes move).
     fn new(perm: &[u32]) -> Option<Plan> {
         let np = perm.len();
         // Where a source lies against the end of its destination's block, behind it or
@@ -113,16 +113,19 @@ impl Plan {
 }
 
 /// Permutes every per-particle column so that slot k receives old slot `perm[k]`. Fast and
-/// with small buffers when the permutation is local (see the module docs); otherwise along
-/// its cycles, which marks `perm` (it is not a permutation any more on return).
-pub(crate) fn permute_local(p: &mut Particles, perm: &mut [u32]) {
+/// with small buffers when the permutation is local (see the module docs); otherwise (a
+/// shuffle, such as the first sort of a random initial state) through `work`, a u32 column
+/// the caller has no use for at this point (its contents are lost).
+pub(crate) fn permute_local(p: &mut Particles, perm: &[u32], work: &mut [u32]) {
     assert_eq!(perm.len(), p.len(), "permutation of the wrong size");
-    let Some(plan) = Plan::new(perm) else {
-        return permute_in_place(p, perm);
-    };
-    let perm: &[u32] = perm;
     let Particles { x, y, vx, vy, id, last_collision, .. } = p;
     let columns: [&mut [f64]; 5] = [x, y, vx, vy, last_collision];
+    let Some(plan) = Plan::new(perm) else {
+        for c in columns {
+            shuffle_f64(c, perm, work);
+        }
+        return shuffle_u32(id, perm, work);
+    };
     #[cfg(feature = "parallel")]
     if perm.len() >= super::PAR_MIN {
         use rayon::prelude::*;
@@ -138,13 +141,55 @@ pub(crate) fn permute_local(p: &mut Particles, perm: &mut [u32]) {
     plan.apply(id.as_mut_slice(), perm);
 }
 
+/// col <- col[perm] for any permutation, with one u32 work column: the two 32-bit halves of
+/// every value are moved as two planes. With A and B the halves of the old values:
+/// `work = A[perm]`; then `A = B` slot by slot; then `B = A[perm]`, which reads only plane A
+/// and writes only plane B, so no read sees a value written by this pass; then `A = work`.
+/// Every pass is either sequential or a gather of independent reads, where walking the
+/// cycles in place chained one cache miss per slot (4-5 s for a shuffle of 1e7 particles).
+fn shuffle_f64(col: &mut [f64], perm: &[u32], work: &mut [u32]) {
+    if col.is_empty() {
+        return;
+    }
+    let n = col.len();
+    assert!(perm.len() == n && work.len() >= n, "one source and one work word per slot");
+    // SAFETY: an f64 slice of n elements is 2 n properly aligned u32 values, and `col` stays
+    // mutably borrowed while `w` lives. Slot j's halves are w[2 j] and w[2 j + 1] (in memory
+    // order: which half is which does not matter, both move the same way).
+    let w = unsafe { std::slice::from_raw_parts_mut(col.as_mut_ptr().cast::<u32>(), 2 * n) };
+    for (t, &src) in work.iter_mut().zip(perm) {
+        *t = w[2 * src as usize];
+    }
+    for j in 0..n {
+        w[2 * j] = w[2 * j + 1];
+    }
+    for (k, &src) in perm.iter().enumerate() {
+        w[2 * k + 1] = w[2 * src as usize];
+    }
+    for (k, &t) in work[..n].iter().enumerate() {
+        w[2 * k] = t;
+    }
+}
+
+/// col <- col[perm] for a u32 column, through `work`.
+fn shuffle_u32(col: &mut [u32], perm: &[u32], work: &mut [u32]) {
+    let n = col.len();
+    assert!(perm.len() == n && work.len() >= n, "one source and one work word per slot");
+    for (t, &src) in work.iter_mut().zip(perm) {
+        *t = col[src as usize];
+    }
+    col.copy_from_slice(&work[..n]);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::rng::{Purpose, stream};
 
     fn particles(n: usize) -> Particles {
-        let col = |o: f64| (0..n).map(|k| k as f64 + o).collect::<Vec<f64>>();
+        // Square roots: every bit of both 32-bit halves varies from slot to slot.
+        let col =
+            |o: f64| (0..n).map(|k| ((k as f64 + o) * std::f64::consts::PI).sqrt()).collect::<Vec<f64>>();
         Particles {
             length: 1.0,
             x: col(0.0),
@@ -191,7 +236,7 @@ mod tests {
         let perm = local_perm(n, reach, far, seed);
         let mut p = particles(n);
         let want = gathered(&p, &perm);
-        permute_local(&mut p, &mut perm.clone());
+        permute_local(&mut p, &perm, &mut vec![0; n]);
         assert!(p == want, "n = {n}, reach = {reach}, far = {far}");
     }
 
@@ -227,7 +272,7 @@ mod tests {
     }
 
     #[test]
-    fn a_shuffle_falls_back_to_the_cycles_and_still_permutes() {
+    fn a_shuffle_moves_through_the_work_column_and_still_permutes() {
         // Most sources of a shuffle lie further than the largest ring (an eighth of the
         // column) reaches.
         let n = 1 << 18;
@@ -239,7 +284,7 @@ mod tests {
         assert!(Plan::new(&perm).is_none(), "a shuffle is not local");
         let mut p = particles(n);
         let want = gathered(&p, &perm);
-        permute_local(&mut p, &mut perm.clone());
+        permute_local(&mut p, &perm, &mut vec![0; n]);
         assert!(p == want);
     }
 
@@ -252,7 +297,7 @@ mod tests {
         p.vy.clear();
         p.last_collision.clear();
         let want = gathered(&p, &perm);
-        permute_local(&mut p, &mut perm.clone());
+        permute_local(&mut p, &perm, &mut vec![0; n]);
         assert!(p.vx.is_empty() && p.vy.is_empty() && p.last_collision.is_empty());
         assert!(p == want);
     }

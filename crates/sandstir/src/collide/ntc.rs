@@ -126,7 +126,7 @@ impl Ntc {
         assert_eq!(self.keys.len(), p.len(), "step_counted without a counter over the particles");
         self.grid.finish_unmarked(&mut self.order, &mut self.keys);
         if step.is_multiple_of(REORDER_EVERY) && self.grid.n() > 1 {
-            permute_local(p, &mut self.order);
+            permute_local(p, &self.order, &mut self.keys);
             for (k, o) in self.order.iter_mut().enumerate() {
                 *o = k as u32;
             }
