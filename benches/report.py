@@ -66,6 +66,15 @@ def load() -> str:
         return "unknown"
 
 
+def rss_verdict(rss: dict[tuple[str, int], float]) -> str:
+    """Whether both scenes, on one thread and on two, stay within 48 bytes per particle."""
+    ok = {kind: max(rss[(kind, 1)], rss[(kind, 2)]) <= 48 for kind in ("paper", "ntc")}
+    if all(ok.values()):
+        return "yes"
+    met = [kind for kind, good in ok.items() if good]
+    return f"yes ({met[0]} scene only)" if met else "no"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small sizes: checks the report runs")
@@ -92,7 +101,11 @@ def main() -> int:
     # tuning of the collision loop can at best reach.
     floor = {kind: max(step(kind, big, steps, 1) for _ in range(reps)) for kind in ("ntc-floor", "ntc-flight")}
     ladder = [10_000, 100_000] if q else [10_000, 100_000, 1_000_000, 10_000_000]
-    flat = {kind: [step(kind, n, max(10, min(2000, int(2e8 // n))) if not q else 20, 1) for n in ladder]
+    # Best of two per point: the VM's interference only ever slows a run, and one slow run
+    # (a 1.6x outlier at N = 1e5 once) would otherwise decide the flatness verdict.
+    flat_reps = 1 if q else 2
+    flat = {kind: [max(step(kind, n, max(10, min(2000, int(2e8 // n))) if not q else 20, 1) for _ in range(flat_reps))
+                   for n in ladder]
             for kind in ("paper", "ntc")}
     rss_n = 100_000 if q else 10_000_000
     rss = {}
@@ -136,7 +149,7 @@ def main() -> int:
         + ("yes (ETD2)" if all(int(p) >= 60 for t, s, p in flight_rows if s == "ETD2") else "no") + " |",
         f"| cost flat within 1.5x over N = {', '.join(f'{n:.0e}' for n in ladder)} | paper {fl('paper')} ({spread(flat['paper']):.2f}x); NTC {fl('ntc')} ({spread(flat['ntc']):.2f}x) | {'yes' if max(spread(flat['paper']), spread(flat['ntc'])) <= 1.5 else 'no'} |",
         f"| clustered <= 2x homogeneous | figure 3c: {ratio(fig3c):.2f}x; stress scene: {ratio(stress):.2f}x | {'yes (figure 3c)' if ratio(fig3c) <= 2 else 'no'} |",
-        f"| peak RSS <= 48 B/particle at N = {rss_n:.0e} | paper {rss[('paper', 1)]:.1f} (1 thread), {rss[('paper', 2)]:.1f} (2); NTC {rss[('ntc', 1)]:.1f}, {rss[('ntc', 2)]:.1f} | {'yes (paper scene)' if max(rss[('paper', 1)], rss[('paper', 2)]) <= 48 else 'no'} |",
+        f"| peak RSS <= 48 B/particle at N = {rss_n:.0e} | paper {rss[('paper', 1)]:.1f} (1 thread), {rss[('paper', 2)]:.1f} (2); NTC {rss[('ntc', 1)]:.1f}, {rss[('ntc', 2)]:.1f} | {rss_verdict(rss)} |",
         "",
         "## Every command and its output",
         "",
