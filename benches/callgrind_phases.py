@@ -20,7 +20,7 @@ PHASES = [
     ("free flight", r"flight::|fastmath|loop4|loop2|hooked|each4|each2"),
     ("cell keys and counts (fused into the flight)", r"Counter::block|cell_keys"),
     ("cell index (prefix sums, scatter)", r"CellGrid::finish|run_chunks"),
-    ("physical reorder (every 8 steps)", r"sort_counted|permute_in_place|gather"),
+    ("physical reorder (every 8 steps)", r"sort_counted|permute_in_place|gather|reorder::|permute_local|shuffle_"),
     ("second index level (crowded cells)", r"build_sub_index"),
     ("collisions", r"fixed_rate::|ntc::|collide::|rng::|xoshiro|Xoshiro|hypot|log"),
     ("analysis and bookkeeping", r"boxcount|analysis::|record|Simulation::step|totals|series"),
