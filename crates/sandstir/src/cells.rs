@@ -199,7 +199,7 @@ impl CellGrid {
                 let hi = ((q + 1) * chunk_len).min(np);
                 // The raw pointers in locals: read through the captured wrappers, the compiler
                 // reloaded both from the stack at every particle (the stores below might have
-                // aliased them), 11 instructions per particle instead of 7.
+                // aliased them): 11 instructions per particle, now 8.
                 let (keys, dst, cursor) = (keys.get(), dst.get(), cursor.as_mut_ptr());
                 for i in lo..hi {
                     // SAFETY: i < np, and chunks cover disjoint particle ranges.
