@@ -366,7 +366,7 @@ impl crate::flight::Hook for Counter<'_> {
 }
 
 /// Permutes every per-particle column: slot k receives old slot perm[k].
-pub(crate) fn gather_all(p: &mut Particles, perm: &[u32], scratch: &mut Vec<f64>) {
+fn gather_all(p: &mut Particles, perm: &[u32], scratch: &mut Vec<f64>) {
     gather(&mut p.x, perm, scratch);
     gather(&mut p.y, perm, scratch);
     gather(&mut p.vx, perm, scratch);

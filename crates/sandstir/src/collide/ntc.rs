@@ -22,7 +22,8 @@
 //! within a few rows of cells in memory, and the indirect reads hit the cache. A full sort
 //! every step gathered all six columns through a scratch column: 40 % of the step. The
 //! periodic reorder needs no scratch column either: that permutation is local, and
-//! `permute_local` rewrites the columns through a ring of a few thousand slots.
+//! `permute_local` rewrites the columns through a ring that holds the window around each
+//! block of slots (a few per cent of a column).
 //!
 //! Cells are independent: blocks of CELL_BLOCK cells run in parallel, each block with its own
 //! stream (seed, step, block), so the result is the same for any thread count.
