@@ -132,6 +132,10 @@ fn same_file(a: &Path, b: &Path) -> bool {
 /// Runs; returns the exit code (0, or 130 after Ctrl-C).
 pub fn run(args: RunArgs, command_line: &str) -> CliResult<i32> {
     set_threads(args.threads)?;
+    // Before anything is written: a Ctrl-C that arrives while the file is being created stops
+    // the run at its first record instead of killing the process in the middle of a write (and
+    // a client that sees the file knows the handler is in place).
+    let stop = install_interrupt();
     let Start { mut sim, mut writer, scene_name, overrides } = match (&args.resume, &args.scene) {
         (Some(from), _) => resume(&args, from)?,
         (None, Some(spec)) => fresh(&args, spec)?,
@@ -146,7 +150,6 @@ pub fn run(args: RunArgs, command_line: &str) -> CliResult<i32> {
     }
     writer.checkpoint(&sim, false)?;
 
-    let stop = install_interrupt();
     let bar = progress(args.quiet, &sim);
     bar.set_message(live_message(&sim));
     let mut write_error: Option<Fail> = None;

@@ -7,13 +7,12 @@
 
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_sandstir");
 
 #[path = "common/mod.rs"]
 mod common;
-use common::{TempDir, final_columns};
+use common::{HANG_GUARD, TempDir, final_columns, wait_for};
 
 fn tmp(name: &str) -> TempDir {
     TempDir::new("cli-tests", name)
@@ -229,17 +228,21 @@ fn resume_is_bit_identical() {
 
 #[test]
 fn ctrl_c_leaves_a_valid_file() {
+    // t_end = 1e6 (hours of work): the run is still going when the interrupt comes, by
+    // construction (records every 0.05, since Ctrl-C stops at the next record and the automatic
+    // interval, t_end/500, would put it 2000 time units away); the test waits for an observable state (3 snapshots in the file), and the
+    // wait's limit only guards against a hang.
     let d = tmp("sigint");
     let child = Command::new(BIN)
         .args(["run", "paper/fig1b", "--out", "long.h5", "--set", "output.snapshot_every=0.05"])
+        .args(["--set", "run.t_end=1e6", "--set", "output.every=0.05"])
         .current_dir(&*d)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn");
-    let start = Instant::now();
     // Wait until the run is under way: `info` reads the file while it is being written.
-    while start.elapsed() < Duration::from_secs(60) {
+    let three_snapshots = || {
         let info = sandstir(&d, &["info", "long.h5"]);
         let s = text(&info.stdout);
         let snaps = s
@@ -248,12 +251,9 @@ fn ctrl_c_leaves_a_valid_file() {
             .and_then(|l| l.split_whitespace().next())
             .and_then(|n| n.parse::<usize>().ok())
             .unwrap_or(0);
-        if snaps >= 3 {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    assert!(start.elapsed() < Duration::from_secs(60), "the run never showed 3 snapshots");
+        snaps >= 3
+    };
+    assert!(wait_for(three_snapshots, HANG_GUARD), "the run never showed 3 snapshots");
     let pid = child.id().to_string();
     let killed = Command::new("kill").args(["-INT", &pid]).status().expect("kill");
     assert!(killed.success());

@@ -9,13 +9,14 @@
 
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_sandstir");
 
 #[path = "common/mod.rs"]
 mod common;
-use common::{TempDir, final_columns};
+use common::{HANG_GUARD, TempDir, final_columns, wait_for};
 
 /// A fresh temporary folder for this file's tests.
 fn tmp(name: &str) -> TempDir {
@@ -77,10 +78,13 @@ fn one_line_error(out: &Output, code: i32) -> String {
     err
 }
 
-/// A small, write-heavy run: 4000 particles, a snapshot (and checkpoint) every 6 steps.
-const RUN: [&str; 8] = [
+/// A small, write-heavy run: 4000 particles, a snapshot (and checkpoint) every 6 steps, a
+/// record every 2 (given, not "auto", which follows t_end: the kill test changes t_end).
+const RUN: [&str; 10] = [
     "--set",
     "particles.count=4000",
+    "--set",
+    "output.every=0.001",
     "--set",
     "output.snapshot_every=0.003",
     "--set",
@@ -121,6 +125,12 @@ fn fingerprint(path: &Path) -> Vec<Vec<u8>> {
 /// Checks a killed run's file: it opens, every snapshot reads, and `/final` is the state of
 /// the last snapshot (every snapshot is followed by a checkpoint). Returns the snapshot count.
 fn check_killed_file(path: &Path) -> Result<usize, String> {
+    check_file(path, true)
+}
+
+/// Checks a run file: it opens, every snapshot and `/final` read, and (if `final_is_snapshot`)
+/// `/final` is the state of the last snapshot. Returns the snapshot count.
+fn check_file(path: &Path, final_is_snapshot: bool) -> Result<usize, String> {
     let f = hdf5::File::open(path).map_err(|e| format!("HDF5 cannot open it: {e}"))?;
     let snaps = f.group("snapshots").map_err(|e| format!("/snapshots: {e}"))?;
     let mut names = snaps.member_names().map_err(|e| format!("listing /snapshots: {e}"))?;
@@ -146,32 +156,61 @@ fn check_killed_file(path: &Path) -> Result<usize, String> {
         by_id[2 * id as usize] = pos[2 * s];
         by_id[2 * id as usize + 1] = pos[2 * s + 1];
     }
-    if step != last.0 || by_id != last.1 {
+    if final_is_snapshot && (step != last.0 || by_id != last.1) {
         return Err(format!("/final (step {step}) is not the last snapshot (step {})", last.0));
     }
     Ok(names.len())
 }
 
+/// The snapshot interval of [`RUN`], in thousandths of a time unit, and its end in intervals.
+const SNAPSHOT_MILLIS: u64 = 3;
+const RUN_SNAPSHOTS: u64 = 50;
+
+/// `run.t_end` for a run of `k` snapshot intervals: k * 0.003 as the decimal a user would type
+/// (the integer divided by 1000 is the double nearest that decimal).
+fn t_end_of(k: u64) -> String {
+    format!("run.t_end={}", (k * SNAPSHOT_MILLIS) as f64 / 1000.0)
+}
+
 #[test]
 fn sigkill_at_random_times_never_loses_the_last_checkpoint() {
+    // Each killed run is given t_end = 1e6 (hours of work), so every kill lands during the run
+    // by construction. The kill moment is drawn over the span of one whole RUN (measured), so
+    // it falls anywhere from the first checkpoint to a few dozen snapshots in; most of the time
+    // goes into writing snapshots, so most kills land inside a write. The killed file is then
+    // resumed to a t_end past its last snapshot and compared with a straight run to the same
+    // t_end (the automatic dt of this scene is tau_c/20 = 5e-4 for any t_end >= 0.05, so the
+    // killed, resumed and straight runs share one dt).
     let kills: usize = std::env::var("SANDSTIR_KILLS").ok().and_then(|k| k.parse().ok()).unwrap_or(16);
     let d = tmp("kill");
-    let mut args = vec!["run", "paper/fig1b", "--out", "whole.h5", "--quiet"];
-    args.extend_from_slice(&RUN);
     let start = Instant::now();
-    let out = sandstir(&d, &args);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    // Kills land anywhere in a run of this length (most of it is spent writing snapshots).
-    let span = start.elapsed().as_micros() as u64;
-    let whole = fingerprint(&d.join("whole.h5"));
+    let mut straight: HashMap<u64, Vec<Vec<u8>>> = HashMap::new();
+    let mut reference = |k: u64| -> Vec<Vec<u8>> {
+        straight
+            .entry(k)
+            .or_insert_with(|| {
+                let out_name = format!("whole-{k}.h5");
+                let t_end = t_end_of(k);
+                let mut args = vec!["run", "paper/fig1b", "--out", &out_name, "--quiet", "--force"];
+                args.extend_from_slice(&RUN);
+                args.extend_from_slice(&["--set", &t_end]);
+                let out = sandstir(&d, &args);
+                assert!(out.status.success(), "{}", text(&out.stderr));
+                fingerprint(&d.join(&out_name))
+            })
+            .clone()
+    };
+    let _ = reference(RUN_SNAPSHOTS);
+    let span = start.elapsed().as_micros().max(1) as u64;
 
     let mut rng = Rng(0x5eed_0000_0000_0001);
-    let (mut during, mut snapshots) = (0, 0);
+    let mut snapshots = 0;
     for k in 0..kills {
         let file = d.join("killed.h5");
         let _ = std::fs::remove_file(&file);
         let mut args = vec!["run", "paper/fig1b", "--out", "killed.h5", "--quiet", "--force"];
         args.extend_from_slice(&RUN);
+        args.extend_from_slice(&["--set", "run.t_end=1e6"]);
         let mut child = Command::new(BIN)
             .args(&args)
             .current_dir(&*d)
@@ -180,24 +219,22 @@ fn sigkill_at_random_times_never_loses_the_last_checkpoint() {
             .spawn()
             .expect("spawn");
         // The file appears with the first checkpoint (a kill before it leaves no file).
-        let t0 = Instant::now();
-        while !file.exists() && t0.elapsed() < Duration::from_secs(60) {
-            std::thread::sleep(Duration::from_micros(200));
-        }
+        assert!(wait_for(|| file.exists(), HANG_GUARD), "kill {k}: no checkpoint was written");
         std::thread::sleep(Duration::from_micros(rng.next() % span));
+        assert!(child.try_wait().expect("poll").is_none(), "kill {k}: the run ended by itself");
         child.kill().expect("SIGKILL");
         let status = child.wait().expect("wait");
-        if status.code().is_none() {
-            during += 1;
-        }
-        let n = check_killed_file(&file).unwrap_or_else(|e| panic!("kill {k}: {e}"));
+        assert!(status.code().is_none(), "kill {k}: the run was not killed: {status}");
+        let n = check_killed_file(&file).unwrap_or_else(|e| panic!("kill {k}: {e}")) as u64;
         snapshots += n;
-        // `--resume` continues it to t_end: the same bits as the run that never stopped.
-        let out = sandstir(&d, &["run", "--resume", "killed.h5", "--quiet"]);
-        if status.code().is_none() {
-            assert!(out.status.success(), "kill {k}: resume: {}", text(&out.stderr));
-        }
+        // n snapshots: the last at (n - 1) intervals. `--resume` continues it to a later t_end
+        // (at least RUN's): the same bits as the straight run to that t_end.
+        let end = RUN_SNAPSHOTS.max(n + 1);
+        let t_end = t_end_of(end);
+        let out = sandstir(&d, &["run", "--resume", "killed.h5", "--quiet", "--set", &t_end]);
+        assert!(out.status.success(), "kill {k}: resume: {}", text(&out.stderr));
         let resumed = fingerprint(&file);
+        let whole = reference(end);
         // Which part differs, not the bytes (they would fill the screen).
         let differs: Vec<usize> =
             (0..whole.len().max(resumed.len())).filter(|&i| whole.get(i) != resumed.get(i)).collect();
@@ -210,8 +247,7 @@ fn sigkill_at_random_times_never_loses_the_last_checkpoint() {
             .collect();
         assert!(leftovers.is_empty(), "kill {k}: temporary files left after the resume: {leftovers:?}");
     }
-    eprintln!("{kills} kills ({during} during the run), {snapshots} snapshots in the killed files");
-    assert!(during >= kills / 2, "only {during} of {kills} kills landed during the run");
+    eprintln!("{kills} kills, all during the run, {snapshots} snapshots in the killed files");
 }
 
 /// A run that fills the disk, or hits the file size limit, fails with one error line naming
@@ -341,9 +377,11 @@ fn unwritable_paths_give_clear_errors() {
 
 #[test]
 fn a_second_writer_of_the_same_file_is_refused_and_the_first_run_completes() {
-    // Run 1 writes `shared.h5` for a few seconds; while it holds its private copies, run 2
-    // (with --force, so that "already exists" does not stop it first) must be refused with one
-    // clear line, and run 1 must finish with a sound file and no temporary names left.
+    // Run 1 writes `shared.h5` and never ends by itself (t_end = 1e6 would take hours): the
+    // overlap of the two writers holds by construction, whatever the machine's speed or load.
+    // While run 1 holds its private copies, run 2 (with --force, so that "already exists" does
+    // not stop it first) must be refused with one clear line; then the test stops run 1 with
+    // SIGINT (Ctrl-C), and run 1 must close a sound file with no temporary names left.
     let d = tmp("second-writer");
     let args = |force: bool| {
         let mut a = vec!["run", "paper/fig1b", "--out", "shared.h5", "--quiet"];
@@ -356,7 +394,10 @@ fn a_second_writer_of_the_same_file_is_refused_and_the_first_run_completes() {
             "--set",
             "output.snapshot_every=0.05",
             "--set",
-            "run.t_end=6.0",
+            "run.t_end=1e6",
+            // Ctrl-C stops at the next record: not t_end/500 = 2000 time units away.
+            "--set",
+            "output.every=0.05",
         ]);
         a
     };
@@ -367,26 +408,31 @@ fn a_second_writer_of_the_same_file_is_refused_and_the_first_run_completes() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn");
+    // The copy appears at run 1's first checkpoint, after its Ctrl-C handler is in place; the
+    // wait is a guard against a hang only.
     let copy = d.join(".shared.h5.a.tmp");
-    let t0 = Instant::now();
-    while !copy.exists() && t0.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    assert!(copy.exists(), "run 1 never created its copy");
+    assert!(wait_for(|| copy.exists(), HANG_GUARD), "run 1 never created its copy");
     let second = sandstir(&d, &args(true));
-    assert!(
-        first.try_wait().expect("poll").is_none(),
-        "run 1 ended before run 2 was refused: the test did not overlap the two writers"
-    );
+    assert!(first.try_wait().expect("poll").is_none(), "run 1 ended by itself: {:?}", first.try_wait());
     let err = one_line_error(&second, 2);
     assert!(err.contains("`shared.h5` is being written by another sandstir run"), "{err}");
+    interrupt(&first);
     let status = first.wait().expect("wait");
     let mut stderr = String::new();
     std::io::Read::read_to_string(first.stderr.as_mut().expect("piped"), &mut stderr).expect("read");
-    assert!(status.success(), "run 1 failed: {stderr}");
-    // 6.0 / 0.05 = 120 snapshots after the initial one, and /final is the last of them.
-    assert_eq!(check_killed_file(&d.join("shared.h5")), Ok(121));
+    assert_eq!(status.code(), Some(130), "run 1 after Ctrl-C: {stderr}");
+    // Stopped at a record between snapshots: every snapshot reads and /final is the state at
+    // the stop, which `--resume` continues.
+    let n = check_file(&d.join("shared.h5"), false).expect("run 1 left a sound file");
+    assert!(n >= 1, "{n} snapshots");
     for tmp in [".shared.h5.a.tmp", ".shared.h5.b.tmp"] {
         assert!(!d.join(tmp).exists(), "{tmp} left behind");
     }
+}
+
+/// Sends SIGINT (what Ctrl-C sends) to a child.
+fn interrupt(child: &std::process::Child) {
+    let pid = child.id().to_string();
+    let sent = Command::new("kill").args(["-INT", &pid]).status().expect("kill");
+    assert!(sent.success(), "kill -INT {pid}");
 }

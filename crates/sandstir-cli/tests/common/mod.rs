@@ -43,3 +43,20 @@ pub fn final_columns(g: &hdf5::Group) -> Vec<Vec<u8>> {
     out.push(ids.iter().flat_map(|x| x.to_le_bytes()).collect());
     out
 }
+
+/// How long a test waits for a state that normally arrives within a second before it calls the
+/// wait a hang. It guards against hangs only: no verdict depends on how fast a run is, so it
+/// sits far above any normal duration, even with every core busy with another load.
+pub const HANG_GUARD: std::time::Duration = std::time::Duration::from_secs(600);
+
+/// Polls `ready` every millisecond until it holds (true) or `guard` has passed (false).
+pub fn wait_for(mut ready: impl FnMut() -> bool, guard: std::time::Duration) -> bool {
+    let start = std::time::Instant::now();
+    while !ready() {
+        if start.elapsed() > guard {
+            return false;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    true
+}
