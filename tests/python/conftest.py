@@ -5,6 +5,18 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+# Seconds a test waits for a subprocess or a state that normally arrives within seconds before it
+# calls the wait a hang. It guards against hangs only: no verdict depends on how fast the machine
+# is, so it sits far above any normal duration, even with every core busy with another load.
+HANG_GUARD = 600.0
+
+# Hypothesis judges no test by the clock: no per-example deadline, and no health check that fails
+# a test because generating its data was slow (as it is on a loaded machine). Every test's own
+# @settings inherits this profile.
+settings.register_profile("sandstir", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("sandstir")
 
 
 def small_scene(**sections: Any) -> dict[str, Any]:

@@ -13,6 +13,8 @@ import pytest
 
 import sandstir
 
+from conftest import HANG_GUARD
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
@@ -95,27 +97,34 @@ def test_python_dash_m() -> None:
 
 def test_the_gil_is_released_while_the_command_runs(tmp_path: pathlib.Path) -> None:
     # In a process of its own: `run` installs a Ctrl-C handler for the rest of the process.
+    # The command's run would last hours (t_end = 1e6), so it ends only when this thread stops
+    # it: the thread waits for the run's first checkpoint to appear (Python code, which needs the
+    # GIL while the command is running), then sends SIGINT, which the command's Ctrl-C handler
+    # turns into a clean stop with exit code 130 at the next
+    # record (every 0.01 here, not t_end/500). A command holding the GIL would keep this thread
+    # from ever running: the run would not stop, and the guard below would end the test as a
+    # hang. No verdict depends on how fast the machine is.
     code = textwrap.dedent(
         """
-        import threading, time
+        import os, pathlib, signal, threading, time
         from sandstir import _core
         done = []
         def work():
             done.append(_core._cli_main(["sandstir", "run", "paper/fig1b", "--quiet", "--out", "f.h5",
-                                         "--set", "run.t_end=1", "--set", "particles.count=50000"]))
+                                         "--set", "run.t_end=1e6", "--set", "output.every=0.01",
+                                         "--set", "particles.count=50000"]))
         t = threading.Thread(target=work)
-        start = time.perf_counter()
         t.start()
-        ticks = 0
-        while t.is_alive():
-            ticks += 1
+        while not pathlib.Path(".f.h5.a.tmp").exists():
+            assert t.is_alive(), done
             time.sleep(0.001)
-        elapsed = time.perf_counter() - start
-        assert done == [0], done
-        # With the GIL held by the command, this loop could not have ticked while it ran.
-        assert elapsed > 0.1 and ticks > elapsed / 0.01, (ticks, elapsed)
-        print(ticks, elapsed)
+        assert t.is_alive(), done
+        os.kill(os.getpid(), signal.SIGINT)
+        t.join()
+        assert done == [130], done
+        print("stopped by this thread while running")
         """
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                         timeout=HANG_GUARD)
     assert out.returncode == 0, out.stdout + out.stderr

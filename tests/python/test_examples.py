@@ -9,6 +9,8 @@ import sys
 
 import pytest
 
+from conftest import HANG_GUARD
+
 EXAMPLES = pathlib.Path(__file__).resolve().parents[2] / "examples"
 
 pytestmark = pytest.mark.examples
@@ -17,7 +19,8 @@ pytestmark = pytest.mark.examples
 def run(args: list[str], cwd: pathlib.Path) -> str:
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONWARNINGS="error")
     result = subprocess.run(
-        [sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=300, check=False
+        [sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=HANG_GUARD,
+        check=False,
     )
     assert result.returncode == 0, result.stdout + result.stderr
     return result.stdout

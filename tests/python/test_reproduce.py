@@ -12,6 +12,8 @@ import sys
 
 import pytest
 
+from conftest import HANG_GUARD
+
 EXAMPLES = pathlib.Path(__file__).resolve().parents[2] / "examples"
 PANELS = ["1a", "1b", "1c", "1d", "3a", "3b", "3c", "3d"]
 
@@ -24,7 +26,7 @@ def test_reproduce_quick(tmp_path: pathlib.Path) -> None:
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONWARNINGS="error")
     result = subprocess.run(
         [sys.executable, str(EXAMPLES / "reproduce.py"), "--out", str(out), "--quick", "--jobs", "2"],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900, check=False,
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=4 * HANG_GUARD, check=False,
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "finished in" in result.stderr

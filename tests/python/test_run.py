@@ -157,51 +157,64 @@ def test_keyboard_interrupt_stops_at_a_step_boundary() -> None:
 
 
 def test_run_releases_the_gil() -> None:
-    sim = sandstir.Simulation(slow_scene(), run__t_end=1.0)
-    running = threading.Event()
-    done = threading.Event()
+    # The run (t_end = 1000, many minutes of work) ends only when another thread interrupts it,
+    # and that thread first counts to 100 000 in Python, which it can do only while it holds the
+    # GIL. A run that held the GIL would leave the counter stuck: the run would go on to its end
+    # and the assertions below would fail (the run's length only guards against a hang). No
+    # verdict depends on how fast the machine is.
+    sim = sandstir.Simulation(slow_scene())
+    started = threading.Event()
     ticks = [0]
 
-    def count() -> None:
-        running.wait()
-        while not done.is_set():
+    def count_then_interrupt() -> None:
+        started.wait()
+        while ticks[0] < 100_000:
             ticks[0] += 1
+        _thread.interrupt_main()
 
-    worker = threading.Thread(target=count)
+    worker = threading.Thread(target=count_then_interrupt)
     worker.start()
     try:
-        start = time.perf_counter()
-        running.set()
-        sim.run(0.2)
-        elapsed = time.perf_counter() - start
+        started.set()
+        with pytest.raises(KeyboardInterrupt):
+            sim.run()
     finally:
-        done.set()
+        ticks[0] = 100_000  # let the worker end if the run failed some other way
         worker.join()
-    assert elapsed > 0.1, "the run was too short to test anything"
-    # A thread holding the GIL through the run would leave the counter near 0; released, the
-    # counter advances at Python speed (millions per second) for the whole run.
-    assert ticks[0] > 10_000 * elapsed
+    assert 0 < sim.steps < sim.plan["steps"], "the run was not stopped by the counting thread"
 
 
 def test_two_threads_cannot_use_one_simulation_at_once() -> None:
-    sim = sandstir.Simulation(slow_scene(), run__t_end=1.0)
+    # A second thread reads sim.x until the read is refused (the run holds the simulation), then
+    # interrupts the run, which would otherwise last many minutes: the overlap of the read and the
+    # run holds by construction, whatever the machine's speed.
+    sim = sandstir.Simulation(slow_scene())
     errors: list[BaseException] = []
     started = threading.Event()
+    stop = threading.Event()
 
     def read() -> None:
         started.wait()
-        time.sleep(0.05)
-        try:
-            _ = sim.x
-        except RuntimeError as e:
-            errors.append(e)
+        while not stop.is_set():
+            try:
+                _ = sim.x
+            except RuntimeError as e:
+                errors.append(e)
+                _thread.interrupt_main()
+                return
+            time.sleep(0.001)
 
     reader = threading.Thread(target=read)
     reader.start()
-    started.set()
-    sim.run(0.3)
-    reader.join()
+    try:
+        started.set()
+        with pytest.raises(KeyboardInterrupt):
+            sim.run()
+    finally:
+        stop.set()
+        reader.join()
     assert errors and "borrow" in str(errors[0]).lower()
+    assert 0 < sim.steps < sim.plan["steps"]
 
 
 def test_same_seed_same_arrays(scene: dict[str, Any]) -> None:

@@ -21,6 +21,8 @@ import pytest
 import sandstir
 from sandstir import sweeps
 
+from conftest import HANG_GUARD
+
 distributed = pytest.importorskip("distributed")
 pd = pytest.importorskip("pandas")
 xr = pytest.importorskip("xarray")
@@ -28,6 +30,12 @@ xr = pytest.importorskip("xarray")
 # 200 grains trip the plan's accuracy warnings (radius against the mean free path); the
 # sweep records them in its table, and the one-by-one runs here may ignore them.
 pytestmark = pytest.mark.filterwarnings("ignore::sandstir.SandstirWarning")
+
+#: Dask's timeouts, as config keys and as the environment of a `sandstir sweep` subprocess.
+DASK_TIMEOUTS = {"distributed.comm.timeouts.connect": f"{HANG_GUARD:.0f}s",
+                 "distributed.comm.timeouts.tcp": f"{HANG_GUARD:.0f}s",
+                 "distributed.scheduler.worker-ttl": f"{HANG_GUARD:.0f}s"}
+DASK_ENV = {"DASK_" + k.upper().replace(".", "__").replace("-", "_"): v for k, v in DASK_TIMEOUTS.items()}
 
 #: 200 grains of fig. 1b for a short time: about 0.1 s a run.
 TINY = {"particles.count": 200, "run.t_end": 2.0}
@@ -38,7 +46,10 @@ def client() -> Iterator[Any]:
     """A LocalCluster of two worker processes, one thread each, shared by this module."""
     import dask
 
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.RAYON_NUM_THREADS": "1"}):
+    # Dask's own connect and heartbeat timeouts (30 s by default) raised to the hang guard: on a
+    # machine whose cores are busy with another load, starting worker processes can take longer.
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.RAYON_NUM_THREADS": "1",
+                          **DASK_TIMEOUTS}):
         cluster = distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
         )
@@ -205,7 +216,7 @@ def test_a_worker_that_dies_has_its_run_retried(tmp_path: pathlib.Path, client: 
         cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
     assert marker.exists(), "no worker died: the test did not test anything"
     assert r.complete and len(r.table) == 4
-    client.wait_for_workers(2, timeout=60)
+    client.wait_for_workers(2, timeout=HANG_GUARD)
 
 
 @pytest.mark.slow
@@ -237,13 +248,19 @@ def sweep_file(tmp_path: pathlib.Path, body: str) -> pathlib.Path:
 
 
 def cli(*args: object, **kw: Any) -> subprocess.CompletedProcess[str]:
+    kw.setdefault("timeout", HANG_GUARD)
     return subprocess.run([sys.executable, "-m", "sandstir", *map(str, args)], capture_output=True,
-                          text=True, **kw)
+                          text=True, env={**os.environ, **DASK_ENV}, **kw)
 
 
 @pytest.mark.slow
 def test_cli_sweep_killed_and_restarted(tmp_path: pathlib.Path) -> None:
-    # Four runs of about a second each on one worker, so that the kill lands mid-sweep.
+    # Four runs of about a second each on one worker, one after another. The test kills the
+    # sweep as soon as the first run file appears (it polls every millisecond), so three runs
+    # are still to do: for the kill to come after the last of them, the machine would have to
+    # finish three runs within one poll, a thousand times faster than it runs them. A slower
+    # or loaded machine only makes each run longer. The wait for the first file guards against
+    # a hang only.
     spec = sweep_file(tmp_path, """\
         base = "paper/fig1b"
         seeds = 4
@@ -257,23 +274,24 @@ def test_cli_sweep_killed_and_restarted(tmp_path: pathlib.Path) -> None:
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "sandstir", "sweep", str(spec), "--out", str(out),
                              "--workers", "1", "--quiet"], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env={**os.environ, **DASK_ENV})
     runs = out / "runs"
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + HANG_GUARD
     try:
         while time.monotonic() < deadline:
             if runs.is_dir() and list(runs.glob("*.h5")):
                 break
-            time.sleep(0.05)
+            time.sleep(0.001)
         else:
-            pytest.fail("no run finished within 90 s")
+            pytest.fail(f"no run finished within {HANG_GUARD:.0f} s (a hang)")
     finally:
         # The sweep and its cluster (its own session): killed at once, no clean-up.
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     finished = {f: (f.stat().st_ino, f.stat().st_mtime_ns) for f in runs.glob("*.h5")}
     assert 1 <= len(finished) < 4
-    again = cli("sweep", spec, "--out", out, "--workers", "1", "--quiet", timeout=180)
+    again = cli("sweep", spec, "--out", out, "--workers", "1", "--quiet")
     assert again.returncode == 0, again.stderr
     assert "4 of 4 runs done, 0 failed" in again.stdout
     for f, stamp in finished.items():
@@ -293,7 +311,7 @@ def test_cli_reports_failed_runs(tmp_path: pathlib.Path) -> None:
         [axes]
         "collisions.restitution" = [0.8, 1.5]
     """)
-    out = cli("sweep", spec, "--out", tmp_path / "out", "--workers", "1", timeout=180)
+    out = cli("sweep", spec, "--out", tmp_path / "out", "--workers", "1")
     assert out.returncode == 1, out.stderr
     assert "1 of 2 runs done, 1 failed" in out.stdout
     assert "collisions.restitution = 1.5" in out.stderr and "Traceback" not in out.stderr
