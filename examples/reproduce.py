@@ -6,10 +6,10 @@
 
 Every run goes through ``sandstir.Simulation``; steady state and error bars come from
 ``sandstir.stats`` (the steady state starts where the energy's relative fluctuation over every
-later window of 10 records stays below 5 %, MODEL.md 6 and stats.py). D is block-averaged over
+later window of 10 records stays below 5 %, docs/model.md 6 and stats.py). D is block-averaged over
 the steady part of each run (10 blocks) and pooled over seeds: the mean of the seed means, with
 standard error sqrt(sum se_i^2) / K. A state is "clustered" when D exceeds the null value 1 by
-more than 3 se (MODEL.md 7), "homogeneous" when |D - 1| <= 3 se and "sub-Poisson" below.
+more than 3 se (docs/model.md 7), "homogeneous" when |D - 1| <= 3 se and "sub-Poisson" below.
 
 Written to OUT: fig1a.png ... fig3d.png (positions at t_end, seed 1), fig2.png (P(m) averaged
 over the steady state and the seeds, against Poisson(N/M)), table.md / table.csv (the eight
@@ -86,7 +86,7 @@ class Job:
 
 def _crowd(sim: Any) -> tuple[float, float, float]:
     """Largest number of particles within the collision radius of one particle, the mean
-    number of neighbours, and the median relative speed of neighbour pairs (MODEL.md 8.3).
+    number of neighbours, and the median relative speed of neighbour pairs (docs/model.md 8.3).
     Models without a neighbourhood (hard-disk NTC) are probed with the default L / sqrt(pi N)."""
     length = float(sim.scene["box"]["length"])
     radius = sim.plan["radius"] or length / math.sqrt(math.pi * sim.n)
@@ -302,7 +302,7 @@ def sens_variants(study: str, panel: str) -> list[tuple[str, dict[str, Any], flo
 
 
 STUDY_TITLES = {
-    "amplitude": "Flow amplitude (MODEL.md Decision 1, section 2)",
+    "amplitude": "Flow amplitude (docs/model.md Decision 1, section 2)",
     "convention": "Collision-rate convention (Decision 2)",
     "radius": "Neighbourhood radius R (Decision 3)",
     "init": "Initial velocities (Decision 5)",

@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 . scripts/ensure-cmake.sh
 
 # --all-targets also runs every criterion bench once in test mode (smoke check, seconds).
-echo "== Rust: unit, property and MODEL.md validation tests, bench smoke run"
+echo "== Rust: unit, property and docs/model.md validation tests, bench smoke run"
 cargo test --workspace --all-targets
 
 # A bounded coverage-guided fuzz pass over scene text (libFuzzer; new inputs stay in target/).

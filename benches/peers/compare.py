@@ -14,9 +14,9 @@ steps, the same collision probability per step. The table gives
   * throughput in particle-steps per second (N * steps / wall time of the run itself; setup
     and the statistics are not timed) and the ratio engine / peer;
   * the statistics at t_end, mean +- standard error over seeds:
-      E = <|v|^2>, D = index of dispersion of the box counts (MODEL.md 7), and the collision
+      E = <|v|^2>, D = index of dispersion of the box counts (docs/model.md 7), and the collision
       rate per particle per unit time, 2 * (pairs collided) / (N t_end) (participation
-      convention, MODEL.md Decision 2: 1/tau_c times the probability of having a neighbour);
+      convention, docs/model.md Decision 2: 1/tau_c times the probability of having a neighbour);
     each must agree within 3 combined standard errors (PASS/FAIL; exit status 1 on a FAIL).
 
 Two deterministic checks come first: the free flight alone (collisions off, a short period so

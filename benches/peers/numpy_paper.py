@@ -2,14 +2,14 @@
 
 Heavy inelastic grains in the periodic box [0, L)^2, stirred by the alternating sine flow and
 colliding with the paper's fixed-rate neighbourhood scheme, with sandstir's defaults
-(/work/shared/MODEL.md, "Decisions"). Everything is vectorised over particles: the only Python
+(docs/model.md, "Decisions"). Everything is vectorised over particles: the only Python
 loops are over time steps and over the few conflict-resolution rounds of one collision step.
 No numba, no compiled code of our own.
 
 One step of length h (Decision 7, Lie splitting):
-  1. free flight for h with Stokes drag, ETD2 (MODEL.md 1.2), the flow phase taken from the
-     step's interval (MODEL.md 1.3; h divides T/2, so no step straddles a switch);
-  2. the fixed-rate collision step (MODEL.md 3.4, participation convention, Decision 2).
+  1. free flight for h with Stokes drag, ETD2 (docs/model.md 1.2), the flow phase taken from the
+     step's interval (docs/model.md 1.3; h divides T/2, so no step straddles a switch);
+  2. the fixed-rate collision step (docs/model.md 3.4, participation convention, Decision 2).
 
 Collision step and the "at most one collision per particle per round" rule
 --------------------------------------------------------------------------
@@ -17,7 +17,7 @@ Each particle initiates with probability p = h/(2 tau_c). An initiator i draws i
 among the particles within distance R (minimum image) with probability |g_ij| / sum_k |g_ik|.
 A vectorised step proposes all pairs at once, and two proposals that share a particle cannot
 both be applied from the same pre-collision velocities. Keeping only a set of disjoint proposals
-would lose about p/2 or more of the initiations (MODEL.md 3.4 quotes 1.2 % at p = 0.025), a bias
+would lose about p/2 or more of the initiations (docs/model.md 3.4 quotes 1.2 % at p = 0.025), a bias
 the comparison with the engine at N = 20000 can resolve. We **compensate exactly** instead:
 
   round k: every pending initiator draws a partner from the *current* velocities, excluding
@@ -32,7 +32,7 @@ the later ones with a few particles). Every initiation therefore ends either in 
 in a counted skip (no neighbour: "lonely"; all weights zero: "still"), exactly as in the
 engine's sequential sweep, where a particle may also take part in several collisions of one
 step. Within a round each particle takes part in at most one collision. The order of the
-collisions differs from the engine's (cell bands, slot order); MODEL.md 3.4 allows any order in
+collisions differs from the engine's (cell bands, slot order); docs/model.md 3.4 allows any order in
 which every particle has the same initiation probability and no pair collides twice.
 
 Neighbours come from a cell list rebuilt every step: cells of side >= R (so every neighbour of
@@ -50,11 +50,11 @@ TWO_PI = 2.0 * math.pi
 
 
 def etd2_coefficients(h: float, tau: float):
-    """Step coefficients of ETD2 for z = h/tau (MODEL.md 1.1 and 1.2).
+    """Step coefficients of ETD2 for z = h/tau (docs/model.md 1.1 and 1.2).
 
     e = exp(-z), f = tau (1 - e) = -tau expm1(-z),
     phi1 = (1 - e^{-z})/z, phi2 = (z - 1 + e^{-z})/z^2, c_v = 1 - phi1, c_x = h (1/2 - phi2).
-    For z < 1e-3 phi1 and phi2 come from their Taylor series (MODEL.md 1.2: z - 1 + e^{-z}
+    For z < 1e-3 phi1 and phi2 come from their Taylor series (docs/model.md 1.2: z - 1 + e^{-z}
     cancels); above it, from expm1, which keeps z + expm1(-z) free of the 1 - 1 cancellation.
     """
     z = h / tau
@@ -79,7 +79,7 @@ def near_square_grid(m: int):
 
 
 def dispersion(x, y, length: float, per_box: float = 5.0) -> float:
-    """Index of dispersion of box counts (MODEL.md 7, Decision 8).
+    """Index of dispersion of box counts (docs/model.md 7, Decision 8).
 
     M = round(N / per_box) boxes on the kx x ky grid closest to square (kx >= ky, kx boxes
     along x); D = sum_k (m_k - N/M)^2 / ((M - 1) N/M). Its null law: E[D] = 1,
@@ -122,7 +122,7 @@ class PaperPeer:
         else:
             raise ValueError(f"unknown amplitude {amplitude!r}")
         self.k = TWO_PI / self.L
-        # MODEL.md 1.3, rule 1: keep T/2 on the step grid.
+        # docs/model.md 1.3, rule 1: keep T/2 on the step grid.
         half = 0.5 * self.T / self.dt
         if abs(half - round(half)) > 1e-9 * half:
             raise ValueError(f"dt = {dt} does not divide T/2 = {0.5 * self.T}")
@@ -162,7 +162,7 @@ class PaperPeer:
 
     @property
     def energy(self):
-        """E = <|v|^2> (MODEL.md intro: the paper's E, = 2T at zero mean velocity)."""
+        """E = <|v|^2> (docs/model.md intro: the paper's E, = 2T at zero mean velocity)."""
         return float(np.mean(self.vx * self.vx + self.vy * self.vy))
 
     def dispersion(self):
@@ -170,7 +170,7 @@ class PaperPeer:
 
     # ---------------------------------------------------------------- free flight
     def _flight(self):
-        """One ETD2 step (MODEL.md 1.2) through one half period of the sine flow (1.3).
+        """One ETD2 step (docs/model.md 1.2) through one half period of the sine flow (1.3).
 
         The phase comes from the step's interval: step s covers [s h, (s + 1) h], which lies
         in half period floor(s / steps_per_half); even halves have u = (U sin(k y), 0), odd
@@ -224,7 +224,7 @@ class PaperPeer:
         return cx, cy, order, starts, counts
 
     def _propose(self, init, cells, exclude):
-        """Partners for the initiators `init` (MODEL.md 3.4).
+        """Partners for the initiators `init` (docs/model.md 3.4).
 
         Returns (ok, partner, lonely, still): ok is a mask over init of initiators with a
         partner. j is drawn with probability |g_ij| / sum_k |g_ik| over the particles within R
@@ -281,7 +281,7 @@ class PaperPeer:
         return ok, partner, lonely, still
 
     def _collide_pairs(self, a, b):
-        """Inelastic collisions of the disjoint pairs (a, b) (MODEL.md 3.1), hard-disk normal (3.2).
+        """Inelastic collisions of the disjoint pairs (a, b) (docs/model.md 3.1), hard-disk normal (3.2).
 
         n = cos(theta) g^ + sin(theta) g^_perp with sin(theta) ~ U(-1, 1);
         v_a' = v_a - (1 + r)/2 (g.n) n, v_b' = v_b + (1 + r)/2 (g.n) n, g = v_a - v_b;

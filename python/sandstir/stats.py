@@ -2,7 +2,7 @@
 averages with standard errors, and the summary numbers (D, E, collision rate) that sweeps and
 the paper reproduction report.
 
-Why block averages: records a few flow periods apart are correlated (MODEL.md 7), so the naive
+Why block averages: records a few flow periods apart are correlated (docs/model.md 7), so the naive
 standard error of their mean is too small. Cutting the steady part of the series into ``blocks``
 contiguous blocks, each longer than the correlation time, and taking the spread of the block
 means gives an honest error bar; with too few records per block it is flagged, not hidden.
@@ -203,7 +203,7 @@ def summarize(
 
 def regime(d: float, se: float) -> str:
     """The clustering regime of a mean index of dispersion ``d`` with standard error ``se``
-    (MODEL.md 7): "clustered" when D exceeds the null value 1 by more than 3 se,
+    (docs/model.md 7): "clustered" when D exceeds the null value 1 by more than 3 se,
     "sub-Poisson" when it falls below by as much, "homogeneous" in between, "undetermined"
     when either number is not finite."""
     if not (np.isfinite(d) and np.isfinite(se)):

@@ -1,4 +1,4 @@
-//! MODEL.md 7, tests T7.x: box counting of uniform configurations reproduces the exact null
+//! docs/model.md 7, tests T7.x: box counting of uniform configurations reproduces the exact null
 //! law of the index of dispersion and the binomial occupation histogram, a planted cluster is
 //! detected with the analytically expected D, and each check fails on a deliberately wrong
 //! input.
@@ -21,7 +21,7 @@ const STEP_NULL: u64 = 1;
 const STEP_PLANTED: u64 = 2;
 const STEP_STRATIFIED: u64 = 3;
 
-/// Exact null sd of D, sqrt(2 (1 - 1/N) / (M - 1)) = 0.14199 (MODEL.md 7).
+/// Exact null sd of D, sqrt(2 (1 - 1/N) / (M - 1)) = 0.14199 (docs/model.md 7).
 fn sd_exact() -> f64 {
     (2.0 * (1.0 - 1.0 / N as f64) / (M as f64 - 1.0)).sqrt()
 }
@@ -116,7 +116,7 @@ fn t7_1_null_mean_and_sd_of_d() {
     // The chi-square p-value is calibrated: the fraction of null configurations with
     // p < 0.05 is 0.05 within 3 binomial se (sqrt(0.05 * 0.95 / 2e4) = 0.0015) plus 0.002
     // for the chi-square approximation to the discrete law of X^2 at mbar = 5. (Its 95 %
-    // point is 1.2447 in units of D against 1.244 measured in MODEL.md 7; over 60 seeds this
+    // point is 1.2447 in units of D against 1.244 measured in docs/model.md 7; over 60 seeds this
     // fraction averaged 0.0490, a bias of -0.001.)
     let frac = e.p.iter().filter(|&&p| p < 0.05).count() as f64 / CONFIGS as f64;
     eprintln!("null Pr[p < 0.05] = {frac:.4}");
@@ -127,7 +127,7 @@ fn t7_1_null_mean_and_sd_of_d() {
 #[test]
 fn t7_1_null_check_bites() {
     let e = null_ensemble();
-    // Normalising by M instead of M - 1 (MODEL.md 7: "divide by M: E = 1 - 1/M") shifts the
+    // Normalising by M instead of M - 1 (docs/model.md 7: "divide by M: E = 1 - 1/M") shifts the
     // mean to 0.99, 10 se away: the mean check must catch it.
     let by_m: Vec<f64> = e.d.iter().map(|d| d * (M as f64 - 1.0) / M as f64).collect();
     let err = null_d_check(&by_m).unwrap_err();
@@ -219,7 +219,7 @@ fn t7_2_histogram_is_binomial() {
 
 #[test]
 fn t7_2_kl_null_bias() {
-    // MODEL.md 7 quotes the null mean of KL(P_emp || Poisson) as 0.063 for N = 500 in 10 x 10
+    // docs/model.md 7 quotes the null mean of KL(P_emp || Poisson) as 0.063 for N = 500 in 10 x 10
     // boxes: the plug-in bias that makes KL a poor test statistic at small M. The ensemble
     // mean has se = sd / sqrt(2e4) ~ 0.0002 (0.00017 here, 0.00022 across 60 seeds); the
     // quoted value is rounded to +- 0.0005 and comes from an independent Monte Carlo, so
@@ -250,7 +250,7 @@ fn t7_3_planted_cluster() {
     //   E S = sum a_k^2 + sum Var u_k + sum Var v_k
     //       = 6319.44 + 100 * 2.475 + 9 * 250 (1/9)(8/9) = 6319.44 + 247.5 + 222.22 = 6789.17,
     //   E D = E S / (99 * 5) = 13.7155.
-    // MODEL.md 7 says D ~ 13.5, which is one snapshot within 0.4 sd of this (or the divide-by-M
+    // docs/model.md 7 says D ~ 13.5, which is one snapshot within 0.4 sd of this (or the divide-by-M
     // convention, 6789.17 / 500 = 13.58); a patch not aligned with the boxes gives less (9.4
     // for a patch offset by half a box).
     let (uni, patch) = ((N / 2) as f64, (N / 2) as f64);

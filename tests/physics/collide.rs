@@ -1,4 +1,4 @@
-//! MODEL.md 3: collision frequencies of the hard-disk NTC, the fixed-rate scheme and the
+//! docs/model.md 3: collision frequencies of the hard-disk NTC, the fixed-rate scheme and the
 //! Maxwell model (T3.3-T3.5; T3.1 and T3.2 are unit and property tests in `collide`).
 
 #[path = "common/mod.rs"]
@@ -13,7 +13,7 @@ use std::f64::consts::PI;
 
 /// T3.3: elastic hard disks at equilibrium collide at nu = 2 n' sigma sqrt(pi T).
 /// N = 20000, nu dt = 0.01, 5 collision times: about 5e4 collisions, Poisson sd 0.45 %; the
-/// tolerance of 2 % (MODEL.md) is over 4 sd.
+/// tolerance of 2 % (docs/model.md) is over 4 sd.
 #[test]
 fn hard_disk_equilibrium_frequency() {
     for cells in [1usize, 16] {
@@ -82,7 +82,7 @@ fn fixed_rate_collision_rate_is_one_over_tau_c_at_any_temperature() {
 /// The pair-exclusion rule (an initiator ignores a neighbour that already chose it in this
 /// step) loses the initiations whose only neighbour chose them first: a fraction of about
 /// p/2 * P(no other neighbour) = 0.0125 * e^{-0.63} = 0.7 % (0.8 % measured by switching the
-/// rule off). 0.7 % + 3 sd = 1.7 % is inside the 2 % of MODEL.md.
+/// rule off). 0.7 % + 3 sd = 1.7 % is inside the 2 % of docs/model.md.
 #[test]
 fn fixed_rate_neighbour_probability_law() {
     let n = 2000;
@@ -95,13 +95,13 @@ fn fixed_rate_neighbour_probability_law() {
 
 /// T3.5: inelastic Maxwell molecules with an isotropic normal cool as
 /// d<|v|^2>/dt = -(1 - r^2) nu/4 <|v|^2> (r = 0.9: T/T0 = exp(-0.0475 t)). nu = 1, dt = 0.01.
-/// Tolerance 1 % (MODEL.md). Sample size: ln(T/T0) is a sum over collisions of losses
+/// Tolerance 1 % (docs/model.md). Sample size: ln(T/T0) is a sum over collisions of losses
 /// (1-r^2)/4 (g.n)^2 whose coefficient of variation is about sqrt(2), so its sd is
 /// |ln(T/T0)| sqrt(2)/sqrt(collisions). Both runs lose ln(T/T0) = 1.9; at N = 2e4 the r = 0.6
 /// run has 1.2e5 collisions and an sd of 0.8 %, too close to 1 %. N = 1e5 gives 0.35 %
 /// (r = 0.6) and 0.27 % (r = 0.9): the 1 % tolerance is then 3 sd or more. The kurtosis follows
 /// K(t) = K* + (K0 - K*) exp(-lambda_K nu t); its tolerance is 0.05 because the model's
-/// power-law tails make the estimator noisy at N = 2e4 (MODEL.md 3.7).
+/// power-law tails make the estimator noisy at N = 2e4 (docs/model.md 3.7).
 #[test]
 fn maxwell_model_cooling_and_kurtosis() {
     for (r, t_end, window) in [(0.9, 40.0, (20.0, 40.0)), (0.6, 12.0, (6.0, 12.0))] {

@@ -1,4 +1,4 @@
-//! MODEL.md 4-6: homogeneous cooling (Haff's law with and without drag, the Maxwell model,
+//! docs/model.md 4-6: homogeneous cooling (Haff's law with and without drag, the Maxwell model,
 //! the fixed-rate scheme's exponential cooling), elastic relaxation to the Maxwellian, and
 //! the Langevin-driven steady state.
 
@@ -16,9 +16,9 @@ use std::f64::consts::PI;
 
 /// T4.1: free cooling of inelastic hard disks (single cell, N = 20000, nu0 = 1).
 /// (a) the slope of T^{-1/2} against t between 15 and 60 collisions per particle is within 1 %
-/// of (1 - r^2) n' sigma sqrt(pi) (1 + 3 a2/16)/2 with the DSMC a2 of MODEL.md 4.1 (their
+/// of (1 - r^2) n' sigma sqrt(pi) (1 + 3 a2/16)/2 with the DSMC a2 of docs/model.md 4.1 (their
 /// run gave 0.9988 and 1.0040 of it); (b) the kurtosis averaged over the same window is 1.937
-/// (r = 0.9) or 2.064 (r = 0.6) within 0.015 at N = 2e4 (MODEL.md T4.1).
+/// (r = 0.9) or 2.064 (r = 0.6) within 0.015 at N = 2e4 (docs/model.md T4.1).
 /// The step is dt = 0.01/nu(T): nu dt = 0.01 throughout, as in the reference runs.
 #[test]
 fn haff_law_with_sonine_correction() {
@@ -55,7 +55,7 @@ fn haff_law_with_sonine_correction() {
 }
 
 /// The drag-then-collide cycle used by T4.2 and T4.3: exact drag toward a fluid at rest
-/// (EXP1 is exact for uniform u, MODEL.md 1.1), then a single-cell collision step.
+/// (EXP1 is exact for uniform u, docs/model.md 1.1), then a single-cell collision step.
 fn drag_and_collide(
     n: usize,
     kernel: Kernel,
@@ -85,7 +85,7 @@ fn drag_and_collide(
 /// T4.2: Haff with Stokes drag toward a fluid at rest has the closed form
 /// T = T0 e^{-2t/tau} / [1 + (zeta0 tau/2)(1 - e^{-t/tau})]^2, zeta0 = (1-r^2) n' sigma
 /// sqrt(pi T0) (a2 ~ 0 here: only 1-2 collisions per particle). N = 1e5, r = 0.6, tau = 2,
-/// dt = 0.02: the O(nu dt) splitting bias is about 0.2-0.6 % (MODEL.md 4.3), statistical
+/// dt = 0.02: the O(nu dt) splitting bias is about 0.2-0.6 % (docs/model.md 4.3), statistical
 /// error 0.2 %: tolerance 1 %.
 #[test]
 fn haff_with_drag_closed_form() {
@@ -112,7 +112,7 @@ fn haff_with_drag_closed_form() {
 /// (drag and Maxwell collisions commute in expectation). The DSMC collision step is explicit:
 /// each step multiplies E by 1 - c dt with c = (1-r^2) nu/4 = 0.16, a rate bias of c dt/2;
 /// at dt = 0.01 that is 0.05 % of T at t = 6. Collision noise: over six seeds at N = 1e5 the
-/// ratio scattered with sd 0.4 %, so the 0.5 % of MODEL.md T4.3 would be 1.2 sd there;
+/// ratio scattered with sd 0.4 %, so the 0.5 % of docs/model.md T4.3 would be 1.2 sd there;
 /// N = 6.4e5 brings the sd to 0.16 % and the tolerance to 3 sd.
 #[test]
 fn maxwell_with_drag_is_exponential() {
@@ -127,7 +127,7 @@ fn maxwell_with_drag_is_exponential() {
 }
 
 /// T4.4: the fixed-rate scheme cools exponentially, T0 exp(-kappa (1-r^2) nu_p t), with
-/// kappa = 0.4576 (hard-disk normal) and nu_p = 1/tau_c; fitted rate within 3 % (MODEL.md
+/// kappa = 0.4576 (hard-disk normal) and nu_p = 1/tau_c; fitted rate within 3 % (docs/model.md
 /// measured 1.016 and 1.005 of it). R covers the box, N = 5000, positions frozen. The fit runs
 /// over the first e-fold of T, where the velocity law is still close to the Maxwellian
 /// behind kappa. The same fit applied to a Haff-like algebraic decay would drift with the
@@ -167,7 +167,7 @@ fn fixed_rate_exponential_cooling() {
 /// T5.x: elastic relaxation from a ring (K0 = 1). Maxwell model (isotropic normal):
 /// K(t) = 2 - (2 - K0) e^{-nu t/4} exactly; within 0.02 at t = 1..12 (3 sd of the estimator,
 /// 2/sqrt(N) = 0.0063 at N = 1e5). Hard disks: within 0.025 of the reference curve of
-/// MODEL.md 5. Energy conserved to 1e-12 relative, momentum to 1e-12 N max|v|.
+/// docs/model.md 5. Energy conserved to 1e-12 relative, momentum to 1e-12 N max|v|.
 #[test]
 fn elastic_relaxation_to_the_maxwellian() {
     let n = 100_000;
@@ -228,7 +228,7 @@ fn elastic_relaxation_to_the_maxwellian() {
 /// T6.1: Langevin thermostat (exact OU update per component) plus inelastic hard disks.
 /// The stationary theta = T/T_b solves 1 - theta = (1-r^2) nu_b tau theta^{3/2}/4 (a2 = 0);
 /// N = 20000, nu_b dt = 0.005, r = 0.6, tau = 10, average over 60 < t < 240: within 0.6 %
-/// (MODEL.md measured 0.9971 of the a2 = 0 root at nu dt = 0.005).
+/// (docs/model.md measured 0.9971 of the a2 = 0 root at nu dt = 0.005).
 #[test]
 fn langevin_steady_state() {
     let n = 20_000;

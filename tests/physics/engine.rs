@@ -1,5 +1,5 @@
 //! The engine end to end: scenes, determinism across thread counts, bookkeeping, and the
-//! closed-form driven test of MODEL.md 6.2.
+//! closed-form driven test of docs/model.md 6.2.
 
 #[path = "common/mod.rs"]
 mod common;
@@ -103,7 +103,7 @@ fn bit_identical_for_any_thread_count() {
     }
 }
 
-/// MODEL.md 6.1 bookkeeping: the kinetic energy removed by each collision step equals the
+/// docs/model.md 6.1 bookkeeping: the kinetic energy removed by each collision step equals the
 /// sum of (1 - r^2)/4 (g.n)^2 over its collisions, to round-off (relative 1e-12 of the total
 /// kinetic energy, which is what the subtraction of two sums of N terms can resolve).
 #[test]
@@ -137,7 +137,7 @@ fn collision_energy_bookkeeping_closes() {
     assert!(total > 0.0, "collisions happened and dissipated energy");
 }
 
-/// MODEL.md 6.2: in a uniform flow U0 the mean velocity relaxes as U0 + (<v>(0) - U0) e^{-t/tau}
+/// docs/model.md 6.2: in a uniform flow U0 the mean velocity relaxes as U0 + (<v>(0) - U0) e^{-t/tau}
 /// exactly, collisions or not (they conserve momentum; EXP1/ETD2 are exact for uniform u).
 #[test]
 fn uniform_flow_momentum_law() {
@@ -216,7 +216,7 @@ fn auto_time_step_respects_every_limit_and_the_switch_grid() {
     assert!((k - k.round()).abs() < 1e-9, "dt = {} does not divide T/2", plan.dt);
     assert!(plan.dt <= 0.01 / 20.0 * (1.0 + 1e-12), "tau_c/20 limit");
     assert!(plan.collision_probability.expect("p") <= 0.025 + 1e-12);
-    // Default radius L/sqrt(pi N) (MODEL.md Decisions 3).
+    // Default radius L/sqrt(pi N) (docs/model.md Decisions 3).
     assert!((plan.radius.expect("R") - 1.0 / (std::f64::consts::PI * 500.0).sqrt()).abs() < 1e-15);
     // Paper-convention fit: lambda T = 1.96 ln(3.35 pi alpha).
     let lam = plan.timescales.lyapunov.expect("lambda");
@@ -239,7 +239,7 @@ fn scene_round_trips_through_toml_with_defaults_written_out() {
     assert_eq!(Scene::from_toml(&text).expect("reparse"), sc);
 }
 
-/// MODEL.md T8.1: homogeneous fixed-rate cooling at r = 0.1 with one neighbourhood covering the
+/// docs/model.md T8.1: homogeneous fixed-rate cooling at r = 0.1 with one neighbourhood covering the
 /// box, no flow and no drag, to t = 200 tau_c. T decays about as exp(-0.45 t/tau_c), to ~1e-39
 /// of T0, so relative speeds fall below 1e-12 of the velocity scale. The run must stay finite,
 /// never divide by sum |g| = 0, and say so with a diagnostic; with `on_collapse = "stop"` it

@@ -1,4 +1,4 @@
-//! Free-flight validation, MODEL.md 1.5 (T1.1–T1.6) and the tracer limit of 1.5's last
+//! Free-flight validation, docs/model.md 1.5 (T1.1–T1.6) and the tracer limit of 1.5's last
 //! paragraph: exactness where the schemes are exact, convergence orders where they are not,
 //! stability at h/tau = 100, and the tau -> 0 limit.
 //!
@@ -45,7 +45,7 @@ fn run<F: Flow>(
     p
 }
 
-/// max over particles of |dx| + |dy| (minimum image), MODEL.md 1.5.
+/// max over particles of |dx| + |dy| (minimum image), docs/model.md 1.5.
 fn max_error(a: &Particles, b: &Particles) -> f64 {
     let l = a.length;
     (0..a.len())
@@ -71,7 +71,7 @@ fn fitted_order(h: &[f64], err: &[f64]) -> f64 {
 
 #[test]
 fn t1_1_uniform_flow_is_solved_exactly() {
-    // For spatially uniform u the frozen-flow step is the exact solution (MODEL.md 1.1):
+    // For spatially uniform u the frozen-flow step is the exact solution (docs/model.md 1.1):
     //   v(t) = u + (v0 - u) e^{-t/tau},  x(t) = x0 + u t + (v0 - u) tau (1 - e^{-t/tau}),
     // and ETD2's correction vanishes (u1 = u0). What remains is rounding: each step rounds
     // |x| < 3 a few times (about 4e-16 each), independent from step to step, so 1000 steps
@@ -126,7 +126,7 @@ fn t1_2_still_fluid_energy_decays_as_exp_minus_two_t_over_tau() {
 }
 
 /// Errors at t = 2 for the step ladder `hs` against the code's own RK4 at h = 1/16384, which
-/// is stable there (h/tau <= 6e-4) and accurate to about 1e-12 (MODEL.md 1.5).
+/// is stable there (h/tau <= 6e-4) and accurate to about 1e-12 (docs/model.md 1.5).
 fn errors<F: Flow>(flow: &F, tau: f64, scheme: Scheme, hs: &[f64], seed: u64) -> Vec<f64> {
     let p0 = particles(16, seed, true);
     let h_ref = 1.0 / 16384.0;
@@ -141,7 +141,7 @@ fn errors<F: Flow>(flow: &F, tau: f64, scheme: Scheme, hs: &[f64], seed: u64) ->
 
 #[test]
 fn t1_3_convergence_orders_in_the_sine_and_cellular_flows() {
-    // Orders fitted over h = 1/128, 1/256, 1/512 (MODEL.md 1.5 table: ETD2 2.00, EXP1 1.0 for
+    // Orders fitted over h = 1/128, 1/256, 1/512 (docs/model.md 1.5 table: ETD2 2.00, EXP1 1.0 for
     // tau = 1 and 0.1). The bands [1.9, 2.1] and [0.85, 1.15] allow for the next term of the
     // error expansion, which two chaotic periods (an amplification of about 100) make visible.
     let hs = [1.0 / 128.0, 1.0 / 256.0, 1.0 / 512.0];
@@ -206,7 +206,7 @@ fn t1_4_steps_straddling_switches_must_be_split() {
     // Split: every sub-step lies inside one phase, so ETD2 keeps order 2 (same band as T1.3).
     assert!((1.9..=2.1).contains(&ps), "split at switches: order {ps} (errors {split:?})");
     // Unsplit: each straddling step runs a fraction of h in the wrong phase, an O(h) velocity
-    // error per switch, so the global order drops to 1 (MODEL.md 1.3); band +-0.2.
+    // error per switch, so the global order drops to 1 (docs/model.md 1.3); band +-0.2.
     assert!((0.8..=1.2).contains(&pn), "straddling steps: order {pn} (errors {straddle:?})");
 }
 
@@ -238,7 +238,7 @@ fn t1_5_exponential_schemes_are_stable_at_h_over_tau_100() {
         eprintln!("{scheme:?} at h/tau = 100: max |v| = {top:.4}");
         assert!(ok, "{scheme:?} at h/tau = 100: max |v| = {top}");
     }
-    // The check can fail: explicit Euler is unstable beyond h/tau = 2 (MODEL.md 1.4; the
+    // The check can fail: explicit Euler is unstable beyond h/tau = 2 (docs/model.md 1.4; the
     // amplification of v - u per step is 1 - h/tau = -1.5), 40 steps to t = 1.
     let (top, ok) = speed_bound(&SINE, 0.01, 0.025, 40, Scheme::Euler);
     eprintln!("Euler at h/tau = 2.5: max |v| = {top:.3e}");
@@ -250,7 +250,7 @@ fn t1_6_tracers_reproduce_the_sine_map_for_every_scheme() {
     // In each half period tracers feel a steady shear whose velocity is constant along their
     // path (u_x depends on y alone, and y does not move), so Euler, Heun (ETD2's tracer limit)
     // and RK4 all integrate it exactly: per period x' = x + A sin(2 pi y), y' = y - A sin(2 pi x'),
-    // A = U T / (2 L) = 1 (MODEL.md 1.3). Differences are rounding (the steps add h U sin in
+    // A = U T / (2 L) = 1 (docs/model.md 1.3). Differences are rounding (the steps add h U sin in
     // pieces, the engine's sine differs from libm's by < 7e-16), amplified by the map's
     // Jacobians (|J| ~ 2 pi A per half period): about 1e-15 * 40 < 1e-13 after two periods.
     let a = SINE.shear();
@@ -277,7 +277,7 @@ fn t1_6_tracers_reproduce_the_sine_map_for_every_scheme() {
 
 #[test]
 fn tracer_limit_is_approached_linearly_in_tau() {
-    // MODEL.md 1.5, last paragraph: starting at the fluid velocity, an inertial particle lags
+    // docs/model.md 1.5, last paragraph: starting at the fluid velocity, an inertial particle lags
     // the tracer by x_tau - x_0 = -tau int Du/Dt dt + O(tau^2), so the median distance at
     // t = 0.5 in the cellular flow falls tenfold per decade of tau (measured 9.9-10.0). The
     // O(tau^2) term changes the ratio by about tau |grad u| = 6 % at tau = 1e-2, hence [9, 11].

@@ -1,4 +1,4 @@
-//! Lyapunov exponents, MODEL.md 2 (T2.1 and T2.2): the tracer exponent of the sine flow
+//! Lyapunov exponents, docs/model.md 2 (T2.1 and T2.2): the tracer exponent of the sine flow
 //! against the fit lambda T = 1.96 ln(3.35 alpha), and the phase-space contraction of inertial
 //! particles, sum of the four exponents = -2/tau.
 
@@ -20,8 +20,8 @@ fn fit(alpha: f64) -> f64 {
 }
 
 /// 1000 particles x 2000 periods after 100 discarded ones, renormalised once per period, with
-/// dt = T/2: each step is exactly one shear of the sine map (MODEL.md 1.3), and EXP1's tracer
-/// Jacobian is exactly J1 or J2 of MODEL.md 2.
+/// dt = T/2: each step is exactly one shear of the sine map (docs/model.md 1.3), and EXP1's tracer
+/// Jacobian is exactly J1 or J2 of docs/model.md 2.
 fn tracer_cfg(period: f64, seed: u64) -> LyapunovConfig {
     LyapunovConfig {
         particles: 1000,
@@ -36,7 +36,7 @@ fn tracer_cfg(period: f64, seed: u64) -> LyapunovConfig {
 
 #[test]
 fn t2_1_tracer_exponent_follows_the_fit() {
-    // Tolerances (MODEL.md 2): the fit itself describes the displacement convention to about
+    // Tolerances (docs/model.md 2): the fit itself describes the displacement convention to about
     // 1.5 % for alpha >= 1 and 3.5 % at alpha = 0.5 (regular islands cover several percent of
     // the area there). The statistical error over 1000 particles is far smaller (printed; about
     // 0.1 % for alpha >= 1 and 0.7 % at alpha = 0.5, where the island fraction of 1000 seeds
@@ -66,7 +66,7 @@ fn t2_1_tracer_exponent_follows_the_fit() {
 #[test]
 fn t2_1_paper_amplitude_at_alpha_is_displacement_at_pi_alpha() {
     // Paper convention U = 2 pi alpha L/T gives the shear A = pi alpha per half period, the
-    // displacement convention at pi alpha (MODEL.md 2). The two runs use independent seeds, so
+    // displacement convention at pi alpha (docs/model.md 2). The two runs use independent seeds, so
     // their difference has the standard error sqrt(se1^2 + se2^2); 3 of those is a 0.3 %
     // false-alarm rate for a Gaussian mean. (For alpha = 0.5 and 1 the two amplitudes are the
     // same double, so only sampling separates the estimates; over 12 seeds their spread, 0.0010
@@ -106,7 +106,7 @@ fn spectrum_cfg(dt: f64, steps: usize, scheme: Scheme) -> LyapunovConfig {
 #[test]
 fn t2_2_sine_flow_contracts_phase_space_at_exactly_two_over_tau() {
     // For the sine shears both one-step Jacobians have determinant e^2 = exp(-2h/tau) in exact
-    // arithmetic (MODEL.md 2), so the QR growth rates must add up to -2/tau up to rounding:
+    // arithmetic (docs/model.md 2), so the QR growth rates must add up to -2/tau up to rounding:
     // about 1e-16 relative per entry of each step's Jacobian and a few 1e-16 per QR of vectors
     // that contract by at most e^{-1} between renormalisations (dt = T/100, 10 steps,
     // tau >= 0.1), i.e. below 1e-14 per interval; random over 1000 intervals that is 3e-13 in
@@ -154,14 +154,14 @@ fn t2_2_a_wrong_jacobian_fails_the_sum_check() {
 
 #[test]
 fn t2_2_cellular_flow_contracts_phase_space_at_two_over_tau() {
-    // U = 1, n = 2, b = 0.1, omega = 2, T = 2 pi/omega, h = T/200 (MODEL.md 9). Here grad u is
-    // not nilpotent and EXP1's determinant is e^2 + (e h - f)^2 det(grad u) (MODEL.md 2), with
+    // U = 1, n = 2, b = 0.1, omega = 2, T = 2 pi/omega, h = T/200 (docs/model.md 9). Here grad u is
+    // not nilpotent and EXP1's determinant is e^2 + (e h - f)^2 det(grad u) (docs/model.md 2), with
     // e h - f = -h^2/(2 tau) + O(h^3) and |det grad u| <= (U k)^2 = (2 pi)^2: a relative change
-    // of at most (h^2/(2 tau))^2 (U k)^2 = 6e-6 per step at tau = pi/10 (h/tau = 0.05; MODEL.md 2
+    // of at most (h^2/(2 tau))^2 (U k)^2 = 6e-6 per step at tau = pi/10 (h/tau = 0.05; docs/model.md 2
     // quotes 6e-6) against ln det = -2h/tau = -0.1 per step, so the sum can move by up to 6e-5
     // relative if det(grad u) kept one sign along the orbits; it alternates, since it is
     // (U k)^2 (sin^2 a sin^2 b - cos^2 a cos^2 b). At tau = 1 the bound is 2e-5. ETD2's
-    // determinant differs from e^2 at the same order. Hence the 1e-4 of MODEL.md 9.
+    // determinant differs from e^2 at the same order. Hence the 1e-4 of docs/model.md 9.
     let flow = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
     let period = std::f64::consts::TAU / flow.omega;
     let dt = period / 200.0;

@@ -79,7 +79,7 @@ def test_analysis_parameter_errors(scene: dict[str, Any]) -> None:
 
 def test_lyapunov_of_tracers_matches_the_paper_fit() -> None:
     # Tracers in the sine flow with alpha = 1 (paper convention: alpha' = pi alpha):
-    # lambda T = 1.96 ln(3.35 pi) (MODEL.md 2). The fit is empirical: allow 5 %.
+    # lambda T = 1.96 ln(3.35 pi) (docs/model.md 2). The fit is empirical: allow 5 %.
     scene = small_scene(drag={"tau": 0.0}, collisions={"model": "none"})
     lam, err = sandstir.lyapunov(scene, particles=40, periods=100, seed=2)
     fit = 1.96 * np.log(3.35 * np.pi)

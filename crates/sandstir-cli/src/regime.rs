@@ -1,4 +1,4 @@
-//! Which of the paper's regimes a scene is in (López & Puglisi; MODEL.md 8), in plain words.
+//! Which of the paper's regimes a scene is in (López & Puglisi; docs/model.md 8), in plain words.
 //!
 //! The paper's panels are told apart by three comparisons of time scales: the Stokes number
 //! St = tau/tau_f (tau_f = 1/lambda, the flow's Lyapunov time), and, with collisions, tau_c

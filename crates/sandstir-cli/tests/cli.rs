@@ -271,7 +271,7 @@ fn ctrl_c_leaves_a_valid_file() {
 
 #[test]
 fn a_runtime_failure_exits_1_and_keeps_the_file() {
-    // MODEL.md T8.1 with on_collapse = "stop": the run ends on the collapse diagnostic.
+    // docs/model.md T8.1 with on_collapse = "stop": the run ends on the collapse diagnostic.
     let d = tmp("collapse");
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/collapse.toml");
     let out = sandstir(&d, &["run", scene, "--out", "c.h5", "--quiet"]);

@@ -10,7 +10,7 @@ use sandstir::analysis::lyapunov::{LyapunovConfig, inertial_spectrum, tracer_exp
 use sandstir::flow::{Cellular, Flow, Sine, Still, Uniform};
 use sandstir::scene::{FlowSpec, Plan, Scene};
 
-/// The index of dispersion D of one snapshot and its null reference (MODEL.md 7).
+/// The index of dispersion D of one snapshot and its null reference (docs/model.md 7).
 #[pyclass(module = "sandstir._core", name = "Dispersion", frozen, get_all)]
 #[derive(Clone, Debug)]
 pub struct Dispersion {
@@ -222,7 +222,7 @@ pub fn lyapunov(
         Some(d) => {
             return Err(ParameterError::new_err(format!("dt = {d} is invalid: must be a finite number > 0")));
         }
-        // Tracers in the sine flow: half-period steps are exact (MODEL.md 1.3).
+        // Tracers in the sine flow: half-period steps are exact (docs/model.md 1.3).
         None if tracer && sine => 0.5 * period,
         None => {
             scene.run.t_end = period * periods as f64;
@@ -231,7 +231,7 @@ pub fn lyapunov(
     };
     let per_period = ((period / dt).round() as usize).max(1);
     // As for the periods: bound the work, which cannot be interrupted. A step longer than the
-    // sine flow's half period is split at every switch it contains (MODEL.md 1.3), so a huge
+    // sine flow's half period is split at every switch it contains (docs/model.md 1.3), so a huge
     // dt costs as much as a tiny one: count the pieces, not the steps.
     let steps = (periods + discard) as f64 * (period / dt).round().max(1.0);
     let pieces = if sine { steps * ((dt / (0.5 * period)).floor() + 1.0) } else { steps };

@@ -9,7 +9,7 @@
 //!   at r = 0.1 and five times the paper's rate, which clusters ever more strongly (D ~ 150 by
 //!   t ~ 9, then towards collapse): no steady state, the worst case;
 //! - `fig3c`: the bundled figure 3c scene itself (r = 0.75, tau_c = 0.1) at N particles, whose
-//!   clustered steady state (D ~ 2-4, MODEL.md's figure 3c) is the target case.
+//!   clustered steady state (D ~ 2-4, docs/model.md's figure 3c) is the target case.
 use sandstir::scene::{Scene, apply_override, bundled_text, parse_toml};
 use sandstir::sim::Simulation;
 use std::time::Instant;

@@ -39,7 +39,7 @@ pub enum Error {
     /// The state handed to the engine is unusable (wrong length, NaN, outside the box).
     #[error("state: {0}")]
     State(String),
-    /// The simulation stopped on a collapse diagnostic (MODEL.md 8.3) instead of continuing
+    /// The simulation stopped on a collapse diagnostic (docs/model.md 8.3) instead of continuing
     /// with meaningless numbers.
     #[error("inelastic collapse at t = {t}: {detail}")]
     Collapse {

@@ -3,7 +3,7 @@
 //! Heavy grains in a two-dimensional periodic box, dragged by a prescribed chaotic flow and
 //! colliding inelastically, simulated by Direct Simulation Monte Carlo: a free-flight step of
 //! the Stokes-drag equations, then a collision step (Lie splitting). The model is that of
-//! López & Puglisi, "Sand stirred by chaotic advection"; `MODEL.md` (shipped with the project)
+//! López & Puglisi, "Sand stirred by chaotic advection"; `docs/model.md` (shipped with the project)
 //! fixes every equation and open choice, and the module docs cite its sections.
 //!
 //! Layout, following the physics:

@@ -54,7 +54,7 @@ impl Particles {
         s / self.vx.len() as f64
     }
 
-    /// Granular temperature `T = <|v - <v>|^2>/2` (MODEL.md, units).
+    /// Granular temperature `T = <|v - <v>|^2>/2` (docs/model.md, units).
     pub fn temperature(&self) -> f64 {
         let n = self.vx.len();
         if n == 0 {

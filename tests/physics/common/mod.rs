@@ -70,7 +70,7 @@ pub fn kinetic(p: &Particles) -> f64 {
 }
 
 /// Disk diameter giving collision frequency `nu` at temperature `t` for N particles in the
-/// unit box: nu = 2 n' sigma sqrt(pi T) with n' = (N - 1)/A (MODEL.md 3.3).
+/// unit box: nu = 2 n' sigma sqrt(pi T) with n' = (N - 1)/A (docs/model.md 3.3).
 pub fn diameter_for(nu: f64, t: f64, n: usize) -> f64 {
     nu / (2.0 * (n as f64 - 1.0) * (std::f64::consts::PI * t).sqrt())
 }

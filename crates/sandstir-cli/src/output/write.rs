@@ -204,7 +204,7 @@ impl Writer {
         set_str(root, "scene_toml", &scene.to_toml())?;
         set_str(root, "description", &scene.description)?;
         set_attr(root, "seed", &scene.run.seed)?;
-        // Resolved decisions (MODEL.md Decisions) and the plan.
+        // Resolved decisions (docs/model.md Decisions) and the plan.
         set_attr(root, "dt", &plan.dt)?;
         set_str(root, "dt_reason", &plan.dt_reason)?;
         set_attr(root, "steps", &plan.steps)?;

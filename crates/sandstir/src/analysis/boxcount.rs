@@ -1,4 +1,4 @@
-//! Box counting (MODEL.md 7, Decision 8): the periodic box is cut into a kx x ky grid of M
+//! Box counting (docs/model.md 7, Decision 8): the periodic box is cut into a kx x ky grid of M
 //! equal boxes, the particles in each box are counted, and the counts are summarised by the
 //! index of dispersion D and by the occupation histogram P(m).
 //!
@@ -248,7 +248,7 @@ fn totals(counts: &[u32]) -> Result<(usize, u64, u128)> {
     Ok((counts.len(), n, sum_sq))
 }
 
-/// The index of dispersion of one set of box counts and its null reference (MODEL.md 7).
+/// The index of dispersion of one set of box counts and its null reference (docs/model.md 7).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Dispersion {
     /// D = sum_k (m_k - mbar)^2 / ((M - 1) mbar), mbar = N/M: 1 on average for uniform
@@ -310,7 +310,7 @@ impl Dispersion {
 }
 
 /// The occupation histogram P(m) of one set of box counts, beside its two null references
-/// (MODEL.md 7). Entry m of every vector refers to boxes holding m particles, m = 0..=max m_k.
+/// (docs/model.md 7). Entry m of every vector refers to boxes holding m particles, m = 0..=max m_k.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Histogram {
     /// Number of boxes holding exactly m particles. Integer, so histograms of snapshots with
@@ -327,7 +327,7 @@ pub struct Histogram {
     ///
     /// Strongly biased upwards at small M: the plug-in estimate from M boxes has a null mean
     /// of roughly (number of occupied m - 1) / (2M), about 0.06 for N = 500 in 10 x 10 boxes
-    /// (MODEL.md 7), so it is not small even for uniform positions. Prefer [`Dispersion`] for
+    /// (docs/model.md 7), so it is not small even for uniform positions. Prefer [`Dispersion`] for
     /// a test, or report KL minus its null mean.
     pub kl_poisson: f64,
     /// Number of boxes M.

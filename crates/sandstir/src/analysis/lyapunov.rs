@@ -1,5 +1,5 @@
 //! Lyapunov exponents of the free flight, measured with the Jacobian of the numerical one-step
-//! map (MODEL.md 2).
+//! map (docs/model.md 2).
 //!
 //! Each particle carries tangent vectors that are multiplied by the exact Jacobian of the
 //! scheme's one-step map (chain rule through the stages; see [`InertialStep::jacobian`]) and
@@ -10,15 +10,15 @@
 //! spectrum, whose sum is the volume contraction, -2/tau for the ODE.
 //!
 //! Steps are split at flow switches exactly as [`flight::advance`](crate::flight::advance)
-//! splits them (MODEL.md 1.3), so any dt is allowed and the map is the one the simulator uses.
+//! splits them (docs/model.md 1.3), so any dt is allowed and the map is the one the simulator uses.
 //!
 //! Particle k starts from `rng::stream(seed, Purpose::Lyapunov, 0, k)`: a position uniform in
-//! the box, and for inertial particles the fluid velocity there (MODEL.md Decisions 5). With the
+//! the box, and for inertial particles the fluid velocity there (docs/model.md Decisions 5). With the
 //! `parallel` feature particles run on rayon threads; results are collected and averaged in
 //! particle order, so the estimates are bit-identical for any thread count.
 //!
 //! Units: exponents and their standard errors are in inverse units of the flow's time (multiply
-//! by the period T for the dimensionless lambda T of MODEL.md 2); `dt` and `time` are in units
+//! by the period T for the dimensionless lambda T of docs/model.md 2); `dt` and `time` are in units
 //! of time.
 
 mod tangent;
@@ -40,7 +40,7 @@ pub struct LyapunovConfig {
     /// Renormalisation intervals that are measured (after the discarded ones); at least 1.
     pub renormalisations: usize,
     /// Renormalisation intervals run first and not measured, so that the tangent vectors align
-    /// with the Lyapunov directions (MODEL.md 2 suggests 50–100 periods).
+    /// with the Lyapunov directions (docs/model.md 2 suggests 50–100 periods).
     pub discard: usize,
     /// Time steps per renormalisation interval; at least 1. Strongly contracting directions
     /// (h/tau large) need short intervals so that the tangent vectors stay well conditioned.
@@ -121,7 +121,7 @@ pub struct SpectrumEstimate {
     /// Standard error of each exponent over particles (1 / time).
     pub stderr: [f64; 4],
     /// Mean over particles of the sum of the four exponents (1 / time): the phase-space
-    /// contraction rate, -2/tau for the ODE (MODEL.md 2).
+    /// contraction rate, -2/tau for the ODE (docs/model.md 2).
     pub sum: f64,
     /// Standard error of `sum` over particles (1 / time).
     pub sum_stderr: f64,
@@ -141,8 +141,8 @@ fn check_length(length: f64) -> Result<()> {
 /// side `length`, for the one-step map of `cfg.scheme` (Euler and EXP1 share the forward-Euler
 /// tracer map, ETD2's is Heun's).
 ///
-/// For the sine flow with `dt = T/2` every scheme's map is exact (MODEL.md 1.3) and the
-/// Jacobian is J1 or J2 of MODEL.md 2, renormalised every `steps_per_renormalisation` half
+/// For the sine flow with `dt = T/2` every scheme's map is exact (docs/model.md 1.3) and the
+/// Jacobian is J1 or J2 of docs/model.md 2, renormalised every `steps_per_renormalisation` half
 /// periods.
 pub fn tracer_exponent<F: Flow>(flow: &F, length: f64, cfg: &LyapunovConfig) -> Result<LyapunovEstimate> {
     cfg.validate()?;
@@ -228,7 +228,7 @@ fn mean_stderr(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
 
 /// Refuses a run whose steps, split at the flow's switches, would add up to more than 2^53
 /// pieces. A step longer than the interval between switches is cut at every switch in it
-/// (MODEL.md 1.3), so a huge dt costs as much as a tiny one, and beyond 2^53 pieces the
+/// (docs/model.md 1.3), so a huge dt costs as much as a tiny one, and beyond 2^53 pieces the
 /// switch times stop being distinct doubles (the split loop would make no progress).
 fn check_substeps<F: Flow>(flow: &F, cfg: &LyapunovConfig) -> Result<()> {
     let first = flow.next_switch(0.0);

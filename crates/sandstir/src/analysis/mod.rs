@@ -1,5 +1,5 @@
-//! Measurements on the state: box counting P(m) and the index of dispersion (MODEL.md 7),
-//! special functions for their reference distributions, and Lyapunov exponents (MODEL.md 2).
+//! Measurements on the state: box counting P(m) and the index of dispersion (docs/model.md 7),
+//! special functions for their reference distributions, and Lyapunov exponents (docs/model.md 2).
 
 pub mod boxcount;
 pub mod lyapunov;

@@ -1,4 +1,4 @@
-//! Special functions behind the reference distributions of box counting (MODEL.md 7): the log
+//! Special functions behind the reference distributions of box counting (docs/model.md 7): the log
 //! gamma function, the regularized incomplete gamma functions P(a, x) and Q(a, x), the
 //! chi-square survival function that turns the index of dispersion into a p-value, and the
 //! Poisson and binomial pmfs that P(m) is compared with.
@@ -582,7 +582,7 @@ mod tests {
 
     #[test]
     fn binomial_near_poisson_for_the_default_grid() {
-        // MODEL.md 7: N = 500 particles in M = 100 boxes, Binomial(500, 1/100) vs Poisson(5).
+        // docs/model.md 7: N = 500 particles in M = 100 boxes, Binomial(500, 1/100) vs Poisson(5).
         let worst = (0..=500u64)
             .map(|m| (binomial_pmf(m, 500, 0.01) - poisson_pmf(m, 5.0)).abs())
             .fold(0.0, f64::max);

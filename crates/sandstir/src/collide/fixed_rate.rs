@@ -1,4 +1,4 @@
-//! The paper's collision scheme: fixed-rate neighbourhood DSMC (MODEL.md 3.4, Decisions 2-3).
+//! The paper's collision scheme: fixed-rate neighbourhood DSMC (docs/model.md 3.4, Decisions 2-3).
 //!
 //! Per step dt each particle initiates a collision with probability p = dt/(2 tau_c)
 //! (participation convention: a particle takes part in 1/tau_c collisions per unit time on

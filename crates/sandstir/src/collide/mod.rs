@@ -1,5 +1,5 @@
-//! Binary inelastic collisions (MODEL.md 3.1, 3.2) and the collision models built on them:
-//! the paper's fixed-rate neighbourhood scheme ([`fixed_rate`], MODEL.md 3.4) and Bird's
+//! Binary inelastic collisions (docs/model.md 3.1, 3.2) and the collision models built on them:
+//! the paper's fixed-rate neighbourhood scheme ([`fixed_rate`], docs/model.md 3.4) and Bird's
 //! No-Time-Counter scheme for hard disks or Maxwell molecules ([`ntc`], 3.5 and 3.6).
 
 pub mod fixed_rate;
@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "kebab-case")]
 pub enum Normal {
     /// Hard-disk law: the impact parameter is uniform, sin(theta) ~ U(-1, 1) with theta the
-    /// angle between n and g (MODEL.md 3.2; Decisions 4). Default.
+    /// angle between n and g (docs/model.md 3.2; Decisions 4). Default.
     #[default]
     HardDisk,
     /// n uniform on the unit circle, independent of g (the standard inelastic Maxwell model).
@@ -63,7 +63,7 @@ pub(crate) fn prefetch<T>(ptr: *const T) {
 }
 
 /// Applies the collision rule v_i' = v_i - (1+r)/2 (g.n) n, v_j' = v_j + (1+r)/2 (g.n) n with
-/// g = v_i - v_j (MODEL.md 3.1). Returns the kinetic energy lost, (1 - r^2)/4 (g.n)^2 (m = 1).
+/// g = v_i - v_j (docs/model.md 3.1). Returns the kinetic energy lost, (1 - r^2)/4 (g.n)^2 (m = 1).
 #[inline(always)]
 pub fn collide(vi: &mut [f64; 2], vj: &mut [f64; 2], n: [f64; 2], r: f64) -> f64 {
     let gn = (vi[0] - vj[0]) * n[0] + (vi[1] - vj[1]) * n[1];
@@ -75,7 +75,7 @@ pub fn collide(vi: &mut [f64; 2], vj: &mut [f64; 2], n: [f64; 2], r: f64) -> f64
     0.25 * (1.0 - r * r) * gn * gn
 }
 
-/// Restitution law, with the optional TC guard against inelastic collapse (MODEL.md 8.3:
+/// Restitution law, with the optional TC guard against inelastic collapse (docs/model.md 8.3:
 /// a collision is elastic if either partner collided less than `tc` ago).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Restitution {
@@ -131,7 +131,7 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
-        // MODEL.md T3.1 as a property: momentum exact to rounding, energy change equal to
+        // docs/model.md T3.1 as a property: momentum exact to rounding, energy change equal to
         // -(1-r^2)/4 (g.n)^2, normal relative velocity reversed and scaled by r, tangential
         // part unchanged. Velocities are O(10), so 1e-12 absolute is ~100 ulp of the terms.
         #[test]
@@ -157,7 +157,7 @@ mod tests {
 
     #[test]
     fn hard_disk_normal_moments() {
-        // MODEL.md T3.2: 1e6 samples, <cos^2 theta> = 2/3 and <cos theta> = pi/4, each
+        // docs/model.md T3.2: 1e6 samples, <cos^2 theta> = 2/3 and <cos theta> = pi/4, each
         // within 0.002. The sd of cos^2 is sqrt(<c^4> - <c^2>^2) = sqrt(8/15 - 4/9) = 0.30,
         // of cos is sqrt(2/3 - pi^2/16) = 0.22, so 0.002 is more than 6 standard errors.
         let mut rng = stream(3, Purpose::Analysis, 0, 0);

@@ -1,4 +1,4 @@
-//! Bird's No-Time-Counter scheme in 2D, for hard disks or Maxwell molecules (MODEL.md 3.5,
+//! Bird's No-Time-Counter scheme in 2D, for hard disks or Maxwell molecules (docs/model.md 3.5,
 //! 3.6).
 //!
 //! Per cell of area A_c holding N_c particles and per step dt, the scheme examines

@@ -1,4 +1,4 @@
-//! Per-particle free-flight kernels (MODEL.md 1.1, 1.2) and the loop driver that runs them
+//! Per-particle free-flight kernels (docs/model.md 1.1, 1.2) and the loop driver that runs them
 //! serially or over fixed-size chunks with rayon (the result is the same either way: every
 //! particle's update depends on that particle alone).
 
@@ -17,7 +17,7 @@ pub(super) const BLOCK: usize = 1024;
 #[cfg(feature = "parallel")]
 const PAR_MIN: usize = 32 * 1024;
 
-/// Step coefficients of the exponential schemes for z = h/tau (MODEL.md 1.1 and 1.2).
+/// Step coefficients of the exponential schemes for z = h/tau (docs/model.md 1.1 and 1.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Coefficients {
     /// Step h.
@@ -559,7 +559,7 @@ mod tests {
 
     #[test]
     fn tracer_and_slow_limits() {
-        // z -> inf: e -> 0, f -> tau, c_v -> 1, c_x -> h/2 (MODEL.md 1.2).
+        // z -> inf: e -> 0, f -> tau, c_v -> 1, c_x -> h/2 (docs/model.md 1.2).
         let c = Coefficients::new(1.0, 1e-9);
         assert!(c.e == 0.0 && (c.cv - 1.0).abs() < 1e-8 && (c.cx - 0.5).abs() < 1e-8);
         // h << tau: c_v ~ h/(2 tau), c_x ~ h^2/(6 tau).

@@ -1,4 +1,4 @@
-//! Free flight: dx/dt = v, dv/dt = -(v - u(x, t))/tau between collision steps (MODEL.md 1).
+//! Free flight: dx/dt = v, dv/dt = -(v - u(x, t))/tau between collision steps (docs/model.md 1).
 //!
 //! Exponential schemes solve the drag exactly with the fluid velocity frozen ([`Scheme::Exp1`],
 //! first order) or corrected by a second stage ([`Scheme::Etd2`], Cox–Matthews ETDRK2, second
@@ -8,7 +8,7 @@
 //! drag (tau = inf), which fly ballistically whatever the flow.
 //!
 //! Steps never straddle a discontinuity of the flow: [`advance`] splits a step at every switch
-//! it contains (MODEL.md 1.3); the free flight is an ODE, so composing sub-steps is exact.
+//! it contains (docs/model.md 1.3); the free flight is an ODE, so composing sub-steps is exact.
 
 mod kernels;
 
@@ -84,7 +84,7 @@ impl Hook for NoHook {
 
 /// Advances every particle over [t0, t0 + h], splitting the interval at flow switches when
 /// `split_at_switches` is set (always, in the engine; the option exists to show the order loss
-/// of straddling steps in a test, MODEL.md T1.4).
+/// of straddling steps in a test, docs/model.md T1.4).
 pub fn advance<F: Flow>(
     p: &mut Particles,
     flow: &F,

@@ -1,4 +1,4 @@
-//! The time-periodic cellular flow of Solomon & Gollub (MODEL.md 1.6).
+//! The time-periodic cellular flow of Solomon & Gollub (docs/model.md 1.6).
 //!
 //! Stream function Psi = (U/k) sin(k (x + b cos(omega t))) sin(k y), k = n pi / L, so that U is
 //! the largest fluid speed and b is the lateral oscillation of the cells (a length). The paper

@@ -1,8 +1,8 @@
-//! Prescribed fluid velocity fields u(x, t) on the periodic box (MODEL.md 1.3, 1.6, 2).
+//! Prescribed fluid velocity fields u(x, t) on the periodic box (docs/model.md 1.3, 1.6, 2).
 //!
 //! A [`Flow`] hands out, for one time step, a frozen [`Field`]: the velocity at a fixed time
 //! and flow phase. Piecewise-in-time flows (the sine flow) take their phase from the *interval*
-//! of the step, never from an instant at its end (MODEL.md 1.3, item 2), so every stage of a
+//! of the step, never from an instant at its end (docs/model.md 1.3, item 2), so every stage of a
 //! multi-stage scheme sees the same phase.
 
 mod cellular;

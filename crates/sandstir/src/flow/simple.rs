@@ -1,5 +1,5 @@
 //! Trivial flows: fluid at rest, and a spatially uniform flow (for closed-form tests,
-//! MODEL.md 1.1 and 6.2).
+//! docs/model.md 1.1 and 6.2).
 
 use super::{Field, Flow};
 

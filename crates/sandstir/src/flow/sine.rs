@@ -1,4 +1,4 @@
-//! The alternating sine flow of López & Puglisi (MODEL.md Decisions 1, sections 1.3 and 2).
+//! The alternating sine flow of López & Puglisi (docs/model.md Decisions 1, sections 1.3 and 2).
 //!
 //! For `t mod T < T/2`: u = (U sin(2 pi y / L), 0); otherwise u = (0, -U sin(2 pi x / L)).
 //! The amplitude is U = 2 pi alpha L / T as the paper writes it ([`Amplitude::Paper`]) or
@@ -9,7 +9,7 @@ use super::{Field, Flow};
 use crate::fastmath::{cos_2pi, sin_2pi};
 use serde::{Deserialize, Serialize};
 
-/// Which formula turns alpha into a velocity amplitude (MODEL.md Decisions 1).
+/// Which formula turns alpha into a velocity amplitude (docs/model.md Decisions 1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Amplitude {
@@ -46,7 +46,7 @@ impl Sine {
     pub fn new(alpha: f64, period: f64, length: f64, amp: Amplitude) -> Self {
         Sine { speed: amp.speed(alpha, period, length), period, length }
     }
-    /// Shear displacement per half period in units of L, A = U T / (2 L) (MODEL.md 2).
+    /// Shear displacement per half period in units of L, A = U T / (2 L) (docs/model.md 2).
     pub fn shear(&self) -> f64 {
         self.speed * self.period / (2.0 * self.length)
     }

@@ -1,5 +1,5 @@
 //! Scenes shipped with sandstir, usable by name (`paper/fig1b`): the eight panels of López &
-//! Puglisi's figures 1 and 3 with the parameters of their captions (MODEL.md 8). The files
+//! Puglisi's figures 1 and 3 with the parameters of their captions (docs/model.md 8). The files
 //! live in `crates/sandstir/scenes/` and are compiled into the library.
 
 use super::{Scene, apply_override, parse_toml};

@@ -1,7 +1,7 @@
 //! The scene: everything a run needs, as one serde structure (the schema of scene TOML
 //! files, Python dicts and `--set key=value` overrides).
 //!
-//! Every field has a default from MODEL.md's Decisions, so a scene file says only what
+//! Every field has a default from docs/model.md's Decisions, so a scene file says only what
 //! differs. Unknown keys are errors. Units: box side L (default 1), particle mass 1, time in
 //! the same unit as the flow period.
 
@@ -91,7 +91,7 @@ impl Default for BoxSpec {
     }
 }
 
-/// Initial velocities (MODEL.md Decisions 5).
+/// Initial velocities (docs/model.md Decisions 5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Init {
@@ -125,7 +125,7 @@ impl Default for ParticlesSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 pub enum FlowSpec {
-    /// The paper's alternating sine flow (MODEL.md Decisions 1).
+    /// The paper's alternating sine flow (docs/model.md Decisions 1).
     Sine {
         /// Shear strength alpha (dimensionless). Default 10.
         #[serde(default = "ten")]
@@ -137,7 +137,7 @@ pub enum FlowSpec {
         #[serde(default)]
         amplitude: Amplitude,
     },
-    /// Solomon–Gollub cellular flow (MODEL.md 1.6).
+    /// Solomon–Gollub cellular flow (docs/model.md 1.6).
     Cellular {
         /// Largest fluid speed U (length/time). Default 1.
         #[serde(default = "one")]
@@ -203,7 +203,7 @@ impl Default for DragSpec {
 pub enum CollisionSpec {
     /// No collisions (default): the collision step costs nothing.
     None {},
-    /// The paper's fixed-rate neighbourhood scheme (MODEL.md 3.4).
+    /// The paper's fixed-rate neighbourhood scheme (docs/model.md 3.4).
     Paper {
         /// Mean time between two collisions of one particle (time).
         tau_c: f64,
@@ -216,7 +216,7 @@ pub enum CollisionSpec {
         /// "hard-disk" (default) or "isotropic".
         #[serde(default)]
         normal: Normal,
-        /// TC-model time (MODEL.md 8.3): collisions within this time of a particle's last one
+        /// TC-model time (docs/model.md 8.3): collisions within this time of a particle's last one
         /// are elastic. Default: off.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         tc: Option<f64>,
@@ -224,7 +224,7 @@ pub enum CollisionSpec {
         #[serde(default)]
         on_collapse: OnCollapse,
     },
-    /// Bird's NTC scheme for hard disks (MODEL.md 3.5).
+    /// Bird's NTC scheme for hard disks (docs/model.md 3.5).
     HardDisk {
         /// Mean free time at the reference temperature (time); or give `diameter`.
         #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -251,7 +251,7 @@ pub enum CollisionSpec {
         #[serde(default)]
         on_collapse: OnCollapse,
     },
-    /// Inelastic Maxwell molecules (MODEL.md 3.6): rate independent of |g|.
+    /// Inelastic Maxwell molecules (docs/model.md 3.6): rate independent of |g|.
     Maxwell {
         /// Mean time between two collisions of one particle, 1/nu (time).
         tau_c: f64,
@@ -279,7 +279,7 @@ impl Default for CollisionSpec {
     }
 }
 
-/// Policy on a collapse diagnostic (MODEL.md 8.3).
+/// Policy on a collapse diagnostic (docs/model.md 8.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum OnCollapse {
@@ -336,7 +336,7 @@ impl Default for OutputSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AnalysisSpec {
-    /// Mean particles per box N/M for box counting (MODEL.md Decisions 8). Default 5.
+    /// Mean particles per box N/M for box counting (docs/model.md Decisions 8). Default 5.
     pub per_box: f64,
 }
 impl Default for AnalysisSpec {

@@ -8,7 +8,7 @@
 //! - tau/2 for inertial particles when they collide (the Lie splitting of drag and collisions
 //!   then resolves velocity relaxation), and for the explicit reference schemes (stability);
 //! - tau_c/20 for the paper's scheme (collision probability dt/(2 tau_c) = 0.025 per step);
-//!   0.02 tau_c for NTC and Maxwell (nu dt = 0.02, MODEL.md 3.5);
+//!   0.02 tau_c for NTC and Maxwell (nu dt = 0.02, docs/model.md 3.5);
 //! - t_end/100;
 //!
 //! then shortened so that T/2 is a whole number of steps for the sine flow (steps never
@@ -19,7 +19,7 @@ use crate::error::{Error, Result};
 use crate::flight::Scheme;
 use std::f64::consts::PI;
 
-/// The physical time scales of a scene (MODEL.md 8; the paper's tau, tau_c, T and tau_f).
+/// The physical time scales of a scene (docs/model.md 8; the paper's tau, tau_c, T and tau_f).
 #[derive(Clone, Debug, PartialEq)]
 pub struct TimeScales {
     /// Stokes time tau (0 = tracers, inf = no drag).
@@ -29,7 +29,7 @@ pub struct TimeScales {
     /// Flow period (sine: T; cellular: 2 pi/omega).
     pub period: Option<f64>,
     /// Lyapunov exponent of the flow from the paper's fit lambda T = 1.96 ln(3.35 alpha'), with
-    /// alpha' = alpha (displacement convention) or pi alpha (paper convention), MODEL.md 2.
+    /// alpha' = alpha (displacement convention) or pi alpha (paper convention), docs/model.md 2.
     /// Only for the sine flow with 3.35 alpha' > 1.
     pub lyapunov: Option<f64>,
     /// Largest fluid speed.
@@ -165,12 +165,12 @@ impl Plan {
                     (None, None) => unreachable!("validated: one of tau_c and diameter"),
                 };
                 diameter = Some(sigma);
-                // nu = 2 n' sigma sqrt(pi T) (MODEL.md 3.3) at the temperature scale.
+                // nu = 2 n' sigma sqrt(pi T) (docs/model.md 3.3) at the temperature scale.
                 let nu = 2.0 * partner_density * sigma * (PI * t_scale).sqrt();
                 let tc_eff = if nu > 0.0 { 1.0 / nu } else { f64::INFINITY };
                 tau_c = Some(tc.unwrap_or(tc_eff));
                 if nu > 0.0 {
-                    limits.push((0.02 / nu, "nu dt = 0.02 (MODEL.md 3.5)".into()));
+                    limits.push((0.02 / nu, "nu dt = 0.02 (docs/model.md 3.5)".into()));
                 }
                 let mfp = 1.0 / (2.0 * 2f64.sqrt() * partner_density * sigma);
                 cells = Some(c.value().unwrap_or_else(|| auto_cells(Some(mfp))));
@@ -178,7 +178,7 @@ impl Plan {
             CollisionSpec::Maxwell { tau_c: tc, cells: c, .. } => {
                 tau_c = Some(*tc);
                 maxwell_k = Some(1.0 / (tc * partner_density));
-                limits.push((0.02 * tc, "nu dt = 0.02 (MODEL.md 3.5)".into()));
+                limits.push((0.02 * tc, "nu dt = 0.02 (docs/model.md 3.5)".into()));
                 let mfp = (t_scale > 0.0).then(|| (PI * t_scale / 2.0).sqrt() * tc);
                 cells = Some(c.value().unwrap_or_else(|| auto_cells(mfp)));
             }

@@ -1,5 +1,5 @@
 //! The engine: one time step is free flight over [t_n, t_n + dt] (split at flow switches),
-//! then one collision step (Lie splitting, MODEL.md Decisions 7). The engine is generic over
+//! then one collision step (Lie splitting, docs/model.md Decisions 7). The engine is generic over
 //! the flow, and picks the drag regime, the scheme and the collision model once per step, so
 //! the inner loops are monomorphised and a scene without collisions never sorts or draws a
 //! random number after the initial state.
@@ -169,7 +169,7 @@ impl Simulation {
     pub fn diagnostics(&self) -> &[Diagnostic] {
         &self.diagnostics
     }
-    /// The box-counting grid (MODEL.md Decisions 8).
+    /// The box-counting grid (docs/model.md Decisions 8).
     pub fn box_grid(&self) -> &BoxGrid {
         &self.boxes
     }
@@ -189,7 +189,7 @@ impl Simulation {
                 / n
         }
     }
-    /// The index of dispersion of the current positions (MODEL.md 7).
+    /// The index of dispersion of the current positions (docs/model.md 7).
     pub fn dispersion(&self) -> Result<Dispersion> {
         self.boxes.dispersion(&self.particles.x, &self.particles.y, self.particles.length)
     }
@@ -340,7 +340,7 @@ impl Simulation {
     }
 }
 
-/// Draws the scene's initial state (MODEL.md Decisions 5): uniform positions, velocities from
+/// Draws the scene's initial state (docs/model.md Decisions 5): uniform positions, velocities from
 /// `particles.init`. Stream (seed, Init, 0, chunk) serves particles chunk*4096 .. +4096.
 pub fn initial_state(scene: &Scene) -> Result<Particles> {
     let n = scene.particles.count;

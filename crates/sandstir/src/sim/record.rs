@@ -75,7 +75,7 @@ impl Series {
     }
 }
 
-/// Kinds of diagnostic (MODEL.md 8.3).
+/// Kinds of diagnostic (docs/model.md 8.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DiagnosticKind {
     /// At least half of the particles share one collision neighbourhood.

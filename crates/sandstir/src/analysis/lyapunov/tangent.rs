@@ -1,4 +1,4 @@
-//! One-step maps of the free-flight schemes together with their Jacobians (MODEL.md 1.1, 1.2, 2).
+//! One-step maps of the free-flight schemes together with their Jacobians (docs/model.md 1.1, 1.2, 2).
 //!
 //! The Lyapunov exponents are those of the *numerical* map, so each Jacobian here is the exact
 //! derivative of the floating-point formula that `flight` evaluates, obtained by the chain rule
@@ -22,13 +22,13 @@ fn grad<Fd: Field>(f: &Fd, x: f64, y: f64) -> Matrix2<f64> {
 ///
 /// Returns the new position, not wrapped, and the Jacobian d x_{n+1} / d x_n:
 /// - Euler and EXP1 (whose tracer limit is forward Euler): I + h G(x_n);
-/// - ETD2 (Heun in the tracer limit, MODEL.md 1.2): with x~ = x_n + h u0,
+/// - ETD2 (Heun in the tracer limit, docs/model.md 1.2): with x~ = x_n + h u0,
 ///   I + (h/2) [G0(x_n) + G1(x~) (I + h G0(x_n))];
 /// - RK4: the derivative of each stage k_i with respect to x_n, D_i = G(a_i) (I + c_i h D_{i-1}),
 ///   then I + (h/6)(D1 + 2 D2 + 2 D3 + D4).
 ///
 /// The stage fields are built exactly as the flight step builds them: phase from the interval's
-/// midpoint, times t, t + h/2 and t + h (MODEL.md 1.3, item 2).
+/// midpoint, times t, t + h/2 and t + h (docs/model.md 1.3, item 2).
 pub(crate) fn tracer_step<F: Flow>(
     flow: &F,
     scheme: Scheme,
@@ -83,12 +83,12 @@ pub(crate) fn tracer_step<F: Flow>(
 }
 
 /// The schemes whose inertial one-step Jacobian is available: the exponential ones, which are
-/// stable for any h/tau (MODEL.md 1.4), so the tangent dynamics is that of a usable map.
+/// stable for any h/tau (docs/model.md 1.4), so the tangent dynamics is that of a usable map.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum InertialScheme {
-    /// Exact frozen-flow step (MODEL.md 1.1).
+    /// Exact frozen-flow step (docs/model.md 1.1).
     Exp1,
-    /// Cox–Matthews ETDRK2 (MODEL.md 1.2).
+    /// Cox–Matthews ETDRK2 (docs/model.md 1.2).
     Etd2,
 }
 
@@ -137,7 +137,7 @@ impl<Fd: Field> InertialStep<Fd> {
 
     /// Jacobian d(x, v)_{n+1} / d(x, v)_n of [`map`](Self::map), by the chain rule.
     ///
-    /// EXP1 (MODEL.md 1.1), x' = x + (h - f) u(x) + f v, v' = u(x) + (v - u(x)) e, with
+    /// EXP1 (docs/model.md 1.1), x' = x + (h - f) u(x) + f v, v' = u(x) + (v - u(x)) e, with
     /// G0 = grad u(x_n):
     ///
     /// ```text
@@ -145,7 +145,7 @@ impl<Fd: Field> InertialStep<Fd> {
     /// [ (1 - e) G0       e I ]
     /// ```
     ///
-    /// ETD2 (MODEL.md 1.2) adds (u1 - u0) c_x to the EXP1 predictor p and (u1 - u0) c_v to its
+    /// ETD2 (docs/model.md 1.2) adds (u1 - u0) c_x to the EXP1 predictor p and (u1 - u0) c_v to its
     /// velocity, u1 = u(p). With A = I + (h - f) G0 = dp/dx, G1 = grad u(p) and
     /// D = G1 A - G0 = d(u1 - u0)/dx (and d(u1 - u0)/dv = f G1):
     ///
@@ -155,7 +155,7 @@ impl<Fd: Field> InertialStep<Fd> {
     /// ```
     ///
     /// For a sine-flow shear every G is nilpotent with the same null direction, so both
-    /// determinants are e^2 = exp(-2h/tau) exactly (MODEL.md 2).
+    /// determinants are e^2 = exp(-2h/tau) exactly (docs/model.md 2).
     pub fn jacobian(&self) -> Matrix4<f64> {
         let [x, y, vx, vy] = self.state;
         let c = &self.coefficients;
@@ -347,7 +347,7 @@ mod tests {
 
     #[test]
     fn sine_shear_determinant_is_exp_minus_two_z() {
-        // MODEL.md 2: det = e^2 exactly in exact arithmetic; the computed 4x4 determinant
+        // docs/model.md 2: det = e^2 exactly in exact arithmetic; the computed 4x4 determinant
         // (LU with pivoting of entries of order 10) carries a few 1e-16 relative error.
         for scheme in [InertialScheme::Exp1, InertialScheme::Etd2] {
             for p in points(20) {
