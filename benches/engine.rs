@@ -103,10 +103,10 @@ fn collision_step(c: &mut Criterion) {
         let (mut p, plan) = (sim.particles().clone(), sim.plan().clone());
         let mut ntc = Ntc::new(
             NtcParams {
-                kernel: Kernel::HardDisk { diameter: plan.diameter.expect("diameter") },
+                kernel: Kernel::HardDisk { diameter: plan.diameter().expect("diameter") },
                 restitution: Restitution { r: 1.0, tc: None },
                 normal: Normal::HardDisk,
-                cells: plan.cells.expect("cells"),
+                cells: plan.cells().expect("cells"),
             },
             1.0,
         );

@@ -217,7 +217,7 @@ fn auto_time_step_respects_every_limit_and_the_switch_grid() {
     assert!(plan.dt <= 0.01 / 20.0 * (1.0 + 1e-12), "tau_c/20 limit");
     assert!(plan.collision_probability.expect("p") <= 0.025 + 1e-12);
     // Default radius L/sqrt(pi N) (docs/model.md Decisions 3).
-    assert!((plan.radius.expect("R") - 1.0 / (std::f64::consts::PI * 500.0).sqrt()).abs() < 1e-15);
+    assert!((plan.radius().expect("R") - 1.0 / (std::f64::consts::PI * 500.0).sqrt()).abs() < 1e-15);
     // Paper-convention fit: lambda T = 1.96 ln(3.35 pi alpha).
     let lam = plan.timescales.lyapunov.expect("lambda");
     assert!((lam * 10.0 - 1.96 * (3.35 * std::f64::consts::PI * 10.0f64).ln()).abs() < 1e-12);

@@ -50,7 +50,15 @@ fn digest(scene: &str, overrides: &[&str]) -> u64 {
         h.word(i as u64);
     }
     let t = sim.totals();
-    for w in [t.collisions, t.initiations, t.lonely, t.still, t.tc_elastic, t.dissipated.to_bits(), sim.step_index()] {
+    for w in [
+        t.collisions,
+        t.initiations,
+        t.lonely,
+        t.still,
+        t.tc_elastic,
+        t.dissipated.to_bits(),
+        sim.step_index(),
+    ] {
         h.word(w);
     }
     let s = sim.series();
@@ -74,7 +82,11 @@ const CASES: &[(&str, &[&str], u64)] = &[
     ("paper/fig1b", &["particles.count=2000", "run.t_end=1"], 0x45e3c00f7a935431),
     ("paper/fig1c", &["particles.count=4000", "run.t_end=3"], 0x58a9f8c73cd53269),
     ("paper/fig1c", &["particles.count=2000", "run.t_end=2", "collisions.tc=0.005"], 0xc320184accde0cd6),
-    ("paper/fig3c", &["particles.count=3000", "run.t_end=1", "collisions.model=hard-disk"], 0x36169b70c6584609),
+    (
+        "paper/fig3c",
+        &["particles.count=3000", "run.t_end=1", "collisions.model=hard-disk"],
+        0x36169b70c6584609,
+    ),
     ("paper/fig3c", &["particles.count=3000", "run.t_end=1", "collisions.model=maxwell"], 0x6d37fc8143273367),
     (CELLULAR, &[], 0x17c55e180ee53ccd),
     ("paper/fig1a", &["particles.count=2000", "run.t_end=6", "drag.tau=0"], 0x1eba86a2854bc7ca),
@@ -82,7 +94,11 @@ const CASES: &[(&str, &[&str], u64)] = &[
     ("paper/fig3a", &["particles.count=1000", "run.t_end=2", "drag.scheme=rk4"], 0xed9cc4ab9c620667),
     // Large enough that the engine splits every phase across threads.
     ("paper/fig1c", &["particles.count=200000", "run.t_end=0.1"], 0xd40780c7928b907d),
-    ("paper/fig3c", &["particles.count=200000", "run.t_end=0.05", "collisions.model=hard-disk"], 0x632d324efa1e4fcc),
+    (
+        "paper/fig3c",
+        &["particles.count=200000", "run.t_end=0.05", "collisions.model=hard-disk"],
+        0x632d324efa1e4fcc,
+    ),
 ];
 
 #[test]

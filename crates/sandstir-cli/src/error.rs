@@ -59,9 +59,17 @@ impl From<sandstir::Error> for Fail {
     }
 }
 
-impl From<hdf5::Error> for Fail {
-    fn from(e: hdf5::Error) -> Self {
-        Fail::Runtime(format!("HDF5: {e}"))
+impl From<sandstir_io::Error> for Fail {
+    fn from(e: sandstir_io::Error) -> Self {
+        use sandstir_io::Error as E;
+        match e {
+            E::Input(m) => Fail::Input(m),
+            E::Runtime(m) => Fail::Runtime(m),
+            E::Engine { context, source } => {
+                let f = Fail::from(source);
+                if context.is_empty() { f } else { f.context(context) }
+            }
+        }
     }
 }
 
@@ -75,36 +83,5 @@ pub fn runtime(msg: impl Into<String>) -> Fail {
     Fail::Runtime(msg.into())
 }
 
-/// Folds a multi-line message (the TOML parser draws the offending line with a caret) into one
-/// line: the snippet lines (`  |`, `3 | text`, `  |   ^`) are dropped and the rest joined.
-pub fn one_line(msg: &str) -> String {
-    let is_snippet = |l: &str| {
-        let t = l.trim_start();
-        let digits = t.trim_start_matches(|c: char| c.is_ascii_digit());
-        t.starts_with('|') || (digits.len() < t.len() && digits.trim_start().starts_with('|'))
-    };
-    let parts: Vec<&str> = msg.lines().map(str::trim).filter(|l| !l.is_empty() && !is_snippet(l)).collect();
-    let mut out = String::new();
-    for p in parts {
-        if !out.is_empty() {
-            out.push_str(if out.ends_with(':') { " " } else { ": " });
-        }
-        out.push_str(p);
-    }
-    out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn toml_snippets_fold_into_one_line() {
-        let m = "TOML parse error at line 2, column 9\n  |\n2 | count = \n  |         ^\nstring values must be quoted, expected literal string\n";
-        assert_eq!(
-            one_line(m),
-            "TOML parse error at line 2, column 9: string values must be quoted, expected literal string"
-        );
-        assert_eq!(one_line("plain"), "plain");
-    }
-}
+/// Folds a multi-line message into one line (shared with the run-file crate).
+pub use sandstir_io::error::one_line;

@@ -2,18 +2,19 @@
 //!
 //! Nothing physical lives here: the commands parse arguments, call the core crate and print.
 //! [`main`] is the whole command (the `sandstir` binary and the Python package's console
-//! script both call it); [`output`] is the HDF5 run file, which the Python package writes and
-//! reads through the same code, and [`error`] the failure type with its exit codes.
+//! script both call it); [`error`] is the failure type with its exit codes. Run files are the
+//! `sandstir-io` crate's, which the Python package uses directly.
 
 mod cli;
 pub mod error;
 mod info;
-pub mod output;
 mod plot;
-mod regime;
 mod report;
 mod run;
 mod scene_arg;
+
+// The run-file crate under the name the commands use.
+use sandstir_io as output;
 
 use clap::Parser;
 use cli::{Cli, Command};

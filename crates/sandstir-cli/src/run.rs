@@ -99,7 +99,7 @@ fn resume(args: &RunArgs, from: &Path) -> CliResult<Start> {
             let s = i64::try_from(s).map_err(|_| input(format!("--seed {s} is too large")))?;
             scene::apply_override(table, "run.seed", &s.to_string())?;
         }
-        Ok(())
+        Ok::<(), Fail>(())
     })?;
     drop(rf);
     let Continuation { sim, prefix, snapshots, scene_name, mut overrides } = c;
@@ -164,7 +164,7 @@ pub fn run(args: RunArgs, command_line: &str) -> CliResult<i32> {
             }
             Event::Snapshot => {
                 if let Err(e) = writer.snapshot(sim).and_then(|()| writer.checkpoint(sim, false)) {
-                    write_error = Some(e);
+                    write_error = Some(Fail::from(e));
                     return ControlFlow::Break(());
                 }
             }

@@ -7,9 +7,9 @@
 //! CI; skipped with a printed reason where `mount` is refused) and RLIMIT_FSIZE (always).
 //! `SANDSTIR_KILLS=N` changes the number of kills (default 16).
 
+use std::collections::HashMap;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
-use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_sandstir");

@@ -16,15 +16,16 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use sandstir::analysis::boxcount::BoxGrid;
 use sandstir::scene::{self, Scene};
+use sandstir::sim::Series;
 use sandstir::sim::{Simulation, Totals};
-use sandstir_cli::error::Fail;
-use sandstir_cli::output::read::{FinalState, RunFile, SnapMeta};
-use sandstir_cli::output::resume::{Continuation, continuation};
-use sandstir_cli::output::write::{Meta, SeriesData, Staged};
+use sandstir_io::Error as FileError;
+use sandstir_io::read::{FinalState, RunFile, SnapMeta};
+use sandstir_io::resume::{Continuation, continuation};
+use sandstir_io::write::{Meta, Staged};
 use std::path::{Path, PathBuf};
 
 /// A reader or writer failure as `RunFileError`, naming the file.
-fn file_err(path: &Path, f: Fail) -> PyErr {
+fn file_err(path: &Path, f: FileError) -> PyErr {
     let msg = f.to_string();
     let shown = path.display().to_string();
     RunFileError::new_err(if msg.contains(&shown) { msg } else { format!("`{shown}`: {msg}") })
@@ -44,7 +45,7 @@ fn must_exist(path: &Path) -> PyResult<()> {
 pub fn save(
     py: Python<'_>,
     sim: &Simulation,
-    prefix: &SeriesData,
+    prefix: &Series,
     label: &str,
     path: &Path,
     force: bool,
@@ -69,7 +70,7 @@ pub fn save(
             folder.display()
         )));
     }
-    let write = || -> Result<(), Fail> {
+    let write = || -> Result<(), FileError> {
         let mut staged = Staged::create(path, force)?;
         let w = staged.writer();
         w.prefix = prefix.clone();
@@ -96,8 +97,18 @@ pub struct Loaded {
 pub fn load(py: Python<'_>, path: &Path, overrides: Vec<(String, String)>) -> PyResult<Loaded> {
     must_exist(path)?;
     let keys: Vec<String> = overrides.iter().map(|(k, _)| k.clone()).collect();
-    let mut bad_override: Option<sandstir::Error> = None;
-    let read = || -> Result<Continuation, Fail> {
+    // The caller's overrides fail with the engine's error, the file with its own: `continuation`
+    // carries either through as `Failed`.
+    enum Failed {
+        File(FileError),
+        Override(sandstir::Error),
+    }
+    impl From<FileError> for Failed {
+        fn from(e: FileError) -> Self {
+            Failed::File(e)
+        }
+    }
+    let read = || -> Result<Continuation, Failed> {
         let rf = RunFile::open(path)?;
         let keys: Vec<&str> = keys.iter().map(String::as_str).collect();
         continuation(&rf, &keys, |table| {
@@ -105,23 +116,19 @@ pub fn load(py: Python<'_>, path: &Path, overrides: Vec<(String, String)>) -> Py
                 return Ok(());
             }
             // The file's scene must be valid before the caller's overrides are blamed.
-            Scene::from_table(table.clone())?;
-            let applied = overrides
+            Scene::from_table(table.clone()).map_err(FileError::from)?;
+            overrides
                 .iter()
                 .try_for_each(|(k, v)| scene::apply_override(table, k, v))
-                .and_then(|()| Scene::from_table(table.clone()).map(drop));
-            applied.map_err(|e| {
-                let fail = Fail::Input(e.to_string());
-                bad_override = Some(e);
-                fail
-            })
+                .and_then(|()| Scene::from_table(table.clone()).map(drop))
+                .map_err(Failed::Override)
         })
     };
-    let result = py.detach(read);
-    if let Some(e) = bad_override {
-        return Err(to_py(e));
-    }
-    let run = result.map_err(|f| file_err(path, f))?;
+    let run = match py.detach(read) {
+        Ok(run) => run,
+        Err(Failed::Override(e)) => return Err(to_py(e)),
+        Err(Failed::File(f)) => return Err(file_err(path, f)),
+    };
     let label = if run.scene_name.is_empty() { path.display().to_string() } else { run.scene_name.clone() };
     Ok(Loaded { run, label })
 }
@@ -137,7 +144,7 @@ pub struct PyRunFile {
     t_end: f64,
     complete: bool,
     fin: FinalState,
-    series: SeriesData,
+    series: Series,
     snaps: Vec<SnapMeta>,
     grid: BoxGrid,
 }
@@ -177,12 +184,13 @@ impl Snapshot {
 #[pyfunction]
 pub fn open(py: Python<'_>, path: PathBuf) -> PyResult<PyRunFile> {
     must_exist(&path)?;
-    let read = || -> Result<PyRunFile, Fail> {
+    let read = || -> Result<PyRunFile, FileError> {
         let rf = RunFile::open(&path)?;
         let fin = rf.final_state()?;
         let kx = rf.u64_attr_opt("box_kx").unwrap_or(0) as usize;
         let ky = rf.u64_attr_opt("box_ky").unwrap_or(0) as usize;
-        let grid = BoxGrid::new(kx, ky).map_err(|e| Fail::Input(format!("box grid {kx} x {ky}: {e}")))?;
+        let grid =
+            BoxGrid::new(kx, ky).map_err(|e| FileError::Input(format!("box grid {kx} x {ky}: {e}")))?;
         Ok(PyRunFile {
             source: rf.str_attr("scene_name").unwrap_or_default(),
             scene_toml: rf.str_attr("scene_toml")?,
@@ -216,7 +224,7 @@ fn pairs<'py>(py: Python<'py>, a: &[f64], b: &[f64]) -> PyResult<Bound<'py, PyAr
 }
 
 /// The series as a dict of 1-D arrays (copies), as `Simulation.series` gives it.
-pub fn series_dict<'py>(py: Python<'py>, s: &SeriesData) -> PyResult<Bound<'py, PyDict>> {
+pub fn series_dict<'py>(py: Python<'py>, s: &Series) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("t", PyArray1::from_slice(py, &s.t))?;
     d.set_item("energy", PyArray1::from_slice(py, &s.energy))?;
@@ -363,7 +371,7 @@ impl PyRunFile {
         let path = &self.path;
         // Flat (N, 2) positions, N, and velocities if stored.
         type Arrays = (Vec<f64>, usize, Option<Vec<f64>>);
-        let read = || -> Result<Arrays, Fail> {
+        let read = || -> Result<Arrays, FileError> {
             let rf = RunFile::open(path)?;
             let (pos, n) = rf.pairs(&format!("snapshots/{}/positions", meta.name))?;
             let vel = if meta.velocities {

@@ -9,6 +9,7 @@
 //! ([`file`], [`cli`]).
 
 mod analysis;
+#[cfg(feature = "console")]
 mod cli;
 mod convert;
 mod errors;
@@ -41,6 +42,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<file::PyRunFile>()?;
     m.add_class::<file::Snapshot>()?;
     m.add_function(wrap_pyfunction!(file::open, m)?)?;
+    #[cfg(feature = "console")]
     m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
     m.add_function(wrap_pyfunction!(scenes, m)?)?;
     m.add_function(wrap_pyfunction!(scene_text, m)?)?;

@@ -15,8 +15,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use sandstir::analysis::boxcount::BoxGrid;
 use sandstir::scene::{CollisionSpec, FlowSpec};
+use sandstir::sim::Series;
 use sandstir::sim::{DiagnosticKind, Simulation};
-use sandstir_cli::output::write::SeriesData;
 use std::ffi::CString;
 use std::path::PathBuf;
 
@@ -41,12 +41,12 @@ pub struct PySimulation {
     pub(crate) views: Views,
     /// The series recorded before the state was loaded from a file (empty otherwise); the
     /// engine records from there on.
-    prefix: SeriesData,
+    prefix: Series,
 }
 
 impl PySimulation {
     /// The series since t = 0: the loaded file's, then the engine's.
-    fn full_series(&self) -> SeriesData {
+    fn full_series(&self) -> Series {
         let mut s = self.prefix.clone();
         s.extend_from(self.engine.series());
         s
@@ -158,7 +158,7 @@ impl PySimulation {
             engine: Box::new(engine),
             label: resolved.label,
             views: Views::default(),
-            prefix: SeriesData::default(),
+            prefix: Series::default(),
         })
     }
 
@@ -501,11 +501,11 @@ impl PySimulation {
         d.set_item("steps", p.steps)?;
         d.set_item("record_every", p.record_every as f64 * p.dt)?;
         d.set_item("snapshot_every", p.snapshot_every as f64 * p.dt)?;
-        d.set_item("radius", opt_f64(py, p.radius)?)?;
-        d.set_item("cells", p.cells)?;
-        d.set_item("diameter", opt_f64(py, p.diameter)?)?;
-        d.set_item("maxwell_k", opt_f64(py, p.maxwell_k)?)?;
-        d.set_item("reference_temperature", opt_f64(py, p.reference_temperature)?)?;
+        d.set_item("radius", opt_f64(py, p.radius())?)?;
+        d.set_item("cells", p.cells())?;
+        d.set_item("diameter", opt_f64(py, p.diameter())?)?;
+        d.set_item("maxwell_k", opt_f64(py, p.maxwell_k())?)?;
+        d.set_item("reference_temperature", opt_f64(py, p.reference_temperature())?)?;
         d.set_item("collision_probability", opt_f64(py, p.collision_probability)?)?;
         d.set_item("warnings", p.warnings.clone())?;
         Ok(d)

@@ -1,8 +1,10 @@
 //! Measurements on the state: box counting P(m) and the index of dispersion (docs/model.md 7),
-//! special functions for their reference distributions, and Lyapunov exponents (docs/model.md 2).
+//! special functions for their reference distributions, Lyapunov exponents (docs/model.md 2), and
+//! the paper's regime a scene falls in (docs/model.md 8).
 
 pub mod boxcount;
 pub mod lyapunov;
+pub mod regime;
 pub mod special;
 
 pub use boxcount::{BoxGrid, Dispersion, Histogram};

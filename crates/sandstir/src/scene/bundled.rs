@@ -84,7 +84,7 @@ mod tests {
     fn benchmark_scenes_are_what_they_say() {
         let sc = benchmark_scene("ntc", 1_000_000).expect("scene");
         let sim = crate::sim::Simulation::new(sc.clone()).expect("plans");
-        let cells = sim.plan().cells.expect("cells");
+        let cells = sim.plan().cells().expect("cells");
         assert_eq!(cells, 258);
         let per_cell = 1e6 / (cells * cells) as f64;
         assert!((per_cell - 15.0).abs() < 0.1, "{per_cell}");

@@ -6,13 +6,14 @@
 //! the same unit as the flow period.
 
 mod bundled;
+pub mod describe;
 mod overrides;
 mod plan;
 mod validate;
 
 pub use bundled::{BUNDLED, benchmark_scene, bundled, bundled_text};
 pub use overrides::{apply_override, parse_toml};
-pub use plan::{Plan, TimeScales};
+pub use plan::{CollisionPlan, Plan, TimeScales};
 
 use crate::collide::Normal;
 use crate::flight::Scheme;
@@ -276,6 +277,38 @@ pub enum CollisionSpec {
 impl Default for CollisionSpec {
     fn default() -> Self {
         CollisionSpec::None {}
+    }
+}
+
+/// What every collision model shares: the restitution law (r and the TC guard), the law of the
+/// collision normal, and what to do on a collapse diagnostic.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Inelastic {
+    /// Coefficient of restitution r in [0, 1].
+    pub restitution: f64,
+    /// Law of the collision normal.
+    pub normal: Normal,
+    /// TC-model time (docs/model.md 8.3), if on.
+    pub tc: Option<f64>,
+    /// Policy on a collapse diagnostic.
+    pub on_collapse: OnCollapse,
+}
+
+impl CollisionSpec {
+    /// The fields every collision model shares, or `None` without collisions. The one place
+    /// that reads them out of the variants.
+    pub fn inelastic(&self) -> Option<Inelastic> {
+        match self {
+            CollisionSpec::None {} => None,
+            CollisionSpec::Paper { restitution, normal, tc, on_collapse, .. }
+            | CollisionSpec::HardDisk { restitution, normal, tc, on_collapse, .. }
+            | CollisionSpec::Maxwell { restitution, normal, tc, on_collapse, .. } => Some(Inelastic {
+                restitution: *restitution,
+                normal: *normal,
+                tc: *tc,
+                on_collapse: *on_collapse,
+            }),
+        }
     }
 }
 

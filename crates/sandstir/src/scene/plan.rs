@@ -14,7 +14,7 @@
 //! then shortened so that T/2 is a whole number of steps for the sine flow (steps never
 //! straddle a switch) or t_end is, otherwise.
 
-use super::{CollisionSpec, FlowSpec, Scene};
+use super::{CollisionSpec, FlowSpec, Inelastic, Scene};
 use crate::error::{Error, Result};
 use crate::flight::Scheme;
 use std::f64::consts::PI;
@@ -55,6 +55,37 @@ impl TimeScales {
     }
 }
 
+/// The collision model as the engine builds it: every derived constant resolved once, here, so
+/// that nothing downstream unwraps an option or falls back to a default.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CollisionPlan {
+    /// No collisions.
+    None,
+    /// The paper's fixed-rate neighbourhood scheme (docs/model.md 3.4).
+    FixedRate {
+        /// Mean time between two collisions of one particle.
+        tau_c: f64,
+        /// Neighbourhood radius R (the scene's, or L/sqrt(pi N), Decision 3).
+        radius: f64,
+    },
+    /// Bird's NTC for hard disks (docs/model.md 3.5).
+    HardDisk {
+        /// Disk diameter sigma.
+        diameter: f64,
+        /// Cells per side.
+        cells: usize,
+        /// Temperature at which the scene's tau_c holds (None when the diameter was given).
+        reference_temperature: Option<f64>,
+    },
+    /// NTC with inelastic Maxwell molecules (docs/model.md 3.6).
+    Maxwell {
+        /// Pair rate constant K = 1/(tau_c n').
+        k: f64,
+        /// Cells per side.
+        cells: usize,
+    },
+}
+
 /// Derived run parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
@@ -68,16 +99,11 @@ pub struct Plan {
     pub record_every: u64,
     /// Steps between snapshots.
     pub snapshot_every: u64,
-    /// Fixed-rate scheme: neighbourhood radius R.
-    pub radius: Option<f64>,
-    /// NTC / Maxwell: cells per side.
-    pub cells: Option<usize>,
-    /// Hard disks: diameter sigma.
-    pub diameter: Option<f64>,
-    /// Maxwell model: pair rate constant K.
-    pub maxwell_k: Option<f64>,
-    /// Temperature at which tau_c holds (hard disks).
-    pub reference_temperature: Option<f64>,
+    /// The collision model with its derived constants.
+    pub collisions: CollisionPlan,
+    /// What every collision model shares (restitution, TC guard, normal, on_collapse); `None`
+    /// without collisions.
+    pub inelastic: Option<Inelastic>,
     /// Collision probability per step: dt/(2 tau_c) (paper) or nu dt (NTC, Maxwell).
     pub collision_probability: Option<f64>,
     /// Time scales.
@@ -87,6 +113,42 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// Fixed-rate scheme: neighbourhood radius R.
+    pub fn radius(&self) -> Option<f64> {
+        match self.collisions {
+            CollisionPlan::FixedRate { radius, .. } => Some(radius),
+            _ => None,
+        }
+    }
+    /// NTC and Maxwell: cells per side.
+    pub fn cells(&self) -> Option<usize> {
+        match self.collisions {
+            CollisionPlan::HardDisk { cells, .. } | CollisionPlan::Maxwell { cells, .. } => Some(cells),
+            _ => None,
+        }
+    }
+    /// Hard disks: diameter sigma.
+    pub fn diameter(&self) -> Option<f64> {
+        match self.collisions {
+            CollisionPlan::HardDisk { diameter, .. } => Some(diameter),
+            _ => None,
+        }
+    }
+    /// Maxwell model: pair rate constant K.
+    pub fn maxwell_k(&self) -> Option<f64> {
+        match self.collisions {
+            CollisionPlan::Maxwell { k, .. } => Some(k),
+            _ => None,
+        }
+    }
+    /// Hard disks: temperature at which the scene's tau_c holds.
+    pub fn reference_temperature(&self) -> Option<f64> {
+        match self.collisions {
+            CollisionPlan::HardDisk { reference_temperature, .. } => reference_temperature,
+            _ => None,
+        }
+    }
+
     /// Derives the plan; `t0` is the initial temperature of the actual initial state.
     pub fn new(scene: &Scene, t0: f64) -> Result<Plan> {
         let l = scene.domain.length;
@@ -115,11 +177,7 @@ impl Plan {
         // Temperature scale for collision rates when the initial state is cold.
         let t_scale = if t0 > 0.0 { t0 } else { 0.25 * max_speed * max_speed };
 
-        let mut radius = None;
-        let mut cells = None;
-        let mut diameter = None;
-        let mut maxwell_k = None;
-        let mut reference_temperature = None;
+        let mut collisions = CollisionPlan::None;
         let mut tau_c = None;
         let mut limits: Vec<(f64, String)> = Vec::new();
         let auto_cells = |mfp: Option<f64>| -> usize {
@@ -131,7 +189,7 @@ impl Plan {
             CollisionSpec::Paper { tau_c: tc, radius: r, .. } => {
                 tau_c = Some(*tc);
                 let rr = r.value().unwrap_or(l / (PI * n).sqrt());
-                radius = Some(rr);
+                collisions = CollisionPlan::FixedRate { tau_c: *tc, radius: rr };
                 limits.push((tc / 20.0, "collision probability dt/(2 tau_c) = 0.025 (tau_c/20)".into()));
                 let mfp = (PI * t_scale / 2.0).sqrt() * tc;
                 if t_scale > 0.0 && rr > mfp {
@@ -144,6 +202,7 @@ impl Plan {
             CollisionSpec::HardDisk {
                 tau_c: tc, diameter: d, reference_temperature: tr, cells: c, ..
             } => {
+                let mut reference_temperature = None;
                 let sigma = match (tc, d) {
                     (Some(tc), _) => {
                         let tref = match tr {
@@ -164,7 +223,6 @@ impl Plan {
                     (None, Some(d)) => *d,
                     (None, None) => unreachable!("validated: one of tau_c and diameter"),
                 };
-                diameter = Some(sigma);
                 // nu = 2 n' sigma sqrt(pi T) (docs/model.md 3.3) at the temperature scale.
                 let nu = 2.0 * partner_density * sigma * (PI * t_scale).sqrt();
                 let tc_eff = if nu > 0.0 { 1.0 / nu } else { f64::INFINITY };
@@ -173,14 +231,15 @@ impl Plan {
                     limits.push((0.02 / nu, "nu dt = 0.02 (docs/model.md 3.5)".into()));
                 }
                 let mfp = 1.0 / (2.0 * 2f64.sqrt() * partner_density * sigma);
-                cells = Some(c.value().unwrap_or_else(|| auto_cells(Some(mfp))));
+                let cells = c.value().unwrap_or_else(|| auto_cells(Some(mfp)));
+                collisions = CollisionPlan::HardDisk { diameter: sigma, cells, reference_temperature };
             }
             CollisionSpec::Maxwell { tau_c: tc, cells: c, .. } => {
                 tau_c = Some(*tc);
-                maxwell_k = Some(1.0 / (tc * partner_density));
                 limits.push((0.02 * tc, "nu dt = 0.02 (docs/model.md 3.5)".into()));
                 let mfp = (t_scale > 0.0).then(|| (PI * t_scale / 2.0).sqrt() * tc);
-                cells = Some(c.value().unwrap_or_else(|| auto_cells(mfp)));
+                let cells = c.value().unwrap_or_else(|| auto_cells(mfp));
+                collisions = CollisionPlan::Maxwell { k: 1.0 / (tc * partner_density), cells };
             }
         }
 
@@ -314,11 +373,8 @@ impl Plan {
             steps,
             record_every,
             snapshot_every,
-            radius,
-            cells,
-            diameter,
-            maxwell_k,
-            reference_temperature,
+            collisions,
+            inelastic: scene.collisions.inelastic(),
             collision_probability,
             timescales: TimeScales {
                 tau,

@@ -7,7 +7,7 @@ use crate::collide::{CollisionStats, Restitution};
 use crate::error::Result;
 use crate::flight::{self, Drag, Scheme};
 use crate::flow::{Cellular, Field, Flow, Sine, Still, Uniform};
-use crate::scene::{CollisionSpec, FlowSpec, Plan, Scene};
+use crate::scene::{CollisionPlan, FlowSpec, Plan, Scene};
 use crate::state::Particles;
 
 /// One engine step, whatever the flow.
@@ -142,34 +142,22 @@ pub(crate) fn fluid_velocity_fn(scene: &Scene) -> Box<dyn Fn(f64, f64) -> [f64; 
 pub(crate) fn build(scene: &Scene, plan: &Plan) -> Result<Box<dyn Stepper>> {
     let l = scene.domain.length;
     let n = scene.particles.count;
-    let collider = match &scene.collisions {
-        CollisionSpec::None {} => Collider::None,
-        CollisionSpec::Paper { tau_c, restitution, normal, tc, .. } => {
-            let params = FixedRateParams {
-                tau_c: *tau_c,
-                radius: plan.radius.unwrap_or(l / (std::f64::consts::PI * n as f64).sqrt()),
-                restitution: Restitution { r: *restitution, tc: *tc },
-                normal: *normal,
-            };
+    let collider = match (plan.collisions, plan.inelastic) {
+        (CollisionPlan::None, _) | (_, None) => Collider::None,
+        (CollisionPlan::FixedRate { tau_c, radius }, Some(c)) => {
+            let restitution = Restitution { r: c.restitution, tc: c.tc };
+            let params = FixedRateParams { tau_c, radius, restitution, normal: c.normal };
             Collider::FixedRate(Box::new(FixedRate::new(params, l, n)))
         }
-        CollisionSpec::HardDisk { restitution, normal, tc, .. } => {
-            let params = NtcParams {
-                kernel: Kernel::HardDisk { diameter: plan.diameter.unwrap_or(0.0) },
-                restitution: Restitution { r: *restitution, tc: *tc },
-                normal: *normal,
-                cells: plan.cells.unwrap_or(1),
-            };
-            Collider::Ntc(Box::new(Ntc::new(params, l)))
+        (CollisionPlan::HardDisk { diameter, cells, .. }, Some(c)) => {
+            let restitution = Restitution { r: c.restitution, tc: c.tc };
+            let kernel = Kernel::HardDisk { diameter };
+            Collider::Ntc(Box::new(Ntc::new(NtcParams { kernel, restitution, normal: c.normal, cells }, l)))
         }
-        CollisionSpec::Maxwell { restitution, normal, tc, .. } => {
-            let params = NtcParams {
-                kernel: Kernel::Maxwell { k: plan.maxwell_k.unwrap_or(0.0) },
-                restitution: Restitution { r: *restitution, tc: *tc },
-                normal: *normal,
-                cells: plan.cells.unwrap_or(1),
-            };
-            Collider::Ntc(Box::new(Ntc::new(params, l)))
+        (CollisionPlan::Maxwell { k, cells }, Some(c)) => {
+            let restitution = Restitution { r: c.restitution, tc: c.tc };
+            let kernel = Kernel::Maxwell { k };
+            Collider::Ntc(Box::new(Ntc::new(NtcParams { kernel, restitution, normal: c.normal, cells }, l)))
         }
     };
     let drag = Drag::from_tau(scene.drag.tau);

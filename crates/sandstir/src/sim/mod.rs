@@ -13,7 +13,7 @@ use crate::analysis::boxcount::{BoxGrid, Dispersion};
 use crate::collide::CollisionStats;
 use crate::error::{Error, Result};
 use crate::rng::{Purpose, stream};
-use crate::scene::{CollisionSpec, Init, OnCollapse, Plan, Scene};
+use crate::scene::{Init, OnCollapse, Plan, Scene};
 use crate::state::Particles;
 use engine::Stepper;
 use std::ops::ControlFlow;
@@ -94,12 +94,7 @@ impl Simulation {
         }
         let t0 = if step == 0 { particles.temperature() } else { initial_state(&scene)?.temperature() };
         let plan = Plan::new(&scene, t0)?;
-        let tc = match &scene.collisions {
-            CollisionSpec::Paper { tc, .. }
-            | CollisionSpec::HardDisk { tc, .. }
-            | CollisionSpec::Maxwell { tc, .. } => *tc,
-            CollisionSpec::None {} => None,
-        };
+        let tc = scene.collisions.inelastic().and_then(|c| c.tc);
         if tc.is_some() && particles.last_collision.len() != particles.len() {
             particles.last_collision = vec![f64::NEG_INFINITY; particles.len()];
         } else if tc.is_none() {
@@ -315,12 +310,7 @@ impl Simulation {
                 ),
             ));
         }
-        let stop = match &self.scene.collisions {
-            CollisionSpec::Paper { on_collapse, .. }
-            | CollisionSpec::HardDisk { on_collapse, .. }
-            | CollisionSpec::Maxwell { on_collapse, .. } => *on_collapse == OnCollapse::Stop,
-            CollisionSpec::None {} => false,
-        };
+        let stop = self.scene.collisions.inelastic().is_some_and(|c| c.on_collapse == OnCollapse::Stop);
         let t = self.time();
         for (kind, detail) in fired {
             if !self.diagnostics.iter().any(|d| d.kind == kind) {

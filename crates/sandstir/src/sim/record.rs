@@ -65,6 +65,24 @@ impl Series {
         self.collisions.push(totals.collisions);
         self.dissipated.push(totals.dissipated);
     }
+    /// Appends another series (a continued run's records after a file's).
+    pub fn extend_from(&mut self, s: &Series) {
+        self.t.extend_from_slice(&s.t);
+        self.energy.extend_from_slice(&s.energy);
+        self.temperature.extend_from_slice(&s.temperature);
+        self.dispersion.extend_from_slice(&s.dispersion);
+        self.collisions.extend_from_slice(&s.collisions);
+        self.dissipated.extend_from_slice(&s.dissipated);
+    }
+    /// Keeps the first `n` records.
+    pub fn truncate(&mut self, n: usize) {
+        self.t.truncate(n);
+        self.energy.truncate(n);
+        self.temperature.truncate(n);
+        self.dispersion.truncate(n);
+        self.collisions.truncate(n);
+        self.dissipated.truncate(n);
+    }
     /// Number of records.
     pub fn len(&self) -> usize {
         self.t.len()

@@ -18,9 +18,10 @@
 //! temporary names are removed; after a kill they stay, and the next run or `--resume` of
 //! `NAME` reuses them.
 
-use super::write::{Meta, SeriesData, Writer};
-use super::{read::SnapMeta, xdmf};
-use crate::error::{CliResult, Fail, input};
+use crate::error::{Error, Result, input};
+use crate::write::{Meta, Writer};
+use crate::{read::SnapMeta, xdmf};
+use sandstir::sim::Series;
 use sandstir::sim::Simulation;
 use std::path::{Path, PathBuf};
 
@@ -58,7 +59,7 @@ fn beside(target: &Path, suffix: &str) -> PathBuf {
 
 /// Refuses a temporary copy that another live process is writing: HDF5 holds an exclusive
 /// lock on every file it writes, so a lock that cannot be taken means a run is under way.
-fn not_in_use(tmp: &Path, target: &Path) -> CliResult<()> {
+fn not_in_use(tmp: &Path, target: &Path) -> Result<()> {
     let Ok(f) = std::fs::OpenOptions::new().read(true).open(tmp) else { return Ok(()) };
     match f.try_lock() {
         Ok(()) => Ok(()),
@@ -74,7 +75,7 @@ fn not_in_use(tmp: &Path, target: &Path) -> CliResult<()> {
 
 /// Checks that `target` can be written (the folder exists, it is not a folder) and that an
 /// existing file is only replaced with `force`.
-fn check_target(target: &Path, force: bool) -> CliResult<()> {
+fn check_target(target: &Path, force: bool) -> Result<()> {
     if target.is_dir() {
         return Err(input(format!("cannot write output file `{}`: it is a directory", target.display())));
     }
@@ -100,7 +101,7 @@ fn check_target(target: &Path, force: bool) -> CliResult<()> {
 
 /// Words a failure while writing `target`: the system's reason (no space, file too large,
 /// permission denied) comes first, since HDF5 reports it deep in its error stack.
-pub fn describe(target: &Path, f: Fail) -> Fail {
+pub fn describe(target: &Path, f: Error) -> Error {
     let msg = f.to_string();
     let lower = msg.to_lowercase();
     let reason = if lower.contains("no space") || lower.contains("errno = 28") {
@@ -119,22 +120,22 @@ pub fn describe(target: &Path, f: Fail) -> Fail {
         None => format!("cannot write output file `{shown}`: {msg}"),
     };
     match f {
-        Fail::Input(_) => Fail::Input(what),
-        Fail::Runtime(_) => Fail::Runtime(what),
+        Error::Input(_) => Error::Input(what),
+        Error::Runtime(_) | Error::Engine { .. } => Error::Runtime(what),
     }
 }
 
 impl SafeWriter {
     /// A new run file at `target`; an existing one is refused unless `force`, and is then left
     /// as it was until the first checkpoint replaces it.
-    pub fn create(target: &Path, force: bool) -> CliResult<SafeWriter> {
+    pub fn create(target: &Path, force: bool) -> Result<SafeWriter> {
         check_target(target, force)?;
         let paths = [beside(target, "a"), beside(target, "b")];
         for p in &paths {
             not_in_use(p, target)?;
         }
         let guards = paths.clone().map(RemoveOnDrop);
-        let open = |p: &Path| -> CliResult<Writer> {
+        let open = |p: &Path| -> Result<Writer> {
             std::fs::OpenOptions::new()
                 .write(true)
                 .create(true)
@@ -149,16 +150,16 @@ impl SafeWriter {
 
     /// Continues the run file `target` in place: both copies start as copies of it (without
     /// the snapshots after the resumed state); `target` itself is never written.
-    pub fn reopen(target: &Path, keep: &[SnapMeta], prefix: SeriesData) -> CliResult<SafeWriter> {
+    pub fn reopen(target: &Path, keep: &[SnapMeta], prefix: Series) -> Result<SafeWriter> {
         let paths = [beside(target, "a"), beside(target, "b")];
         for p in &paths {
             not_in_use(p, target)?;
         }
         let guards = paths.clone().map(RemoveOnDrop);
-        let open = |p: &Path| -> CliResult<Writer> {
+        let open = |p: &Path| -> Result<Writer> {
             let _ = std::fs::remove_file(p);
             std::fs::copy(target, p).map_err(|e| {
-                describe(target, Fail::Runtime(format!("cannot copy it to `{}`: {e}", p.display())))
+                describe(target, Error::Runtime(format!("cannot copy it to `{}`: {e}", p.display())))
             })?;
             Writer::reopen(p, keep, prefix.clone()).map_err(|e| describe(target, e))
         };
@@ -181,7 +182,7 @@ impl SafeWriter {
     }
 
     /// The series recorded before a resume, continued by the checkpoints.
-    pub fn set_prefix(&mut self, prefix: SeriesData) {
+    pub fn set_prefix(&mut self, prefix: Series) {
         for f in &mut self.files {
             f.prefix = prefix.clone();
         }
@@ -198,7 +199,7 @@ impl SafeWriter {
     }
 
     /// The header, into both copies.
-    pub fn header(&mut self, sim: &Simulation, meta: &Meta) -> CliResult<()> {
+    pub fn header(&mut self, sim: &Simulation, meta: &Meta) -> Result<()> {
         for f in &mut self.files {
             f.header(sim, meta).map_err(|e| describe(&self.target, e))?;
         }
@@ -206,7 +207,7 @@ impl SafeWriter {
     }
 
     /// Brings the copy `i` up to date with the snapshots only the other copy has.
-    fn catch_up(&mut self, i: usize) -> CliResult<()> {
+    fn catch_up(&mut self, i: usize) -> Result<()> {
         let [a, b] = &mut self.files;
         let (to, from) = if i == 0 { (a, &*b) } else { (b, &*a) };
         for snap in self.lacking[i].drain(..) {
@@ -216,7 +217,7 @@ impl SafeWriter {
     }
 
     /// A snapshot of the current state, into the copy of the next checkpoint.
-    pub fn snapshot(&mut self, sim: &Simulation) -> CliResult<()> {
+    pub fn snapshot(&mut self, sim: &Simulation) -> Result<()> {
         let i = self.next;
         let r = self.catch_up(i).and_then(|()| {
             let before = self.files[i].snapshots();
@@ -232,7 +233,7 @@ impl SafeWriter {
     }
 
     /// A checkpoint into the next copy, which then atomically becomes the target file.
-    pub fn checkpoint(&mut self, sim: &Simulation, complete: bool) -> CliResult<()> {
+    pub fn checkpoint(&mut self, sim: &Simulation, complete: bool) -> Result<()> {
         let i = self.next;
         self.catch_up(i)
             .and_then(|()| self.files[i].checkpoint(sim, complete))
@@ -240,14 +241,15 @@ impl SafeWriter {
             .map_err(|e| describe(&self.target, e))?;
         self.next = 1 - i;
         let f = &self.files[i];
-        xdmf::write(&self.target, &f.snaps, f.particles)
-            .map_err(|e| describe(&self.target, Fail::Runtime(format!("cannot write the XDMF sidecar: {e}"))))
+        xdmf::write(&self.target, &f.snaps, f.particles).map_err(|e| {
+            describe(&self.target, Error::Runtime(format!("cannot write the XDMF sidecar: {e}")))
+        })
     }
 
     /// Makes copy `i` the target: a hard link under a third temporary name, renamed over the
     /// target (a rename replaces its destination atomically). Without `force`, the first
     /// commit links the target directly, which fails if a file appeared there meanwhile.
-    fn commit(&mut self, i: usize) -> CliResult<()> {
+    fn commit(&mut self, i: usize) -> Result<()> {
         let copy = self.files[i].path().to_owned();
         if !self.replace {
             return match std::fs::hard_link(&copy, &self.target) {
@@ -259,19 +261,19 @@ impl SafeWriter {
                     "output file `{}` already exists; it was not overwritten",
                     self.target.display()
                 ))),
-                Err(e) => Err(Fail::Runtime(format!("cannot link `{}` into place: {e}", copy.display()))),
+                Err(e) => Err(Error::Runtime(format!("cannot link `{}` into place: {e}", copy.display()))),
             };
         }
         let link = beside(&self.target, "link");
         let _ = std::fs::remove_file(&link);
         std::fs::hard_link(&copy, &link).and_then(|()| std::fs::rename(&link, &self.target)).map_err(|e| {
             let _ = std::fs::remove_file(&link);
-            Fail::Runtime(format!("cannot move `{}` into place: {e}", copy.display()))
+            Error::Runtime(format!("cannot move `{}` into place: {e}", copy.display()))
         })
     }
 
     /// Closes both copies and removes their temporary names (the target keeps the last one).
-    pub fn close(self) -> CliResult<()> {
+    pub fn close(self) -> Result<()> {
         let SafeWriter { target, files, _guards, .. } = self;
         let [a, b] = files;
         a.close().and(b.close()).map_err(|e| describe(&target, e))

@@ -2,10 +2,10 @@
 //! if the run had never stopped. `sandstir run --resume` and the Python package's
 //! `Simulation.load` both start from here.
 
-use super::read::{RunFile, SnapMeta};
-use super::write::SeriesData;
-use crate::error::{CliResult, Fail};
+use crate::error::Error;
+use crate::read::{RunFile, SnapMeta};
 use sandstir::scene::{self, Scene};
+use sandstir::sim::Series;
 use sandstir::sim::Simulation;
 
 /// A run file's final state, ready to go on.
@@ -16,7 +16,7 @@ pub struct Continuation {
     /// The file's time series up to that state, on the record grid (a record taken only
     /// because the earlier run ended off the grid is dropped, so that the continued series is
     /// the one of an uninterrupted run).
-    pub prefix: SeriesData,
+    pub prefix: Series,
     /// The file's snapshots up to that state.
     pub snapshots: Vec<SnapMeta>,
     /// The scene's name as the file records it (a bundled name or a path; may be empty).
@@ -30,16 +30,18 @@ pub struct Continuation {
 /// The scene is the file's, with its time step and its record and snapshot cadences pinned
 /// (so the continuation takes the same steps and records as an uninterrupted run), except for
 /// the keys in `overridden`; `edit` then applies the caller's overrides to the scene table
-/// (typically `run.t_end`) before it is validated.
-pub fn continuation(
+/// (typically `run.t_end`) before it is validated. `edit` fails with the caller's own error
+/// type `E` (a file's failures convert into it), so that the caller can tell its own errors
+/// from the file's.
+pub fn continuation<E: From<Error>>(
     rf: &RunFile,
     overridden: &[&str],
-    edit: impl FnOnce(&mut toml::Table) -> CliResult<()>,
-) -> CliResult<Continuation> {
+    edit: impl FnOnce(&mut toml::Table) -> std::result::Result<(), E>,
+) -> std::result::Result<Continuation, E> {
     let from = rf.path().display().to_string();
     let fin = rf.final_state()?;
     let text = rf.str_attr("scene_toml")?;
-    let mut table = scene::parse_toml(&text).map_err(|e| Fail::from(e).context(&from))?;
+    let mut table = scene::parse_toml(&text).map_err(|e| Error::from(e).context(&from))?;
     let every = |key: &str| rf.u64_attr_opt(key).map(|k| format!("{:?}", k as f64 * fin.dt));
     for (key, value) in [
         ("run.dt", Some(format!("{:?}", fin.dt))),
@@ -47,13 +49,13 @@ pub fn continuation(
         ("output.snapshot_every", every("snapshot_every")),
     ] {
         if let Some(v) = value.filter(|_| !overridden.contains(&key)) {
-            scene::apply_override(&mut table, key, &v).map_err(|e| Fail::from(e).context(&from))?;
+            scene::apply_override(&mut table, key, &v).map_err(|e| Error::from(e).context(&from))?;
         }
     }
     edit(&mut table)?;
-    let scene = Scene::from_table(table).map_err(|e| Fail::from(e).context(&from))?;
+    let scene = Scene::from_table(table).map_err(|e| Error::from(e).context(&from))?;
     let mut sim = Simulation::with_state(scene, fin.particles, fin.step)
-        .map_err(|e| Fail::from(e).context(format!("resuming {from}")))?;
+        .map_err(|e| Error::from(e).context(format!("resuming {from}")))?;
     sim.set_totals(fin.totals);
     let mut prefix = rf.series()?;
     let dt = sim.plan().dt;

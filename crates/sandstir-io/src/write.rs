@@ -1,58 +1,12 @@
 //! Writing a run file: header, snapshots, and checkpoints (series, final state, P(m)).
 
-use super::{FORMAT, SERIES, set_attr, set_str, set_vec, snapshot_name, xdmf};
-use crate::error::{CliResult, Fail, input};
+use crate::error::{Error, Result, input};
+use crate::{FORMAT, SERIES, set_attr, set_str, set_vec, snapshot_name, xdmf};
 use hdf5::{Extent, File, Group, Location};
 use sandstir::scene::Scene;
-use sandstir::sim::Simulation;
+use sandstir::sim::{Series, Simulation};
 use sandstir::state::Particles;
 use std::path::{Path, PathBuf};
-
-/// Time series in file form (what `/series` holds).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SeriesData {
-    /// Time.
-    pub t: Vec<f64>,
-    /// E = <|v|^2>.
-    pub energy: Vec<f64>,
-    /// Granular temperature.
-    pub temperature: Vec<f64>,
-    /// Index of dispersion D.
-    pub dispersion: Vec<f64>,
-    /// Cumulative collisions since t = 0.
-    pub collisions: Vec<u64>,
-    /// Cumulative energy dissipated by collisions since t = 0 (sum over particles).
-    pub dissipated: Vec<f64>,
-}
-
-impl SeriesData {
-    /// Appends the engine's series.
-    pub fn extend_from(&mut self, s: &sandstir::sim::Series) {
-        self.t.extend_from_slice(&s.t);
-        self.energy.extend_from_slice(&s.energy);
-        self.temperature.extend_from_slice(&s.temperature);
-        self.dispersion.extend_from_slice(&s.dispersion);
-        self.collisions.extend_from_slice(&s.collisions);
-        self.dissipated.extend_from_slice(&s.dissipated);
-    }
-    /// Keeps the first `n` records.
-    pub fn truncate(&mut self, n: usize) {
-        self.t.truncate(n);
-        self.energy.truncate(n);
-        self.temperature.truncate(n);
-        self.dispersion.truncate(n);
-        self.collisions.truncate(n);
-        self.dissipated.truncate(n);
-    }
-    /// Number of records.
-    pub fn len(&self) -> usize {
-        self.t.len()
-    }
-    /// Whether nothing was recorded.
-    pub fn is_empty(&self) -> bool {
-        self.t.is_empty()
-    }
-}
 
 /// What the header records about how the run was made.
 #[derive(Debug)]
@@ -74,7 +28,7 @@ pub struct Writer {
     pub(super) snaps: Vec<xdmf::Snap>,
     last_snapshot_step: Option<u64>,
     /// Series recorded before a resume (empty for a fresh run).
-    pub prefix: SeriesData,
+    pub prefix: Series,
     compress: bool,
     /// Whether checkpoints rewrite the XDMF sidecar (a [`Staged`] file and the two files of a
     /// [`super::swap::SafeWriter`] leave it to their owner).
@@ -107,7 +61,7 @@ fn new_group(parent: &hdf5::Group, name: &str) -> hdf5::Result<hdf5::Group> {
 
 /// Opens `path` for a fresh file: refuses an existing one unless `force`, and turns an
 /// unwritable path into an input error with the system's reason.
-fn claim(path: &Path, force: bool) -> CliResult<()> {
+fn claim(path: &Path, force: bool) -> Result<()> {
     let mut oo = std::fs::OpenOptions::new();
     oo.write(true);
     if force {
@@ -129,9 +83,9 @@ fn claim(path: &Path, force: bool) -> CliResult<()> {
 
 impl Writer {
     /// Creates a new file at `path`.
-    pub fn create(path: &Path, force: bool) -> CliResult<Writer> {
+    pub fn create(path: &Path, force: bool) -> Result<Writer> {
         claim(path, force)?;
-        let file = uncached().create(path).map_err(|e| Fail::from(e).context(path.display()))?;
+        let file = uncached().create(path).map_err(|e| Error::from(e).context(path.display()))?;
         new_group(&file, "series")?;
         new_group(&file, "snapshots")?;
         for name in SERIES {
@@ -148,7 +102,7 @@ impl Writer {
             next_snapshot: 0,
             snaps: Vec::new(),
             last_snapshot_step: None,
-            prefix: SeriesData::default(),
+            prefix: Series::default(),
             compress: hdf5::filters::deflate_available(),
             sidecar: true,
             particles: 0,
@@ -157,8 +111,8 @@ impl Writer {
 
     /// Reopens an existing run file to continue it in place; `keep` lists the snapshots that
     /// stay (those not after the resumed state), the others are removed.
-    pub fn reopen(path: &Path, keep: &[super::read::SnapMeta], prefix: SeriesData) -> CliResult<Writer> {
-        let file = uncached().open_rw(path).map_err(|e| Fail::from(e).context(path.display()))?;
+    pub fn reopen(path: &Path, keep: &[crate::read::SnapMeta], prefix: Series) -> Result<Writer> {
+        let file = uncached().open_rw(path).map_err(|e| Error::from(e).context(path.display()))?;
         let snaps_group = file.group("snapshots")?;
         for name in snaps_group.member_names()? {
             if !keep.iter().any(|k| k.name == name) {
@@ -190,7 +144,7 @@ impl Writer {
     }
 
     /// Root attributes: provenance, the scene (text and typed), and every resolved decision.
-    pub fn header(&self, sim: &Simulation, meta: &Meta) -> CliResult<()> {
+    pub fn header(&self, sim: &Simulation, meta: &Meta) -> Result<()> {
         let root: &Location = &self.file;
         let scene = sim.scene();
         let plan = sim.plan();
@@ -213,8 +167,8 @@ impl Writer {
         set_attr(root, "t_end", &scene.run.t_end)?;
         set_attr(root, "particles", &(scene.particles.count as u64))?;
         set_attr(root, "box_length", &scene.domain.length)?;
-        set_str(root, "flow", &crate::report::flow_line(scene, plan))?;
-        set_str(root, "collisions", &crate::report::collisions_line(scene, plan))?;
+        set_str(root, "flow", &sandstir::scene::describe::flow_line(scene, plan))?;
+        set_str(root, "collisions", &sandstir::scene::describe::collisions_line(scene, plan))?;
         let amplitude = match &scene.flow {
             sandstir::scene::FlowSpec::Sine { amplitude, .. } => match amplitude {
                 sandstir::flow::Amplitude::Paper => "paper",
@@ -225,11 +179,11 @@ impl Writer {
         set_str(root, "amplitude", amplitude)?;
         set_attr(root, "fluid_speed", &ts.max_speed)?;
         let nan = f64::NAN;
-        set_attr(root, "radius", &plan.radius.unwrap_or(nan))?;
-        set_attr(root, "cells", &(plan.cells.unwrap_or(0) as u64))?;
-        set_attr(root, "diameter", &plan.diameter.unwrap_or(nan))?;
-        set_attr(root, "maxwell_k", &plan.maxwell_k.unwrap_or(nan))?;
-        set_attr(root, "reference_temperature", &plan.reference_temperature.unwrap_or(nan))?;
+        set_attr(root, "radius", &plan.radius().unwrap_or(nan))?;
+        set_attr(root, "cells", &(plan.cells().unwrap_or(0) as u64))?;
+        set_attr(root, "diameter", &plan.diameter().unwrap_or(nan))?;
+        set_attr(root, "maxwell_k", &plan.maxwell_k().unwrap_or(nan))?;
+        set_attr(root, "reference_temperature", &plan.reference_temperature().unwrap_or(nan))?;
         set_attr(root, "collision_probability", &plan.collision_probability.unwrap_or(nan))?;
         set_attr(root, "tau", &ts.tau)?;
         set_attr(root, "tau_c", &ts.tau_c.unwrap_or(nan))?;
@@ -239,7 +193,7 @@ impl Writer {
         set_attr(root, "initial_temperature", &ts.initial_temperature)?;
         set_attr(root, "box_kx", &(sim.box_grid().kx() as u64))?;
         set_attr(root, "box_ky", &(sim.box_grid().ky() as u64))?;
-        set_str(root, "regime", &crate::regime::describe(scene, plan))?;
+        set_str(root, "regime", &sandstir::analysis::regime::describe(scene, plan))?;
         set_str(root, "warnings", &plan.warnings.join("\n"))?;
         set_attr(root, "complete", &0u8)?;
         self.typed_scene(scene)?;
@@ -248,12 +202,12 @@ impl Writer {
     }
 
     /// `/scene`: one attribute per scene field, named by its dotted key, with its TOML type.
-    fn typed_scene(&self, scene: &Scene) -> CliResult<()> {
+    fn typed_scene(&self, scene: &Scene) -> Result<()> {
         if self.file.link_exists("scene") {
             self.file.unlink("scene")?;
         }
         let g = new_group(&self.file, "scene")?;
-        let value = toml::Value::try_from(scene).map_err(|e| Fail::Runtime(format!("scene: {e}")))?;
+        let value = toml::Value::try_from(scene).map_err(|e| Error::Runtime(format!("scene: {e}")))?;
         let mut leaves = Vec::new();
         flatten("", &value, &mut leaves);
         for (key, v) in leaves {
@@ -275,7 +229,7 @@ impl Writer {
 
     /// Writes `/snapshots/NNNN` for the current state (positions and, if asked, velocities, in
     /// particle-id order) unless one was written at this step already.
-    pub fn snapshot(&mut self, sim: &Simulation) -> CliResult<()> {
+    pub fn snapshot(&mut self, sim: &Simulation) -> Result<()> {
         let step = sim.step_index();
         if self.last_snapshot_step == Some(step) {
             return Ok(());
@@ -303,7 +257,7 @@ impl Writer {
         Ok(())
     }
 
-    fn pairs(&self, g: &Group, name: &str, data: &[f64], n: usize) -> CliResult<()> {
+    fn pairs(&self, g: &Group, name: &str, data: &[f64], n: usize) -> Result<()> {
         let chunk = n.clamp(1, 32_768);
         let mut b = g.new_dataset::<f64>().chunk((chunk, 2));
         if self.compress {
@@ -315,10 +269,10 @@ impl Writer {
 
     /// Copies snapshot `snap` from `from` (another run file of the same run, which already
     /// holds it) into this file as its next snapshot: the same group name, attributes and data.
-    pub(super) fn copy_snapshot(&mut self, from: &Writer, snap: &xdmf::Snap) -> CliResult<()> {
+    pub(super) fn copy_snapshot(&mut self, from: &Writer, snap: &xdmf::Snap) -> Result<()> {
         let name = snapshot_name(self.next_snapshot);
         if name != snap.name {
-            return Err(Fail::Runtime(format!(
+            return Err(Error::Runtime(format!(
                 "snapshot {} copied out of order (next is {name})",
                 snap.name
             )));
@@ -344,7 +298,7 @@ impl Writer {
 
     /// Series, final state, P(m), diagnostics and the sidecar; then flushes. After this the
     /// file is complete up to the simulation's current time and can be resumed from it.
-    pub fn checkpoint(&mut self, sim: &Simulation, complete: bool) -> CliResult<()> {
+    pub fn checkpoint(&mut self, sim: &Simulation, complete: bool) -> Result<()> {
         let mut series = self.prefix.clone();
         series.extend_from(sim.series());
         self.write_series(&series)?;
@@ -363,12 +317,12 @@ impl Writer {
         self.particles = sim.particles().len();
         if self.sidecar {
             xdmf::write(&self.path, &self.snaps, self.particles)
-                .map_err(|e| Fail::Runtime(format!("cannot write the XDMF sidecar: {e}")))?;
+                .map_err(|e| Error::Runtime(format!("cannot write the XDMF sidecar: {e}")))?;
         }
         Ok(())
     }
 
-    fn write_series(&self, s: &SeriesData) -> CliResult<()> {
+    fn write_series(&self, s: &Series) -> Result<()> {
         let g = self.file.group("series")?;
         let n = s.len();
         if n == 0 {
@@ -391,7 +345,7 @@ impl Writer {
         Ok(())
     }
 
-    fn write_final(&self, sim: &Simulation, complete: bool) -> CliResult<()> {
+    fn write_final(&self, sim: &Simulation, complete: bool) -> Result<()> {
         let p = sim.particles();
         let n = p.len();
         let g = if self.file.link_exists("final") {
@@ -399,7 +353,7 @@ impl Writer {
         } else {
             new_group(&self.file, "final")?
         };
-        let put_pairs = |name: &str, a: &[f64], b: &[f64]| -> CliResult<()> {
+        let put_pairs = |name: &str, a: &[f64], b: &[f64]| -> Result<()> {
             let data: Vec<f64> = a.iter().zip(b).flat_map(|(x, y)| [*x, *y]).collect();
             let ds = if g.link_exists(name) {
                 g.dataset(name)?
@@ -441,7 +395,7 @@ impl Writer {
         Ok(())
     }
 
-    fn write_pm(&self, sim: &Simulation) -> CliResult<()> {
+    fn write_pm(&self, sim: &Simulation) -> Result<()> {
         let p = sim.particles();
         let grid = sim.box_grid();
         let h = grid.histogram(&p.x, &p.y, p.length)?;
@@ -471,7 +425,7 @@ impl Writer {
     }
 
     /// Closes the file.
-    pub fn close(self) -> CliResult<()> {
+    pub fn close(self) -> Result<()> {
         self.file.close()?;
         Ok(())
     }
@@ -503,7 +457,7 @@ impl Drop for RemoveOnDrop {
 impl Staged {
     /// Starts a file that will become `path`; an existing `path` is refused unless `force`
     /// (checked now and again at the commit, which never replaces a file without `force`).
-    pub fn create(path: &Path, force: bool) -> CliResult<Staged> {
+    pub fn create(path: &Path, force: bool) -> Result<Staged> {
         if !force && path.exists() {
             return Err(exists(path));
         }
@@ -529,7 +483,7 @@ impl Staged {
     }
 
     /// Closes the file and moves it to the target path, then writes the XDMF sidecar.
-    pub fn commit(self) -> CliResult<()> {
+    pub fn commit(self) -> Result<()> {
         let Staged { writer, target, force, _guard } = self;
         let tmp = writer.path.clone();
         let snaps = writer.snaps.clone();
@@ -549,22 +503,22 @@ impl Staged {
         };
         moved.map_err(|e| input(format!("cannot write output file `{}`: {e}", target.display())))?;
         xdmf::write(&target, &snaps, particles)
-            .map_err(|e| Fail::Runtime(format!("cannot write the XDMF sidecar: {e}")))
+            .map_err(|e| Error::Runtime(format!("cannot write the XDMF sidecar: {e}")))
     }
 }
 
-fn exists(path: &Path) -> Fail {
+fn exists(path: &Path) -> Error {
     input(format!("output file `{}` already exists; it was not overwritten", path.display()))
 }
 
 /// Pairs (a[s], b[s]) reordered so that row i belongs to particle id i.
-fn by_id(p: &Particles, a: &[f64], b: &[f64]) -> CliResult<Vec<f64>> {
+fn by_id(p: &Particles, a: &[f64], b: &[f64]) -> Result<Vec<f64>> {
     let n = p.len();
     let mut out = vec![f64::NAN; 2 * n];
     for (s, &id) in p.id.iter().enumerate() {
         let i = id as usize;
         if i >= n {
-            return Err(Fail::Runtime(format!("particle id {id} in slot {s} is not below N = {n}")));
+            return Err(Error::Runtime(format!("particle id {id} in slot {s} is not below N = {n}")));
         }
         out[2 * i] = a[s];
         out[2 * i + 1] = b[s];

@@ -1,15 +1,20 @@
-//! The HDF5 output file (layout in `docs/output.md`) and its XDMF sidecar.
+//! sandstir's run files: the HDF5 output file (layout in `docs/output.md`) and its XDMF
+//! sidecar, read back, continued (`--resume`, `Simulation.load`) and written safely. The CLI and
+//! the Python package both use this crate; it knows nothing of either.
 //!
 //! One file per run. `sandstir run` checkpoints it after every snapshot (series, final state,
 //! P(m)) through two alternating copies that are renamed into place ([`swap`]), so a run that
 //! is killed at any moment leaves a readable file holding everything up to its last checkpoint,
 //! which `--resume` continues.
 
+pub mod error;
 pub mod read;
 pub mod resume;
 pub mod swap;
 pub mod write;
 pub mod xdmf;
+
+pub use error::{Error, Result};
 
 use hdf5::Location;
 use hdf5::types::VarLenUnicode;

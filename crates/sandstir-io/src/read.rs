@@ -1,10 +1,10 @@
 //! Reading a run file back: for `info`, `plot` and `--resume`.
 
-use super::write::SeriesData;
-use super::{FORMAT, xdmf};
-use crate::error::{CliResult, Fail, input};
+use crate::error::{Error, Result, input};
+use crate::{FORMAT, xdmf};
 use hdf5::types::VarLenUnicode;
 use hdf5::{File, Location};
+use sandstir::sim::Series;
 use sandstir::sim::Totals;
 use sandstir::state::Particles;
 use std::path::{Path, PathBuf};
@@ -80,7 +80,7 @@ pub struct RunFile {
 
 impl RunFile {
     /// Opens `path` read-only; anything but a sandstir output file is an input error.
-    pub fn open(path: &Path) -> CliResult<RunFile> {
+    pub fn open(path: &Path) -> Result<RunFile> {
         if !path.exists() {
             return Err(input(format!("`{}`: no such file", path.display())));
         }
@@ -116,7 +116,7 @@ impl RunFile {
         &self.file
     }
 
-    fn missing(&self, what: &str) -> Fail {
+    fn missing(&self, what: &str) -> Error {
         input(format!(
             "`{}` has no {what} (the file is damaged or was not written by sandstir)",
             self.path.display()
@@ -124,11 +124,11 @@ impl RunFile {
     }
 
     /// A string attribute of the root.
-    pub fn str_attr(&self, name: &str) -> CliResult<String> {
+    pub fn str_attr(&self, name: &str) -> Result<String> {
         str_attr(&self.file, name).ok_or_else(|| self.missing(&format!("attribute `{name}`")))
     }
     /// A float attribute of the root.
-    pub fn f64_attr(&self, name: &str) -> CliResult<f64> {
+    pub fn f64_attr(&self, name: &str) -> Result<f64> {
         num_attr(&self.file, name).ok_or_else(|| self.missing(&format!("attribute `{name}`")))
     }
     /// An unsigned attribute of the root, if present.
@@ -138,14 +138,14 @@ impl RunFile {
     }
 
     /// `/series`.
-    pub fn series(&self) -> CliResult<SeriesData> {
+    pub fn series(&self) -> Result<Series> {
         let g = self.file.group("series").map_err(|_| self.missing("/series"))?;
         for name in super::SERIES {
             if let Ok(d) = g.dataset(name) {
                 self.fits(&d, &format!("/series/{name}"), d.size(), 8)?;
             }
         }
-        let f = |name: &str| -> CliResult<Vec<f64>> {
+        let f = |name: &str| -> Result<Vec<f64>> {
             g.dataset(name)
                 .and_then(|d| d.read_raw::<f64>())
                 .map_err(|_| self.missing(&format!("/series/{name}")))
@@ -154,7 +154,7 @@ impl RunFile {
             .dataset("collisions")
             .and_then(|d| d.read_raw::<u64>())
             .map_err(|_| self.missing("/series/collisions"))?;
-        let s = SeriesData {
+        let s = Series {
             t: f("t")?,
             energy: f("energy")?,
             temperature: f("temperature")?,
@@ -173,7 +173,7 @@ impl RunFile {
     }
 
     /// The snapshots, in time order.
-    pub fn snapshots(&self) -> CliResult<Vec<SnapMeta>> {
+    pub fn snapshots(&self) -> Result<Vec<SnapMeta>> {
         let Ok(g) = self.file.group("snapshots") else { return Ok(Vec::new()) };
         let mut out = Vec::new();
         for name in g.member_names()? {
@@ -196,7 +196,7 @@ impl RunFile {
     }
 
     /// An (N, 2) dataset as a flat vector, with N.
-    pub fn pairs(&self, path: &str) -> CliResult<(Vec<f64>, usize)> {
+    pub fn pairs(&self, path: &str) -> Result<(Vec<f64>, usize)> {
         let ds = self.file.dataset(path).map_err(|_| self.missing(path))?;
         let shape = ds.shape();
         if shape.len() != 2 || shape[1] != 2 {
@@ -212,7 +212,7 @@ impl RunFile {
     /// bytes (chunks never written read as zeros), and allocating for it would abort the
     /// process. sandstir writes every chunk of every dataset, deflate compresses by at most
     /// about 1000:1, so more than 1100 bytes of data per stored byte means a damaged file.
-    fn fits(&self, ds: &hdf5::Dataset, path: &str, rows: usize, bytes: usize) -> CliResult<()> {
+    fn fits(&self, ds: &hdf5::Dataset, path: &str, rows: usize, bytes: usize) -> Result<()> {
         let need = (rows as u128) * (bytes as u128);
         let stored = u128::from(ds.storage_size()).saturating_mul(1100).max(1 << 20);
         let avail = available_memory().map_or(u128::MAX, u128::from);
@@ -234,7 +234,7 @@ impl RunFile {
     }
 
     /// `/final`.
-    pub fn final_state(&self) -> CliResult<FinalState> {
+    pub fn final_state(&self) -> Result<FinalState> {
         let g = self.file.group("final").map_err(|_| self.missing("/final state"))?;
         // The engine that continues the state needs its own buffers too: check the memory
         // for both before reading anything.
@@ -273,12 +273,12 @@ impl RunFile {
         } else {
             Vec::new()
         };
-        let u = |name: &str| -> CliResult<u64> {
+        let u = |name: &str| -> Result<u64> {
             g.attr(name)
                 .and_then(|a| a.read_scalar::<u64>())
                 .map_err(|_| self.missing(&format!("/final attribute `{name}`")))
         };
-        let f = |name: &str| -> CliResult<f64> {
+        let f = |name: &str| -> Result<f64> {
             num_attr(&g, name).ok_or_else(|| self.missing(&format!("/final attribute `{name}`")))
         };
         let totals = Totals {
@@ -302,7 +302,7 @@ impl RunFile {
     }
 
     /// `/pm`, if present.
-    pub fn pm(&self) -> CliResult<Option<Pm>> {
+    pub fn pm(&self) -> Result<Option<Pm>> {
         let Ok(g) = self.file.group("pm") else { return Ok(None) };
         let col = |name: &str| g.dataset(name).and_then(|d| d.read_raw::<f64>());
         let u = |name: &str| g.attr(name).and_then(|a| a.read_scalar::<u64>()).unwrap_or(0);

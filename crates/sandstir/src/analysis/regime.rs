@@ -6,7 +6,7 @@
 //! The thresholds below are order-of-magnitude boundaries between the panels, not sharp
 //! transitions.
 
-use sandstir::scene::{CollisionSpec, Plan, Scene};
+use crate::scene::{Plan, Scene};
 
 /// Below this Stokes number grains follow the flow almost like tracers (figure 1a: St = 0.07).
 const LIGHT: f64 = 0.3;
@@ -14,15 +14,6 @@ const LIGHT: f64 = 0.3;
 const HEAVY: f64 = 3.0;
 /// Restitution above which collisions count as nearly elastic (figure 3b: r = 0.99).
 const NEARLY_ELASTIC: f64 = 0.95;
-
-fn restitution(scene: &Scene) -> Option<f64> {
-    match &scene.collisions {
-        CollisionSpec::None {} => None,
-        CollisionSpec::Paper { restitution, .. }
-        | CollisionSpec::HardDisk { restitution, .. }
-        | CollisionSpec::Maxwell { restitution, .. } => Some(*restitution),
-    }
-}
 
 /// A short description of the regime, naming the paper's closest panel.
 pub fn describe(scene: &Scene, plan: &Plan) -> String {
@@ -46,7 +37,7 @@ pub fn describe(scene: &Scene, plan: &Plan) -> String {
     } else {
         format!("grains of moderate inertia (St = {st:.3})")
     };
-    let (Some(tau_c), Some(r)) = (ts.tau_c, restitution(scene)) else {
+    let (Some(tau_c), Some(r)) = (ts.tau_c, scene.collisions.inelastic().map(|c| c.restitution)) else {
         return if st < LIGHT {
             format!("{inertia}, no collisions: chaotic mixing keeps them homogeneous (like figure 1a)")
         } else if st > HEAVY {
@@ -91,10 +82,10 @@ pub fn describe(scene: &Scene, plan: &Plan) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sandstir::sim::Simulation;
+    use crate::sim::Simulation;
 
     fn regime(name: &str) -> String {
-        let sim = Simulation::new(sandstir::scene::bundled(name).expect("bundled")).expect("builds");
+        let sim = Simulation::new(crate::scene::bundled(name).expect("bundled")).expect("builds");
         describe(sim.scene(), sim.plan())
     }
 

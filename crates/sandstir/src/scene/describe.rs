@@ -1,0 +1,77 @@
+//! One description of a scene, in words and numbers: the lines that `sandstir check` and
+//! `sandstir info` print, that run files store as attributes, and that `repr(Simulation)` shows.
+//! Collision models and flows are described here and nowhere else.
+
+use super::{Auto, CollisionSpec, FlowSpec, Plan, Scene};
+use crate::flow::Amplitude;
+
+/// A number with about four significant digits, without trailing noise.
+pub fn num(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let a = x.abs();
+    if (1e-4..1e6).contains(&a) {
+        let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+        let s = format!("{x:.decimals$}");
+        if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_owned() } else { s }
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+/// One line describing the flow.
+pub fn flow_line(scene: &Scene, plan: &Plan) -> String {
+    match &scene.flow {
+        FlowSpec::Sine { alpha, period, amplitude } => format!(
+            "sine, alpha = {}, period T = {}, amplitude = \"{}\" (U = {})",
+            num(*alpha),
+            num(*period),
+            match amplitude {
+                Amplitude::Paper => "paper",
+                Amplitude::Displacement => "displacement",
+            },
+            num(plan.timescales.max_speed)
+        ),
+        FlowSpec::Cellular { speed, cells, oscillation, omega } => format!(
+            "cellular, U = {}, {cells} x {cells} cells, oscillation b = {}, omega = {}",
+            num(*speed),
+            num(*oscillation),
+            num(*omega)
+        ),
+        FlowSpec::Still {} => "still (fluid at rest)".into(),
+        FlowSpec::Uniform { velocity } => {
+            format!("uniform, u = ({}, {})", num(velocity[0]), num(velocity[1]))
+        }
+    }
+}
+
+/// One line describing the collision model and its derived constants.
+pub fn collisions_line(scene: &Scene, plan: &Plan) -> String {
+    let auto = |a: bool| if a { " (auto)" } else { "" };
+    match &scene.collisions {
+        CollisionSpec::None {} => "none".into(),
+        CollisionSpec::Paper { tau_c, restitution, radius, .. } => format!(
+            "paper (fixed-rate neighbourhood), tau_c = {}, r = {}, R = {}{}",
+            num(*tau_c),
+            num(*restitution),
+            num(plan.radius().unwrap_or(f64::NAN)),
+            auto(matches!(radius, Auto::Auto(_)))
+        ),
+        CollisionSpec::HardDisk { restitution, cells, .. } => format!(
+            "hard-disk (Bird NTC), diameter = {}, r = {}, {} cells per side{}{}",
+            num(plan.diameter().unwrap_or(f64::NAN)),
+            num(*restitution),
+            plan.cells().unwrap_or(0),
+            auto(matches!(cells, Auto::Auto(_))),
+            plan.reference_temperature().map(|t| format!(", reference T = {}", num(t))).unwrap_or_default()
+        ),
+        CollisionSpec::Maxwell { tau_c, restitution, cells, .. } => format!(
+            "maxwell (NTC, rate independent of |g|), tau_c = {}, r = {}, {} cells per side{}",
+            num(*tau_c),
+            num(*restitution),
+            plan.cells().unwrap_or(0),
+            auto(matches!(cells, Auto::Auto(_)))
+        ),
+    }
+}
