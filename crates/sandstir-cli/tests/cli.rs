@@ -314,3 +314,18 @@ fn same_scene_and_seed_give_byte_identical_files() {
     assert!(short_run(&b, "paper/fig1b", "y", &["--seed", "2"]).status.success());
     assert!(std::fs::read(b.join("y.h5")).expect("y") != fa, "a different seed gave the same file");
 }
+
+#[test]
+fn a_scene_too_large_for_memory_is_refused_at_once() {
+    // 4e9 particles (some 256 GB, beyond this project's 24 GiB machines): `check` and `run`
+    // refuse before allocating, in one line that names the field and both byte counts.
+    let d = tmp("too-large");
+    for args in [&["check"][..], &["run", "--quiet"][..]] {
+        let cmd = args[0];
+        let mut a = args.to_vec();
+        a.extend_from_slice(&["paper/fig1c", "--set", "particles.count=4000000000"]);
+        let out = sandstir(&d, &a);
+        let err = one_line_error(&out, &d);
+        assert!(err.contains("particles.count = 4000000000") && err.contains("available"), "{cmd}: {err}");
+    }
+}

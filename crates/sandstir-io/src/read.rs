@@ -319,16 +319,10 @@ impl RunFile {
 }
 
 /// Bytes per particle of a continued state: its columns as read (48) and the engine's own
-/// buffers (80, the estimate of crates/sandstir-py `check_memory`).
+/// buffers (80, above every model's estimate in `sandstir::sim::memory`).
 const ENGINE_BYTES_PER_PARTICLE: usize = 128;
 
-/// MemAvailable from /proc/meminfo (Linux); None elsewhere.
-fn available_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib.saturating_mul(1024))
-}
+use sandstir::sim::memory::available_memory;
 
 fn unzip(v: &[f64]) -> (Vec<f64>, Vec<f64>) {
     v.chunks_exact(2).map(|c| (c[0], c[1])).unzip()

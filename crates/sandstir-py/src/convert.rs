@@ -83,12 +83,6 @@ fn base_table(scene: &Bound<'_, PyAny>) -> PyResult<(toml::Table, String)> {
             _ => Err(SceneError::new_err("scene dict did not convert to a table")),
         };
     }
-    if let Ok(s) = scene.cast::<PyString>() {
-        let name = s.to_str()?;
-        if let Ok(text) = scene::bundled_text(name) {
-            return Ok((scene::parse_toml(text).py_err()?, name.to_owned()));
-        }
-    }
     let path: PathBuf = scene.extract().map_err(|_| {
         PyTypeError::new_err(format!(
             "scene must be a bundled scene name, a path or a dict, not {}",
@@ -96,14 +90,18 @@ fn base_table(scene: &Bound<'_, PyAny>) -> PyResult<(toml::Table, String)> {
         ))
     })?;
     let label = path.display().to_string();
+    // The core's lookup order, as the CLI's: a file, else a bundled name.
+    let path = match scene::find(&label) {
+        Some(scene::SceneSource::Bundled(name, text)) => {
+            return Ok((scene::parse_toml(text).py_err()?, name.to_owned()));
+        }
+        Some(scene::SceneSource::File(p)) => p,
+        None => path,
+    };
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            let names: Vec<&str> = scene::BUNDLED.iter().map(|(n, _)| *n).collect();
-            return Err(SceneNotFoundError::new_err(format!(
-                "no scene file `{label}`, and it is not a bundled scene ({})",
-                names.join(", ")
-            )));
+            return Err(SceneNotFoundError::new_err(scene::not_found(&label)));
         }
         Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
             return Err(SceneError::new_err(format!("scene file `{label}` is not UTF-8 text: {e}")));
@@ -196,34 +194,10 @@ pub fn scene_table(scene: &Scene) -> PyResult<toml::Table> {
         .map_err(|e| SceneError::new_err(format!("scene could not be serialised: {e}")))
 }
 
-/// Engine bytes per particle, an upper estimate: positions and velocities (32), identity (4),
-/// cell-sort permutation and gather buffer (12), TC times (8), and slack for cell tables.
-const BYTES_PER_PARTICLE: u64 = 80;
-
 /// Refuses scenes whose state would not fit in the memory available now, before the engine
-/// allocates anything: an allocation that large would otherwise abort the interpreter.
+/// allocates anything (the core's estimate, `sandstir::sim::memory`), as a `MemoryError`.
 pub fn check_memory(scene: &Scene) -> PyResult<()> {
-    let n = scene.particles.count as u64;
-    let need = n.saturating_mul(BYTES_PER_PARTICLE);
-    if let Some(avail) = available_memory()
-        && need > avail
-    {
-        return Err(PyMemoryError::new_err(format!(
-            "particles.count = {n} needs about {:.1} GiB of engine memory, but only {:.1} GiB \
-             are available",
-            need as f64 / (1u64 << 30) as f64,
-            avail as f64 / (1u64 << 30) as f64
-        )));
-    }
-    Ok(())
-}
-
-/// MemAvailable from /proc/meminfo (Linux); None elsewhere.
-fn available_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib.saturating_mul(1024))
+    sandstir::sim::memory::check(scene).map_err(|e| PyMemoryError::new_err(e.to_string()))
 }
 
 /// A count argument (steps, particles, periods): a Python int >= 0 that fits in 64 bits.

@@ -7,11 +7,13 @@
 
 mod bundled;
 pub mod describe;
+mod load;
 mod overrides;
 mod plan;
 mod validate;
 
 pub use bundled::{BUNDLED, benchmark_scene, bundled, bundled_text};
+pub use load::{SceneSource, find, not_found};
 pub use overrides::{apply_override, parse_toml};
 pub use plan::{CollisionPlan, Plan, TimeScales};
 
@@ -386,9 +388,10 @@ impl Scene {
     }
     /// Builds a scene from a TOML table (after overrides) and validates it.
     pub fn from_table(table: toml::Table) -> crate::Result<Scene> {
-        let scene: Scene = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| crate::Error::Scene(overrides::suggest(e.message().trim())))?;
+        // The table is small; a copy lets a type error name its key (load::name_the_key).
+        let scene: Scene = toml::Value::Table(table.clone()).try_into().map_err(|e: toml::de::Error| {
+            crate::Error::Scene(load::name_the_key(&table, &overrides::suggest(e.message().trim())))
+        })?;
         scene.validate()?;
         Ok(scene)
     }

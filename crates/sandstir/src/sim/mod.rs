@@ -5,6 +5,7 @@
 //! random number after the initial state.
 
 mod engine;
+pub mod memory;
 mod record;
 
 pub use record::{Diagnostic, DiagnosticKind, Event, Series, Totals};
@@ -333,6 +334,8 @@ impl Simulation {
 /// Draws the scene's initial state (docs/model.md Decisions 5): uniform positions, velocities from
 /// `particles.init`. Stream (seed, Init, 0, chunk) serves particles chunk*4096 .. +4096.
 pub fn initial_state(scene: &Scene) -> Result<Particles> {
+    // Before anything is allocated: a scene that cannot fit is refused with the bytes.
+    memory::check(scene)?;
     let n = scene.particles.count;
     let l = scene.domain.length;
     let tracer = scene.drag.tau == 0.0;
