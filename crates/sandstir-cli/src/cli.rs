@@ -26,6 +26,8 @@ pub enum Command {
     Check(CheckArgs),
     /// Run a scene and write an HDF5 file (and an XDMF sidecar for ParaView).
     Run(RunArgs),
+    /// Measure the largest Lyapunov exponent of a scene's free flight (collisions ignored).
+    Lyapunov(LyapunovArgs),
     /// Summarise what an output file holds.
     Info(InfoArgs),
     /// Draw PNG pictures from an output file (a sweep directory's phase diagram: the Python
@@ -90,6 +92,26 @@ pub struct RunArgs {
     /// stopped. Extend it with `--set run.t_end=...`. Writes into FILE.h5 unless --out is given.
     #[arg(long, value_name = "FILE.h5", conflicts_with = "scene")]
     pub resume: Option<PathBuf>,
+}
+
+/// `sandstir lyapunov`.
+#[derive(Debug, Args)]
+pub struct LyapunovArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Initial conditions (at least 2).
+    #[arg(long, value_name = "N", default_value_t = 50)]
+    pub particles: usize,
+    /// Flow periods measured.
+    #[arg(long, value_name = "N", default_value_t = 50)]
+    pub periods: usize,
+    /// Flow periods discarded before measuring.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub discard: usize,
+    /// Time step [default: T/2 for tracers in the sine flow (exact there), else the scene's
+    /// automatic dt].
+    #[arg(long, value_name = "DT")]
+    pub dt: Option<f64>,
 }
 
 /// `sandstir info`.

@@ -8,6 +8,7 @@
 mod cli;
 pub mod error;
 mod info;
+mod lyapunov;
 mod plot;
 mod report;
 mod run;
@@ -36,6 +37,7 @@ fn dispatch(cli: Cli, command_line: &str) -> CliResult<i32> {
             print(&mut out, report::check(&a.scene.scene, &loaded)?);
         }
         Command::Run(a) => return run::run(a, command_line),
+        Command::Lyapunov(a) => print(&mut out, lyapunov::lyapunov(&a)?),
         Command::Info(a) => print(&mut out, info::info(&a.file)?),
         Command::Plot(a) => print(&mut out, plot::plot(&a)?),
         Command::Sweep { .. } => {

@@ -43,7 +43,18 @@ pub fn split_override(kv: &str) -> CliResult<(&str, &str)> {
 
 /// Parses `text`, applies the overrides and the seed, and validates.
 pub fn build(text: &str, sets: &[String], seed: Option<u64>) -> CliResult<Scene> {
+    build_edited(text, sets, seed, |_| {})
+}
+
+/// [`build`], with `edit` applied to the parsed table before the overrides.
+pub fn build_edited(
+    text: &str,
+    sets: &[String],
+    seed: Option<u64>,
+    edit: impl FnOnce(&mut toml::Table),
+) -> CliResult<Scene> {
     let mut table = scene::parse_toml(text).map_err(Fail::from)?;
+    edit(&mut table);
     for kv in sets {
         let (k, v) = split_override(kv)?;
         scene::apply_override(&mut table, k, v).map_err(|e| Fail::from(e).context(format!("--set {kv}")))?;

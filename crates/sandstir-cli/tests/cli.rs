@@ -329,3 +329,30 @@ fn a_scene_too_large_for_memory_is_refused_at_once() {
         assert!(err.contains("particles.count = 4000000000") && err.contains("available"), "{cmd}: {err}");
     }
 }
+
+#[test]
+fn lyapunov_of_tracers_matches_the_fit() {
+    // Tracers in fig. 3a's flow (alpha = 0.5 in the paper's convention, a shear of pi/2 per
+    // half period), 200 initial conditions over 100 periods, dt = T/2 (exact). The fit
+    // lambda T = 1.96 ln(3.35 pi alpha) (docs/model.md 2) describes the map to 2 % at this
+    // amplitude (tests/physics/lyapunov.rs), so the tolerance is 2 % of the fit plus 3 of the
+    // standard errors the command reports (a 0.3 % false alarm rate for a Gaussian mean).
+    let d = tmp("lyapunov");
+    let args = ["lyapunov", "paper/fig3a", "--set", "drag.tau=0", "--particles", "200", "--periods", "100"];
+    let out = sandstir(&d, &args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let s = text(&out.stdout);
+    let line = s.lines().find_map(|l| l.strip_prefix("lambda T   = ")).unwrap_or_else(|| panic!("{s}"));
+    let v: Vec<f64> = line.split_whitespace().filter_map(|w| w.parse().ok()).collect();
+    let (lt, se) = (v[0], v[1]);
+    let fit = 1.96 * (3.35 * std::f64::consts::PI * 0.5_f64).ln();
+    assert!(
+        (lt - fit).abs() < 0.02 * fit + 3.0 * se,
+        "lambda T = {lt} +- {se}, fit {fit}
+{s}"
+    );
+    // A bad argument: one clear line naming it.
+    let out = sandstir(&d, &["lyapunov", "paper/fig3a", "--dt=-1"]);
+    let err = one_line_error(&out, &d);
+    assert!(err.contains("dt = -1 is invalid"), "{err}");
+}

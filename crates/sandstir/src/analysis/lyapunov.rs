@@ -21,6 +21,7 @@
 //! by the period T for the dimensionless lambda T of docs/model.md 2); `dt` and `time` are in units
 //! of time.
 
+pub mod scene;
 mod tangent;
 
 pub use tangent::{InertialScheme, InertialStep};

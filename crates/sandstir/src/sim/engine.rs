@@ -103,7 +103,8 @@ impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
     }
 }
 
-fn make_flow(scene: &Scene) -> AnyFlow {
+/// The scene's flow as its concrete type (for drivers generic over the flow).
+pub(crate) fn make_flow(scene: &Scene) -> AnyFlow {
     let l = scene.domain.length;
     match &scene.flow {
         FlowSpec::Sine { alpha, period, amplitude } => {
@@ -121,7 +122,8 @@ fn make_flow(scene: &Scene) -> AnyFlow {
     }
 }
 
-enum AnyFlow {
+/// Any of the core's flows.
+pub(crate) enum AnyFlow {
     Sine(Sine),
     Cellular(Cellular),
     Still(Still),

@@ -4,7 +4,7 @@
 //! the inner loops are monomorphised and a scene without collisions never sorts or draws a
 //! random number after the initial state.
 
-mod engine;
+pub(crate) mod engine;
 pub mod memory;
 mod record;
 
