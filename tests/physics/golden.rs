@@ -88,6 +88,12 @@ const CASES: &[(&str, &[&str], u64)] = &[
         0x36169b70c6584609,
     ),
     ("paper/fig3c", &["particles.count=3000", "run.t_end=1", "collisions.model=maxwell"], 0x6d37fc8143273367),
+    // Recorded at 33034f7, before the TC guard was written once (Restitution::tc_guarded).
+    (
+        "paper/fig3c",
+        &["particles.count=3000", "run.t_end=1", "collisions.model=hard-disk", "collisions.tc=0.01"],
+        0x18611248a01aa11d,
+    ),
     (CELLULAR, &[], 0x17c55e180ee53ccd),
     ("paper/fig1a", &["particles.count=2000", "run.t_end=6", "drag.tau=0"], 0x1eba86a2854bc7ca),
     ("paper/fig3a", &["particles.count=1000", "run.t_end=2", "drag.tau=inf"], 0x2f8c9e3ce17ca11f),

@@ -852,17 +852,13 @@ impl Ctx<'_> {
         let (mut vi, mut vj) = (self.v(i), self.v(j));
         let nrm = sample_normal(rng, [vi[0] - vj[0], vi[1] - vj[1]], self.params.normal);
         let mut r = self.params.restitution.r;
-        if let (Some(last), Some(tc)) = (self.last, self.params.restitution.tc) {
+        // Collision times are kept only when the TC guard is on.
+        if let Some(last) = self.last {
             // SAFETY: i and j are slots of the running task's stencil.
-            unsafe {
-                let (li, lj) = (last.get().add(i), last.get().add(j));
-                if self.t - *li < tc || self.t - *lj < tc {
-                    r = 1.0;
-                    st.tc_elastic += 1;
-                }
-                *li = self.t;
-                *lj = self.t;
-            }
+            let (li, lj) = unsafe { (&mut *last.get().add(i), &mut *last.get().add(j)) };
+            let elastic;
+            (r, elastic) = self.params.restitution.tc_guarded(self.t, li, lj);
+            st.tc_elastic += u64::from(elastic);
         }
         st.dissipated += collide(&mut vi, &mut vj, nrm, r);
         st.collisions += 1;

@@ -85,6 +85,20 @@ pub struct Restitution {
     pub tc: Option<f64>,
 }
 
+impl Restitution {
+    /// The restitution of a collision at time `t` between partners whose last collisions were
+    /// at `last_i` and `last_j`, which both become `t`: `r`, or 1 (elastic) when the TC guard is
+    /// on and either partner collided less than `tc` ago. The second value says whether the
+    /// guard made it elastic. Both collision models call this, so the guard is written once.
+    #[inline(always)]
+    pub fn tc_guarded(&self, t: f64, last_i: &mut f64, last_j: &mut f64) -> (f64, bool) {
+        let elastic = self.tc.is_some_and(|tc| t - *last_i < tc || t - *last_j < tc);
+        *last_i = t;
+        *last_j = t;
+        if elastic { (1.0, true) } else { (self.r, false) }
+    }
+}
+
 /// Counters of one or more collision steps.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CollisionStats {

@@ -255,14 +255,9 @@ impl CellCtx<'_> {
                 let last = last.get();
                 // SAFETY: see above.
                 let (li, lj) = unsafe { (&mut *last.add(si), &mut *last.add(sj)) };
-                if let Some(tc) = self.params.restitution.tc
-                    && (self.t - *li < tc || self.t - *lj < tc)
-                {
-                    r = 1.0;
-                    st.tc_elastic += 1;
-                }
-                *li = self.t;
-                *lj = self.t;
+                let elastic;
+                (r, elastic) = self.params.restitution.tc_guarded(self.t, li, lj);
+                st.tc_elastic += u64::from(elastic);
             }
             st.dissipated += collide(&mut vi, &mut vj, nrm, r);
             st.collisions += 1;
