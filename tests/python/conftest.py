@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any
+import _thread
+import threading
+from typing import Any, Callable
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -17,6 +19,53 @@ HANG_GUARD = 600.0
 # @settings inherits this profile.
 settings.register_profile("sandstir", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("sandstir")
+
+
+class Interrupts:
+    """Interrupts the main thread (as Ctrl-C does) from a thread of its own, once `ready` has
+    returned, and again every 0.2 s until the block ends; the block's KeyboardInterrupt is
+    swallowed and recorded in `caught`.
+
+    One interrupt is not enough: on a loaded machine one was seen to be lost (the run it was
+    meant to stop went on to its end; a signal that Python handles while it runs a finaliser is
+    reported as "Exception ignored" and dropped), so the test hung. A stream of them cannot all
+    be lost, and no verdict depends on when the first one lands.
+    """
+
+    def __init__(self, ready: Callable[[threading.Event], object] = lambda ending: None) -> None:
+        self._ready = ready
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._send, daemon=True)
+        self.caught = False
+
+    def _send(self) -> None:
+        # `ready` gets the event that is set when the block ends, so that a wait for something
+        # that never comes ends with the block.
+        self._ready(self._done)
+        while not self._done.is_set():
+            _thread.interrupt_main()
+            self._done.wait(0.2)
+
+    def __enter__(self) -> "Interrupts":
+        self._thread.start()
+        return self
+
+    def __exit__(self, typ: Any, exc: Any, tb: Any) -> bool:
+        # Stop the sender, then absorb an interrupt it sent after the block had already ended.
+        while True:
+            try:
+                self._done.set()
+                self._thread.join()
+                _checkpoint()
+                break
+            except KeyboardInterrupt:
+                pass
+        self.caught = typ is not None and issubclass(typ, KeyboardInterrupt)
+        return self.caught
+
+
+def _checkpoint() -> None:
+    """A Python call: pending signals are handled when it starts."""
 
 
 def small_scene(**sections: Any) -> dict[str, Any]:

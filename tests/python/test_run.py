@@ -3,7 +3,6 @@ determinism and copies."""
 
 from __future__ import annotations
 
-import _thread
 import sys
 import threading
 import time
@@ -14,7 +13,7 @@ import pytest
 
 import sandstir
 
-from conftest import small_scene
+from conftest import Interrupts, small_scene
 
 
 def state(sim: sandstir.Simulation) -> tuple[np.ndarray, ...]:
@@ -141,13 +140,9 @@ def slow_scene() -> dict[str, Any]:
 
 def test_keyboard_interrupt_stops_at_a_step_boundary() -> None:
     sim = sandstir.Simulation(slow_scene())
-    timer = threading.Timer(0.3, _thread.interrupt_main)
-    timer.start()
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            sim.run()
-    finally:
-        timer.cancel()
+    with Interrupts(lambda ending: ending.wait(0.3)) as stop:
+        sim.run()
+    assert stop.caught, "the run was not interrupted"
     assert 0 < sim.steps < sim.plan["steps"]
     assert sim.t == pytest.approx(sim.steps * sim.dt)
     assert np.all((sim.x >= 0) & (sim.x < 1)) and np.all(np.isfinite(sim.vx))
@@ -163,24 +158,15 @@ def test_run_releases_the_gil() -> None:
     # and the assertions below would fail (the run's length only guards against a hang). No
     # verdict depends on how fast the machine is.
     sim = sandstir.Simulation(slow_scene())
-    started = threading.Event()
     ticks = [0]
 
-    def count_then_interrupt() -> None:
-        started.wait()
+    def count(ending: threading.Event) -> None:
         while ticks[0] < 100_000:
             ticks[0] += 1
-        _thread.interrupt_main()
 
-    worker = threading.Thread(target=count_then_interrupt)
-    worker.start()
-    try:
-        started.set()
-        with pytest.raises(KeyboardInterrupt):
-            sim.run()
-    finally:
-        ticks[0] = 100_000  # let the worker end if the run failed some other way
-        worker.join()
+    with Interrupts(count) as stop:
+        sim.run()
+    assert stop.caught and ticks[0] == 100_000
     assert 0 < sim.steps < sim.plan["steps"], "the run was not stopped by the counting thread"
 
 
@@ -190,29 +176,19 @@ def test_two_threads_cannot_use_one_simulation_at_once() -> None:
     # run holds by construction, whatever the machine's speed.
     sim = sandstir.Simulation(slow_scene())
     errors: list[BaseException] = []
-    started = threading.Event()
-    stop = threading.Event()
 
-    def read() -> None:
-        started.wait()
-        while not stop.is_set():
+    def read_until_refused(ending: threading.Event) -> None:
+        while not errors and not ending.is_set():
             try:
                 _ = sim.x
             except RuntimeError as e:
                 errors.append(e)
-                _thread.interrupt_main()
                 return
             time.sleep(0.001)
 
-    reader = threading.Thread(target=read)
-    reader.start()
-    try:
-        started.set()
-        with pytest.raises(KeyboardInterrupt):
-            sim.run()
-    finally:
-        stop.set()
-        reader.join()
+    with Interrupts(read_until_refused) as stop:
+        sim.run()
+    assert stop.caught
     assert errors and "borrow" in str(errors[0]).lower()
     assert 0 < sim.steps < sim.plan["steps"]
 
