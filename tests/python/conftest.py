@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import _thread
+import signal
 import threading
 from typing import Any, Callable
 
@@ -26,10 +27,11 @@ class Interrupts:
     returned, and again every 0.2 s until the block ends; the block's KeyboardInterrupt is
     swallowed and recorded in `caught`.
 
-    One interrupt is not enough: on a loaded machine one was seen to be lost (the run it was
-    meant to stop went on to its end; a signal that Python handles while it runs a finaliser is
-    reported as "Exception ignored" and dropped), so the test hung. A stream of them cannot all
-    be lost, and no verdict depends on when the first one lands.
+    The block runs with Python's own SIGINT handler in place. A process started in the background
+    by a non-interactive shell (`nohup ./scripts/test.sh &`, a CI runner) inherits SIGINT as
+    ignored, Python then keeps it ignored, and `_thread.interrupt_main()` does nothing: the run
+    the test meant to stop went on to its end (seen: the suite hung for 17 minutes). The repeats
+    make the verdict independent of when the first interrupt lands.
     """
 
     def __init__(self, ready: Callable[[threading.Event], object] = lambda ending: None) -> None:
@@ -47,6 +49,7 @@ class Interrupts:
             self._done.wait(0.2)
 
     def __enter__(self) -> "Interrupts":
+        self._previous = signal.signal(signal.SIGINT, signal.default_int_handler)
         self._thread.start()
         return self
 
@@ -60,6 +63,7 @@ class Interrupts:
                 break
             except KeyboardInterrupt:
                 pass
+        signal.signal(signal.SIGINT, self._previous)
         self.caught = typ is not None and issubclass(typ, KeyboardInterrupt)
         return self.caught
 
