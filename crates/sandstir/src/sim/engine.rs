@@ -144,23 +144,24 @@ pub(crate) fn fluid_velocity_fn(scene: &Scene) -> Box<dyn Fn(f64, f64) -> [f64; 
 pub(crate) fn build(scene: &Scene, plan: &Plan) -> Result<Box<dyn Stepper>> {
     let l = scene.domain.length;
     let n = scene.particles.count;
-    let collider = match (plan.collisions, plan.inelastic) {
-        (CollisionPlan::None, _) | (_, None) => Collider::None,
-        (CollisionPlan::FixedRate { tau_c, radius }, Some(c)) => {
-            let restitution = Restitution { r: c.restitution, tc: c.tc };
-            let params = FixedRateParams { tau_c, radius, restitution, normal: c.normal };
-            Collider::FixedRate(Box::new(FixedRate::new(params, l, n)))
-        }
-        (CollisionPlan::HardDisk { diameter, cells, .. }, Some(c)) => {
-            let restitution = Restitution { r: c.restitution, tc: c.tc };
-            let kernel = Kernel::HardDisk { diameter };
-            Collider::Ntc(Box::new(Ntc::new(NtcParams { kernel, restitution, normal: c.normal, cells }, l)))
-        }
-        (CollisionPlan::Maxwell { k, cells }, Some(c)) => {
-            let restitution = Restitution { r: c.restitution, tc: c.tc };
-            let kernel = Kernel::Maxwell { k };
-            Collider::Ntc(Box::new(Ntc::new(NtcParams { kernel, restitution, normal: c.normal, cells }, l)))
-        }
+    // The shared law once; each model adds its own constants.
+    let collider = match plan.inelastic.map(|c| (Restitution { r: c.restitution, tc: c.tc }, c.normal)) {
+        None => Collider::None,
+        Some((restitution, normal)) => match plan.collisions {
+            CollisionPlan::None => Collider::None,
+            CollisionPlan::FixedRate { tau_c, radius } => {
+                let params = FixedRateParams { tau_c, radius, restitution, normal };
+                Collider::FixedRate(Box::new(FixedRate::new(params, l, n)))
+            }
+            CollisionPlan::HardDisk { diameter, cells, .. } => {
+                let kernel = Kernel::HardDisk { diameter };
+                Collider::Ntc(Box::new(Ntc::new(NtcParams { kernel, restitution, normal, cells }, l)))
+            }
+            CollisionPlan::Maxwell { k, cells } => {
+                let kernel = Kernel::Maxwell { k };
+                Collider::Ntc(Box::new(Ntc::new(NtcParams { kernel, restitution, normal, cells }, l)))
+            }
+        },
     };
     let drag = Drag::from_tau(scene.drag.tau);
     let scheme = scene.drag.scheme;
