@@ -150,11 +150,60 @@ impl Plan {
     }
 
     /// Derives the plan; `t0` is the initial temperature of the actual initial state.
+    ///
+    /// The steps, in order (the order of the limits and of the warnings is part of the result):
+    /// the flow's scales, the collision model's constants and its limit on dt, the other limits,
+    /// the time step and its reason, the hard limits on that step, and the step counts.
     pub fn new(scene: &Scene, t0: f64) -> Result<Plan> {
+        let flow = FlowScales::of(scene);
+        let mut warnings = Vec::new();
+        let model = ModelPlan::of(scene, t0, flow.max_speed, &mut warnings)?;
+        let limits = dt_limits(scene, &flow, model.limit);
+        let half = sine_half_period(scene);
+        let (dt, dt_reason) = time_step(scene, &limits, half);
+        let collision_probability = collision_probability(scene, dt, model.tau_c, &mut warnings)?;
+        check_drag_stability(scene, dt)?;
+        check_half_period(half, dt, &mut warnings)?;
+        let cadence = Cadence::of(scene, dt);
+
+        Ok(Plan {
+            dt,
+            dt_reason,
+            steps: cadence.steps,
+            record_every: cadence.record_every,
+            snapshot_every: cadence.snapshot_every,
+            collisions: model.collisions,
+            inelastic: scene.collisions.inelastic(),
+            collision_probability,
+            timescales: TimeScales {
+                tau: scene.drag.tau,
+                tau_c: model.tau_c,
+                period: flow.period,
+                lyapunov: flow.lyapunov,
+                max_speed: flow.max_speed,
+                max_gradient: flow.max_gradient,
+                initial_temperature: t0,
+            },
+            warnings,
+        })
+    }
+}
+
+/// A candidate limit on the automatic time step, with the reason shown when it is the smallest.
+type Limit = (f64, String);
+
+/// What the flow alone sets: its speed and gradient scales, its period and, for the sine flow,
+/// the Lyapunov exponent of the paper's fit.
+struct FlowScales {
+    max_speed: f64,
+    max_gradient: f64,
+    period: Option<f64>,
+    lyapunov: Option<f64>,
+}
+
+impl FlowScales {
+    fn of(scene: &Scene) -> FlowScales {
         let l = scene.domain.length;
-        let n = scene.particles.count as f64;
-        let partner_density = (n - 1.0).max(1.0) / (l * l);
-        let tau = scene.drag.tau;
         let (max_speed, max_gradient, period, lyapunov) = match &scene.flow {
             FlowSpec::Sine { alpha, period, amplitude } => {
                 let u = amplitude.speed(*alpha, *period, l);
@@ -173,192 +222,297 @@ impl Plan {
             FlowSpec::Still {} => (0.0, 0.0, None, None),
             FlowSpec::Uniform { velocity } => (velocity[0].hypot(velocity[1]), 0.0, None, None),
         };
-        let mut warnings = Vec::new();
+        FlowScales { max_speed, max_gradient, period, lyapunov }
+    }
+}
+
+/// The collision model's part of the plan: its derived constants, its tau_c (given, or 1/nu at
+/// the temperature scale for hard disks given by diameter) and its limit on the automatic dt.
+struct ModelPlan {
+    collisions: CollisionPlan,
+    tau_c: Option<f64>,
+    limit: Option<Limit>,
+}
+
+/// What the collision models' constants are derived from.
+struct ModelInputs {
+    /// Box side L.
+    l: f64,
+    /// Number of particles N.
+    n: f64,
+    /// Density of collision partners n' = max(N - 1, 1)/L^2.
+    partner_density: f64,
+    /// Initial temperature of the actual initial state.
+    t0: f64,
+    /// Temperature scale for collision rates: T0, or U^2/4 when the initial state is cold.
+    t_scale: f64,
+}
+
+impl ModelPlan {
+    /// Resolves the scene's collision model; the fixed-rate scheme may add a warning.
+    fn of(scene: &Scene, t0: f64, max_speed: f64, warnings: &mut Vec<String>) -> Result<ModelPlan> {
+        let l = scene.domain.length;
+        let n = scene.particles.count as f64;
+        let partner_density = (n - 1.0).max(1.0) / (l * l);
         // Temperature scale for collision rates when the initial state is cold.
         let t_scale = if t0 > 0.0 { t0 } else { 0.25 * max_speed * max_speed };
-
-        let mut collisions = CollisionPlan::None;
-        let mut tau_c = None;
-        let mut limits: Vec<(f64, String)> = Vec::new();
-        let auto_cells = |mfp: Option<f64>| -> usize {
-            let by_mfp = mfp.map(|m| (3.0 * l / m).ceil()).unwrap_or(50.0);
-            if by_mfp.is_nan() { 50 } else { by_mfp.clamp(50.0, 4096.0) as usize }
-        };
+        let inputs = ModelInputs { l, n, partner_density, t0, t_scale };
         match &scene.collisions {
-            CollisionSpec::None {} => {}
-            CollisionSpec::Paper { tau_c: tc, radius: r, .. } => {
-                tau_c = Some(*tc);
-                let rr = r.value().unwrap_or(l / (PI * n).sqrt());
-                collisions = CollisionPlan::FixedRate { tau_c: *tc, radius: rr };
-                limits.push((tc / 20.0, "collision probability dt/(2 tau_c) = 0.025 (tau_c/20)".into()));
-                let mfp = (PI * t_scale / 2.0).sqrt() * tc;
-                if t_scale > 0.0 && rr > mfp {
-                    warnings.push(format!(
-                        "neighbourhood radius R = {rr:.4} exceeds the mean free path estimate {mfp:.4} \
-                         (mean speed at T = {t_scale:.4} times tau_c); the paper asks for R below it"
+            CollisionSpec::None {} => {
+                Ok(ModelPlan { collisions: CollisionPlan::None, tau_c: None, limit: None })
+            }
+            CollisionSpec::Paper { tau_c, radius, .. } => {
+                Ok(fixed_rate(*tau_c, radius.value(), &inputs, warnings))
+            }
+            CollisionSpec::HardDisk { tau_c, diameter, reference_temperature, cells, .. } => {
+                hard_disk(*tau_c, *diameter, *reference_temperature, cells.value(), &inputs)
+            }
+            CollisionSpec::Maxwell { tau_c, cells, .. } => Ok(maxwell(*tau_c, cells.value(), &inputs)),
+        }
+    }
+}
+
+/// The paper's scheme: R given or L/sqrt(pi N) (Decision 3), dt limited to tau_c/20, and a
+/// warning when R exceeds the mean free path estimate.
+fn fixed_rate(tc: f64, radius: Option<f64>, inputs: &ModelInputs, warnings: &mut Vec<String>) -> ModelPlan {
+    let ModelInputs { l, n, t_scale, .. } = *inputs;
+    let rr = radius.unwrap_or(l / (PI * n).sqrt());
+    let limit = (tc / 20.0, "collision probability dt/(2 tau_c) = 0.025 (tau_c/20)".into());
+    let mfp = (PI * t_scale / 2.0).sqrt() * tc;
+    if t_scale > 0.0 && rr > mfp {
+        warnings.push(format!(
+            "neighbourhood radius R = {rr:.4} exceeds the mean free path estimate {mfp:.4} \
+             (mean speed at T = {t_scale:.4} times tau_c); the paper asks for R below it"
+        ));
+    }
+    ModelPlan {
+        collisions: CollisionPlan::FixedRate { tau_c: tc, radius: rr },
+        tau_c: Some(tc),
+        limit: Some(limit),
+    }
+}
+
+/// NTC for hard disks: the diameter given, or from tau_c at the reference temperature
+/// (default: the initial one); nu = 2 n' sigma sqrt(pi T) sets the limit nu dt = 0.02.
+fn hard_disk(
+    tc: Option<f64>,
+    d: Option<f64>,
+    tr: Option<f64>,
+    c: Option<usize>,
+    inputs: &ModelInputs,
+) -> Result<ModelPlan> {
+    let ModelInputs { l, partner_density, t0, t_scale, .. } = *inputs;
+    let mut reference_temperature = None;
+    let sigma = match (tc, d) {
+        (Some(tc), _) => {
+            let tref = match tr {
+                Some(t) => t,
+                None if t0 > 0.0 => t0,
+                None => {
+                    return Err(Error::Inconsistent(
+                        "collisions: the hard-disk rate scales as sqrt(T), so tau_c needs \
+                         a reference temperature, but the initial temperature is 0; give \
+                         collisions.reference_temperature or collisions.diameter"
+                            .into(),
                     ));
                 }
-            }
-            CollisionSpec::HardDisk {
-                tau_c: tc, diameter: d, reference_temperature: tr, cells: c, ..
-            } => {
-                let mut reference_temperature = None;
-                let sigma = match (tc, d) {
-                    (Some(tc), _) => {
-                        let tref = match tr {
-                            Some(t) => *t,
-                            None if t0 > 0.0 => t0,
-                            None => {
-                                return Err(Error::Inconsistent(
-                                    "collisions: the hard-disk rate scales as sqrt(T), so tau_c needs \
-                                     a reference temperature, but the initial temperature is 0; give \
-                                     collisions.reference_temperature or collisions.diameter"
-                                        .into(),
-                                ));
-                            }
-                        };
-                        reference_temperature = Some(tref);
-                        1.0 / (2.0 * partner_density * tc * (PI * tref).sqrt())
-                    }
-                    (None, Some(d)) => *d,
-                    (None, None) => unreachable!("validated: one of tau_c and diameter"),
-                };
-                // nu = 2 n' sigma sqrt(pi T) (docs/model.md 3.3) at the temperature scale.
-                let nu = 2.0 * partner_density * sigma * (PI * t_scale).sqrt();
-                let tc_eff = if nu > 0.0 { 1.0 / nu } else { f64::INFINITY };
-                tau_c = Some(tc.unwrap_or(tc_eff));
-                if nu > 0.0 {
-                    limits.push((0.02 / nu, "nu dt = 0.02 (docs/model.md 3.5)".into()));
-                }
-                let mfp = 1.0 / (2.0 * 2f64.sqrt() * partner_density * sigma);
-                let cells = c.value().unwrap_or_else(|| auto_cells(Some(mfp)));
-                collisions = CollisionPlan::HardDisk { diameter: sigma, cells, reference_temperature };
-            }
-            CollisionSpec::Maxwell { tau_c: tc, cells: c, .. } => {
-                tau_c = Some(*tc);
-                limits.push((0.02 * tc, "nu dt = 0.02 (docs/model.md 3.5)".into()));
-                let mfp = (t_scale > 0.0).then(|| (PI * t_scale / 2.0).sqrt() * tc);
-                let cells = c.value().unwrap_or_else(|| auto_cells(mfp));
-                collisions = CollisionPlan::Maxwell { k: 1.0 / (tc * partner_density), cells };
-            }
+            };
+            reference_temperature = Some(tref);
+            1.0 / (2.0 * partner_density * tc * (PI * tref).sqrt())
         }
+        (None, Some(d)) => d,
+        (None, None) => unreachable!("validated: one of tau_c and diameter"),
+    };
+    // nu = 2 n' sigma sqrt(pi T) (docs/model.md 3.3) at the temperature scale.
+    let nu = 2.0 * partner_density * sigma * (PI * t_scale).sqrt();
+    let tc_eff = if nu > 0.0 { 1.0 / nu } else { f64::INFINITY };
+    let limit = (nu > 0.0).then(|| (0.02 / nu, "nu dt = 0.02 (docs/model.md 3.5)".into()));
+    let mfp = 1.0 / (2.0 * 2f64.sqrt() * partner_density * sigma);
+    let cells = c.unwrap_or_else(|| auto_cells(l, Some(mfp)));
+    Ok(ModelPlan {
+        collisions: CollisionPlan::HardDisk { diameter: sigma, cells, reference_temperature },
+        tau_c: Some(tc.unwrap_or(tc_eff)),
+        limit,
+    })
+}
 
-        if max_gradient > 0.0 {
-            limits.push((0.05 / max_gradient, "fluid strain per step 0.05 (0.05/max|grad u|)".into()));
-        }
-        if let Some(p) = period {
-            limits.push((p / 40.0, "20 steps per half period of the flow (T/40)".into()));
-        }
-        let explicit = matches!(scene.drag.scheme, Scheme::Euler | Scheme::Rk4);
-        if tau > 0.0 && tau.is_finite() && (scene.has_collisions() || explicit) {
-            limits.push((tau / 2.0, "drag relaxation resolved (tau/2)".into()));
-        }
-        let t_end = scene.run.t_end;
-        limits.push((t_end / 100.0, "at least 100 steps (t_end/100)".into()));
+/// Inelastic Maxwell molecules: K = 1/(tau_c n'), dt limited by nu dt = 0.02.
+fn maxwell(tc: f64, c: Option<usize>, inputs: &ModelInputs) -> ModelPlan {
+    let ModelInputs { l, partner_density, t_scale, .. } = *inputs;
+    let limit = (0.02 * tc, "nu dt = 0.02 (docs/model.md 3.5)".into());
+    let mfp = (t_scale > 0.0).then(|| (PI * t_scale / 2.0).sqrt() * tc);
+    let cells = c.unwrap_or_else(|| auto_cells(l, mfp));
+    ModelPlan {
+        collisions: CollisionPlan::Maxwell { k: 1.0 / (tc * partner_density), cells },
+        tau_c: Some(tc),
+        limit: Some(limit),
+    }
+}
 
-        let half = match &scene.flow {
-            FlowSpec::Sine { period, .. } => Some(0.5 * period),
-            _ => None,
-        };
-        let (dt, dt_reason) = match scene.run.dt.value() {
-            Some(dt) => (dt, "given by run.dt".to_owned()),
-            None => {
-                let (raw, why) = limits
-                    .iter()
-                    .min_by(|a, b| a.0.total_cmp(&b.0))
-                    .cloned()
-                    .unwrap_or((t_end / 100.0, "t_end/100".into()));
-                let grid = half.unwrap_or(t_end);
-                let k = (grid / raw * (1.0 - 1e-12)).ceil().max(1.0);
-                (
-                    grid / k,
-                    format!(
-                        "auto: {why}, on the grid {} / {k}",
-                        if half.is_some() { "T/2" } else { "t_end" }
-                    ),
-                )
-            }
-        };
+/// NTC cells per side when "auto": a side of at most a third of the mean free path, between 50
+/// and 4096 cells (50 without a mean free path).
+fn auto_cells(l: f64, mfp: Option<f64>) -> usize {
+    let by_mfp = mfp.map(|m| (3.0 * l / m).ceil()).unwrap_or(50.0);
+    if by_mfp.is_nan() { 50 } else { by_mfp.clamp(50.0, 4096.0) as usize }
+}
 
-        // Hard limits on the time step.
-        let mut collision_probability = None;
-        match &scene.collisions {
-            CollisionSpec::None {} => {}
-            CollisionSpec::Paper { tau_c: tc, .. } => {
-                let p = dt / (2.0 * tc);
-                collision_probability = Some(p);
-                if p > 1.0 {
-                    return Err(Error::TimeStep {
-                        dt,
-                        limit: format!(
-                            "the collision probability per step dt/(2 tau_c) = {p:.4} exceeds 1 by {:.4}; \
-                             use dt <= 2 tau_c = {} (tau_c/20 = {} is accurate)",
-                            p - 1.0,
-                            2.0 * tc,
-                            tc / 20.0
-                        ),
-                    });
-                }
-                if p > 0.05 {
-                    warnings.push(format!(
-                        "collision probability per step {p:.3} > 0.05: the splitting error is O(p); \
-                         dt <= tau_c/20 keeps it near 1 %"
-                    ));
-                }
-            }
-            CollisionSpec::HardDisk { .. } | CollisionSpec::Maxwell { .. } => {
-                let nu = 1.0 / tau_c.unwrap_or(f64::INFINITY);
-                let p = nu * dt;
-                collision_probability = Some(p);
-                if p > 1.0 {
-                    return Err(Error::TimeStep {
-                        dt,
-                        limit: format!(
-                            "nu dt = {p:.4} exceeds 1 by {:.4}: particles would collide more than once per \
-                             step on average; use dt <= 0.02/nu = {}",
-                            p - 1.0,
-                            0.02 / nu
-                        ),
-                    });
-                }
-                if p > 0.05 {
-                    warnings.push(format!("nu dt = {p:.3} > 0.05: the DSMC time-step bias is O(nu dt)"));
-                }
-            }
+/// Whether the scene's free-flight scheme is one of the explicit reference schemes.
+fn is_explicit(scene: &Scene) -> bool {
+    matches!(scene.drag.scheme, Scheme::Euler | Scheme::Rk4)
+}
+
+/// Every limit of the automatic dt, the collision model's first (on a tie the first wins).
+fn dt_limits(scene: &Scene, flow: &FlowScales, collision: Option<Limit>) -> Vec<Limit> {
+    let tau = scene.drag.tau;
+    let mut limits: Vec<Limit> = Vec::new();
+    limits.extend(collision);
+    if flow.max_gradient > 0.0 {
+        limits.push((0.05 / flow.max_gradient, "fluid strain per step 0.05 (0.05/max|grad u|)".into()));
+    }
+    if let Some(p) = flow.period {
+        limits.push((p / 40.0, "20 steps per half period of the flow (T/40)".into()));
+    }
+    if tau > 0.0 && tau.is_finite() && (scene.has_collisions() || is_explicit(scene)) {
+        limits.push((tau / 2.0, "drag relaxation resolved (tau/2)".into()));
+    }
+    let t_end = scene.run.t_end;
+    limits.push((t_end / 100.0, "at least 100 steps (t_end/100)".into()));
+    limits
+}
+
+/// T/2 for the sine flow: the grid of the automatic dt and the longest step allowed.
+fn sine_half_period(scene: &Scene) -> Option<f64> {
+    match &scene.flow {
+        FlowSpec::Sine { period, .. } => Some(0.5 * period),
+        _ => None,
+    }
+}
+
+/// The user's dt, or the smallest limit shortened onto the grid T/2 (sine flow) or t_end.
+fn time_step(scene: &Scene, limits: &[Limit], half: Option<f64>) -> (f64, String) {
+    let t_end = scene.run.t_end;
+    match scene.run.dt.value() {
+        Some(dt) => (dt, "given by run.dt".to_owned()),
+        None => {
+            let (raw, why) = limits
+                .iter()
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .cloned()
+                .unwrap_or((t_end / 100.0, "t_end/100".into()));
+            let grid = half.unwrap_or(t_end);
+            let k = (grid / raw * (1.0 - 1e-12)).ceil().max(1.0);
+            (
+                grid / k,
+                format!("auto: {why}, on the grid {} / {k}", if half.is_some() { "T/2" } else { "t_end" }),
+            )
         }
-        if tau > 0.0 && tau.is_finite() && explicit {
-            let (bound, name) =
-                if scene.drag.scheme == Scheme::Euler { (2.0, "explicit Euler") } else { (2.785, "RK4") };
-            if dt / tau >= bound {
+    }
+}
+
+/// Collision probability per step, refused above 1 and warned about above 0.05.
+fn collision_probability(
+    scene: &Scene,
+    dt: f64,
+    tau_c: Option<f64>,
+    warnings: &mut Vec<String>,
+) -> Result<Option<f64>> {
+    match &scene.collisions {
+        CollisionSpec::None {} => Ok(None),
+        CollisionSpec::Paper { tau_c: tc, .. } => {
+            let p = dt / (2.0 * tc);
+            if p > 1.0 {
                 return Err(Error::TimeStep {
                     dt,
                     limit: format!(
-                        "{name} is unstable for dt/tau >= {bound}, and dt/tau = {:.4}; use dt < {} or \
-                         drag.scheme = \"etd2\" (stable for any dt/tau)",
-                        dt / tau,
-                        bound * tau
+                        "the collision probability per step dt/(2 tau_c) = {p:.4} exceeds 1 by {:.4}; \
+                         use dt <= 2 tau_c = {} (tau_c/20 = {} is accurate)",
+                        p - 1.0,
+                        2.0 * tc,
+                        tc / 20.0
                     ),
                 });
             }
-        }
-        if let Some(h) = half {
-            if dt > h * (1.0 + 1e-12) {
-                return Err(Error::TimeStep {
-                    dt,
-                    limit: format!(
-                        "a step may not be longer than the half period T/2 = {h} of the sine flow"
-                    ),
-                });
-            }
-            let k = h / dt;
-            if (k - k.round()).abs() > 1e-9 * k {
+            if p > 0.05 {
                 warnings.push(format!(
-                    "dt does not divide T/2 = {h}: free flight is split exactly at each flow switch, \
-                     but collisions still happen once per step"
+                    "collision probability per step {p:.3} > 0.05: the splitting error is O(p); \
+                     dt <= tau_c/20 keeps it near 1 %"
                 ));
             }
+            Ok(Some(p))
         }
+        CollisionSpec::HardDisk { .. } | CollisionSpec::Maxwell { .. } => {
+            let nu = 1.0 / tau_c.unwrap_or(f64::INFINITY);
+            let p = nu * dt;
+            if p > 1.0 {
+                return Err(Error::TimeStep {
+                    dt,
+                    limit: format!(
+                        "nu dt = {p:.4} exceeds 1 by {:.4}: particles would collide more than once per \
+                         step on average; use dt <= 0.02/nu = {}",
+                        p - 1.0,
+                        0.02 / nu
+                    ),
+                });
+            }
+            if p > 0.05 {
+                warnings.push(format!("nu dt = {p:.3} > 0.05: the DSMC time-step bias is O(nu dt)"));
+            }
+            Ok(Some(p))
+        }
+    }
+}
 
+/// The explicit reference schemes are refused beyond their stability bound on dt/tau.
+fn check_drag_stability(scene: &Scene, dt: f64) -> Result<()> {
+    let tau = scene.drag.tau;
+    if tau > 0.0 && tau.is_finite() && is_explicit(scene) {
+        let (bound, name) =
+            if scene.drag.scheme == Scheme::Euler { (2.0, "explicit Euler") } else { (2.785, "RK4") };
+        if dt / tau >= bound {
+            return Err(Error::TimeStep {
+                dt,
+                limit: format!(
+                    "{name} is unstable for dt/tau >= {bound}, and dt/tau = {:.4}; use dt < {} or \
+                     drag.scheme = \"etd2\" (stable for any dt/tau)",
+                    dt / tau,
+                    bound * tau
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Sine flow: no step longer than T/2, and a warning when dt does not divide it.
+fn check_half_period(half: Option<f64>, dt: f64, warnings: &mut Vec<String>) -> Result<()> {
+    if let Some(h) = half {
+        if dt > h * (1.0 + 1e-12) {
+            return Err(Error::TimeStep {
+                dt,
+                limit: format!("a step may not be longer than the half period T/2 = {h} of the sine flow"),
+            });
+        }
+        let k = h / dt;
+        if (k - k.round()).abs() > 1e-9 * k {
+            warnings.push(format!(
+                "dt does not divide T/2 = {h}: free flight is split exactly at each flow switch, \
+                 but collisions still happen once per step"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The step count and the record and snapshot cadences, in steps.
+struct Cadence {
+    steps: u64,
+    record_every: u64,
+    snapshot_every: u64,
+}
+
+impl Cadence {
+    fn of(scene: &Scene, dt: f64) -> Cadence {
+        let t_end = scene.run.t_end;
         let steps = ((t_end / dt) * (1.0 - 1e-12)).ceil().max(1.0) as u64;
         let every = |spec: Option<f64>, default: f64| -> u64 {
             let e = spec.unwrap_or(default);
@@ -366,26 +520,6 @@ impl Plan {
         };
         let record_every = every(scene.output.every.value(), t_end / 500.0);
         let snapshot_every = every(scene.output.snapshot_every.value(), t_end / 10.0);
-
-        Ok(Plan {
-            dt,
-            dt_reason,
-            steps,
-            record_every,
-            snapshot_every,
-            collisions,
-            inelastic: scene.collisions.inelastic(),
-            collision_probability,
-            timescales: TimeScales {
-                tau,
-                tau_c,
-                period,
-                lyapunov,
-                max_speed,
-                max_gradient,
-                initial_temperature: t0,
-            },
-            warnings,
-        })
+        Cadence { steps, record_every, snapshot_every }
     }
 }
