@@ -11,8 +11,9 @@
 //! it contains (docs/model.md 1.3); the free flight is an ODE, so composing sub-steps is exact.
 
 mod kernels;
+mod schemes;
 
-pub use kernels::{Coefficients, etd2_one, exp1_one};
+pub use schemes::{Coefficients, etd2_one, exp1_one};
 
 use crate::flow::{Field, Flow};
 use crate::state::Particles;
@@ -159,39 +160,39 @@ fn substep<F: Flow, H: Hook>(
     let mid = t + 0.5 * h;
     let (l, inv) = (p.length, 1.0 / p.length);
     match drag {
-        Drag::Free => kernels::ballistic(p, h, l, inv, hook),
+        Drag::Free => schemes::ballistic(p, h, l, inv, hook),
         Drag::Tracer => {
             let f0 = flow.field(t, mid);
             match scheme {
-                Scheme::Euler | Scheme::Exp1 => kernels::tracer_euler(p, &f0, h, l, inv, hook),
+                Scheme::Euler | Scheme::Exp1 => schemes::tracer_euler(p, &f0, h, l, inv, hook),
                 Scheme::Etd2 => {
                     let f1 = flow.field(t + h, mid);
                     if f0.tracer_velocity_constant(&f1) {
                         // Heun's x + h/2 (u0 + u1) with u1 = u0: the same bits as x + h u0
                         // (halving and doubling are exact), at one field evaluation.
-                        kernels::tracer_euler(p, &f0, h, l, inv, hook)
+                        schemes::tracer_euler(p, &f0, h, l, inv, hook)
                     } else {
-                        kernels::tracer_heun(p, &f0, &f1, h, l, inv, hook)
+                        schemes::tracer_heun(p, &f0, &f1, h, l, inv, hook)
                     }
                 }
                 Scheme::Rk4 => {
                     let fm = flow.field(mid, mid);
-                    kernels::tracer_rk4(p, &f0, &fm, &flow.field(t + h, mid), h, l, inv, hook)
+                    schemes::tracer_rk4(p, &f0, &fm, &flow.field(t + h, mid), h, l, inv, hook)
                 }
             }
         }
         Drag::Stokes(tau) => {
             let f0 = flow.field(t, mid);
             match scheme {
-                Scheme::Euler => kernels::euler(p, &f0, h, tau, l, inv, hook),
-                Scheme::Exp1 => kernels::exp1(p, &f0, &Coefficients::new(h, tau), l, inv, hook),
+                Scheme::Euler => schemes::euler(p, &f0, h, tau, l, inv, hook),
+                Scheme::Exp1 => schemes::exp1(p, &f0, &Coefficients::new(h, tau), l, inv, hook),
                 Scheme::Etd2 => {
                     let f1 = flow.field(t + h, mid);
-                    kernels::etd2(p, &f0, &f1, &Coefficients::new(h, tau), l, inv, hook)
+                    schemes::etd2(p, &f0, &f1, &Coefficients::new(h, tau), l, inv, hook)
                 }
                 Scheme::Rk4 => {
                     let fm = flow.field(mid, mid);
-                    kernels::rk4(p, &f0, &fm, &flow.field(t + h, mid), h, tau, l, inv, hook)
+                    schemes::rk4(p, &f0, &fm, &flow.field(t + h, mid), h, tau, l, inv, hook)
                 }
             }
         }
@@ -233,7 +234,7 @@ mod tests {
                 let s = flow.next_switch(t).min(end);
                 let (l, inv) = (heun.length, 1.0 / heun.length);
                 let mid = t + 0.5 * (s - t);
-                kernels::tracer_heun(
+                schemes::tracer_heun(
                     &mut heun,
                     &flow.field(t, mid),
                     &flow.field(s, mid),
