@@ -6,12 +6,14 @@
 //! multi-stage scheme sees the same phase.
 
 mod cellular;
-mod simple;
 mod sine;
+mod still;
+mod uniform;
 
 pub use cellular::Cellular;
-pub use simple::{Still, Uniform};
 pub use sine::{Amplitude, Sine, SineField};
+pub use still::Still;
+pub use uniform::Uniform;
 
 /// A velocity field frozen at one time and phase.
 pub trait Field: Copy + Send + Sync {
