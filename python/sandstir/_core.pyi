@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 __all__ = [
     "Dispersion",
     "Histogram",
+    "ResolvedScene",
     "RunFile",
     "Simulation",
     "Snapshot",
@@ -20,6 +21,7 @@ __all__ = [
     "_cli_main",
     "lyapunov",
     "open",
+    "resolve",
     "scene_text",
     "scenes",
 ]
@@ -69,6 +71,63 @@ def lyapunov(
     the scene's automatic time step without collisions. Overrides as for :class:`Simulation`.
     The GIL is released while it runs.
     """
+
+def resolve(scene: _SceneLike, overrides: Mapping[str, Any] | None = None, **kwargs: Any) -> ResolvedScene:
+    """Resolves a scene as ``Simulation(scene, overrides, **kwargs)`` would and derives its plan,
+    without building the particles: cheap at any N (the plan's initial temperature is computed
+    from the initial state's random streams in constant memory), and a scene whose state would
+    not fit in memory still resolves (see :attr:`ResolvedScene.memory`). Bad keys, types or
+    values raise SceneError or ParameterError, as ``Simulation()`` does."""
+
+@final
+class ResolvedScene:
+    """A validated scene and the plan a :class:`Simulation` of it would run with (returned by
+    :func:`resolve`). Its ``repr`` is the one-line description ``Simulation`` shows."""
+
+    @property
+    def source(self) -> str:
+        """Where the scene came from: a bundled name, a path, or ``"<dict>"``."""
+    @property
+    def scene(self) -> dict[str, Any]:
+        """The resolved scene with every default written out, in the TOML schema."""
+    def to_toml(self) -> str:
+        """The resolved scene as TOML text, the same as :meth:`Simulation.to_toml`."""
+    @property
+    def plan(self) -> dict[str, Any]:
+        """The derived run parameters, as :attr:`Simulation.plan`."""
+    @property
+    def timescales(self) -> dict[str, float | None]:
+        """The physical time scales, as :attr:`Simulation.timescales`."""
+    @property
+    def warnings(self) -> list[str]:
+        """Accuracy warnings of the plan (not issued as warnings here)."""
+    @property
+    def memory(self) -> int:
+        """Upper estimate of the bytes the engine's state and buffers take."""
+
+def _block_average(x: NDArray[np.float64], blocks: int) -> tuple[float, float, int]:
+    """(mean, se, blocks) of ``x`` (internal: :func:`sandstir.stats.block_average`)."""
+
+def _steady_start(
+    t: NDArray[np.float64], energy: NDArray[np.float64], rel: float, window: int, period: float | None = None
+) -> int | None:
+    """First steady record (internal: :func:`sandstir.stats.steady_start`)."""
+
+def _summarize(
+    t: NDArray[np.float64],
+    energy: NDArray[np.float64],
+    dispersion: NDArray[np.float64],
+    collisions: NDArray[np.float64],
+    n: int,
+    blocks: int,
+    rel: float,
+    window: int,
+    period: float | None = None,
+) -> tuple[bool, float, tuple[float, float, int], tuple[float, float, int], float, int]:
+    """The steady-state summary as a tuple (internal: :func:`sandstir.stats.summarize`)."""
+
+def _verdict(d: float, se: float) -> str:
+    """The clustering verdict (internal: :func:`sandstir.stats.regime`)."""
 
 @final
 class Dispersion:

@@ -400,9 +400,8 @@ def _resolve(spec: SweepSpec) -> list[_Point]:
     points: list[_Point] = []
     for i, (params, over) in enumerate(spec.points()):
         try:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                sim = _core.Simulation(spec.base, over)
+            # The scene and its plan only: no particles are built on the client.
+            resolved = _core.resolve(spec.base, over)
         except SceneError as e:
             bad = [k for k in over if k.rsplit(".", 1)[-1] in str(e)]
             where = f" ({bad[0]} = {over[bad[0]]!r})" if bad else ""
@@ -412,9 +411,8 @@ def _resolve(spec: SweepSpec) -> list[_Point]:
             rid = "invalid-" + hashlib.sha256(blob.encode()).hexdigest()[:HASH_DIGITS]
             points.append(_Point(i, params, over, rid, error=f"{type(e).__name__}: {e}"))
             continue
-        msgs = "\n".join(str(w.message) for w in caught)
-        points.append(_Point(i, params, over, scene_hash(sim.to_toml()), warnings=msgs))
-        del sim
+        msgs = "\n".join(f"{resolved.source}: {w}" for w in resolved.warnings)
+        points.append(_Point(i, params, over, scene_hash(resolved.to_toml()), warnings=msgs))
     return points
 
 

@@ -3,7 +3,8 @@
 //! - `positions.png`: particle positions at chosen snapshot times, one square panel each (like
 //!   the paper's figures 1 and 3);
 //! - `pm.png`: the box-occupation histogram P(m) against the Poisson and binomial references
-//!   (like figure 2), at the final time and averaged over the snapshots of the second half;
+//!   (like figure 2), at the final time and averaged over the snapshots of the steady state (the
+//!   rule of `sandstir::analysis::stats`; the second half of the run when it finds none);
 //! - `series.png`: E(t) and the index of dispersion D(t), with D = 1 marked.
 
 use crate::cli::PlotArgs;
@@ -13,6 +14,7 @@ use crate::report::num;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use sandstir::analysis::boxcount::BoxGrid;
+use sandstir::analysis::stats::{self, SteadyRule};
 use std::path::{Path, PathBuf};
 
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
@@ -129,13 +131,31 @@ fn positions(rf: &RunFile, chosen: &[SnapMeta], title: &str, path: &Path) -> Cli
     Ok(())
 }
 
-/// P(m) at the final time, plus the average over the snapshots of the run's second half.
+/// Where the steady state of the file's series starts (the core's rule, `analysis::stats`, on
+/// period means of E under periodic forcing), and a label for it; the second half of the run
+/// when the rule finds none.
+fn steady_window(rf: &RunFile, last_t: f64) -> (f64, String) {
+    let period = rf.f64_attr("period").ok().filter(|p| p.is_finite() && *p > 0.0);
+    let rule = SteadyRule { period, ..SteadyRule::default() };
+    let series = rf.series().ok();
+    match series.as_ref().and_then(|s| stats::steady_start(&s.t, &s.energy, &rule).ok().flatten()) {
+        Some(i) => {
+            let t0 = series.as_ref().map_or(0.0, |s| s.t[i]);
+            (t0, format!("steady state from t = {}", num(t0)))
+        }
+        None => (0.5 * last_t, "second half (no steady state found)".into()),
+    }
+}
+
+/// P(m) at the final time, plus the average over the snapshots of the steady state (of the
+/// run's second half when it has none).
 fn pm(rf: &RunFile, snaps: &[SnapMeta], title: &str, dir: &Path) -> CliResult<Option<PathBuf>> {
     let Some(fin) = rf.pm()? else { return Ok(None) };
     let l = rf.f64_attr("box_length")?;
-    let mut avg: Option<(Vec<f64>, usize)> = None;
+    let mut avg: Option<(Vec<f64>, usize, String)> = None;
     if let (Ok(grid), Some(last)) = (BoxGrid::new(fin.kx as usize, fin.ky as usize), snaps.last()) {
-        let late: Vec<&SnapMeta> = snaps.iter().filter(|s| s.t >= 0.5 * last.t && s.t > 0.0).collect();
+        let (from, window) = steady_window(rf, last.t);
+        let late: Vec<&SnapMeta> = snaps.iter().filter(|s| s.t >= from && s.t > 0.0).collect();
         if late.len() >= 2 {
             let mut acc: Vec<f64> = Vec::new();
             for s in &late {
@@ -150,7 +170,7 @@ fn pm(rf: &RunFile, snaps: &[SnapMeta], title: &str, dir: &Path) -> CliResult<Op
                 }
             }
             acc.iter_mut().for_each(|a| *a /= late.len() as f64);
-            avg = Some((acc, late.len()));
+            avg = Some((acc, late.len(), window));
         }
     }
     let mmax = fin.fraction.len().max(avg.as_ref().map_or(0, |a| a.0.len())).max(fin.poisson.len()).max(3);
@@ -204,13 +224,13 @@ fn pm(rf: &RunFile, snaps: &[SnapMeta], title: &str, dir: &Path) -> CliResult<Op
         .map_err(pe)?
         .label(format!("t = {}, D = {}", num(fin.t), num(fin.dispersion)))
         .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], BLUE.mix(0.55).filled()));
-    if let Some((a, k)) = &avg {
+    if let Some((a, k, window)) = &avg {
         chart
             .draw_series(PointSeries::of_element(line(a), 4, ORANGE.filled(), &|c, s, st| {
                 EmptyElement::at(c) + Circle::new((0, 0), s, st)
             }))
             .map_err(pe)?
-            .label(format!("average of {k} snapshots, second half"))
+            .label(format!("average of {k} snapshots, {window}"))
             .legend(|(x, y)| Circle::new((x + 10, y), 4, ORANGE.filled()));
     }
     chart

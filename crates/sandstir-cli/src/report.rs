@@ -5,7 +5,6 @@ use crate::scene_arg::Loaded;
 use sandstir::analysis::regime;
 pub use sandstir::scene::describe::{collisions_line, flow_line, num};
 use sandstir::scene::{self, Plan, Scene};
-use sandstir::sim::Simulation;
 use std::fmt::Write as _;
 
 /// A byte count in KiB/MiB/GiB.
@@ -67,18 +66,13 @@ pub fn output_bytes(scene: &Scene, plan: &Plan) -> f64 {
     snaps * per + records * 6.0 * 8.0 + n * 36.0
 }
 
-/// `sandstir check`.
+/// `sandstir check`: the scene, its plan and its memory, without building any particle (a
+/// plan for 2e7 particles prints at once; a scene that does not fit is refused at once).
 pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
-    let sim = Simulation::new(loaded.scene.clone())?;
-    // Work buffers are allocated on the first step: measure after one step of a copy.
-    let mut probe = sim.clone();
-    let engine_bytes = match probe.step() {
-        Ok(_) => probe.bytes().max(sim.bytes()),
-        Err(_) => sim.bytes(),
-    };
-    drop(probe);
-    let scene = sim.scene();
-    let plan = sim.plan();
+    let scene = &loaded.scene;
+    sandstir::sim::memory::check(scene)?;
+    let plan = &sandstir::sim::plan_of(scene)?;
+    let engine_bytes = sandstir::sim::memory::bytes_needed(scene);
     let ts = &plan.timescales;
     let mut o = String::new();
     let opt = |v: Option<f64>| v.map(num).unwrap_or_else(|| "-".into());
@@ -133,7 +127,8 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
     );
     let _ = writeln!(
         o,
-        "\nmemory       {} for the engine; output file about {} before compression",
+        "\nmemory       about {} for the engine (an upper estimate); output file about {} before \
+         compression",
         bytes(engine_bytes as f64),
         bytes(output_bytes(scene, plan))
     );

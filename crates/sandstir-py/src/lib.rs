@@ -5,8 +5,8 @@
 //! memory where the layout allows it, see [`views`]). Errors map to the exception classes of
 //! `sandstir.exceptions` ([`errors`]). The Python-facing documentation lives in
 //! `python/sandstir/_core.pyi`, which a test checks against this module. Run files (save, load,
-//! `sandstir.open`) and the `sandstir` console script go through the CLI crate's library
-//! ([`file`], [`cli`]).
+//! `sandstir.open`) go through the sandstir-io crate ([`file`]); the `sandstir` console script
+//! through the CLI crate's library, behind the `console` feature ([`cli`]).
 
 mod analysis;
 #[cfg(feature = "console")]
@@ -14,8 +14,10 @@ mod cli;
 mod convert;
 mod errors;
 mod file;
+mod resolved;
 mod run;
 mod simulation;
+mod stats;
 mod views;
 
 use pyo3::prelude::*;
@@ -41,12 +43,18 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<views::StateKeeper>()?;
     m.add_class::<file::PyRunFile>()?;
     m.add_class::<file::Snapshot>()?;
+    m.add_class::<resolved::ResolvedScene>()?;
+    m.add_function(wrap_pyfunction!(resolved::resolve, m)?)?;
     m.add_function(wrap_pyfunction!(file::open, m)?)?;
     #[cfg(feature = "console")]
     m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
     m.add_function(wrap_pyfunction!(scenes, m)?)?;
     m.add_function(wrap_pyfunction!(scene_text, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::lyapunov, m)?)?;
+    m.add_function(wrap_pyfunction!(stats::block_average, m)?)?;
+    m.add_function(wrap_pyfunction!(stats::steady_start, m)?)?;
+    m.add_function(wrap_pyfunction!(stats::summarize, m)?)?;
+    m.add_function(wrap_pyfunction!(stats::verdict, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

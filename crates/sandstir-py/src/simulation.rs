@@ -14,7 +14,6 @@ use pyo3::exceptions::{PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use sandstir::analysis::boxcount::BoxGrid;
-use sandstir::scene::{CollisionSpec, FlowSpec};
 use sandstir::sim::Series;
 use sandstir::sim::{DiagnosticKind, Simulation};
 use std::ffi::CString;
@@ -75,7 +74,7 @@ impl PySimulation {
             )));
         }
         let dt = self.engine.plan().dt;
-        let steps = ((t / dt) * (1.0 - 1e-12)).ceil();
+        let steps = sandstir::scene::steps_to(t, dt);
         if steps >= u64::MAX as f64 {
             return Err(ParameterError::new_err(format!(
                 "t_end = {t} is invalid: needs more than 2^64 steps of dt = {dt}"
@@ -134,10 +133,6 @@ fn state_array(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<(Vec<f6
         }
     }
     Ok((c0, c1))
-}
-
-fn opt_f64(py: Python<'_>, v: Option<f64>) -> PyResult<Bound<'_, PyAny>> {
-    Ok(v.into_pyobject(py)?.into_any())
 }
 
 #[pymethods]
@@ -411,7 +406,7 @@ impl PySimulation {
             let every_steps = match every {
                 None => None,
                 Some(e) if e.is_finite() && e > 0.0 => {
-                    Some(((e / me.engine.plan().dt).round() as u64).max(1))
+                    Some(sandstir::scene::steps_per(e, me.engine.plan().dt).max(1))
                 }
                 Some(e) => {
                     return Err(ParameterError::new_err(format!(
@@ -494,39 +489,13 @@ impl PySimulation {
     /// The derived run parameters: dt and why, steps, record cadence, collision constants.
     #[getter]
     fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let p = self.engine.plan();
-        let d = PyDict::new(py);
-        d.set_item("dt", p.dt)?;
-        d.set_item("dt_reason", &p.dt_reason)?;
-        d.set_item("steps", p.steps)?;
-        d.set_item("record_every", p.record_every as f64 * p.dt)?;
-        d.set_item("snapshot_every", p.snapshot_every as f64 * p.dt)?;
-        d.set_item("radius", opt_f64(py, p.radius())?)?;
-        d.set_item("cells", p.cells())?;
-        d.set_item("diameter", opt_f64(py, p.diameter())?)?;
-        d.set_item("maxwell_k", opt_f64(py, p.maxwell_k())?)?;
-        d.set_item("reference_temperature", opt_f64(py, p.reference_temperature())?)?;
-        d.set_item("collision_probability", opt_f64(py, p.collision_probability)?)?;
-        d.set_item("warnings", p.warnings.clone())?;
-        Ok(d)
+        crate::resolved::plan_dict(py, self.engine.plan())
     }
 
     /// The physical time scales (tau, tau_c, period, lyapunov, tau_f, stokes, ...).
     #[getter]
     fn timescales<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let s = &self.engine.plan().timescales;
-        let d = PyDict::new(py);
-        d.set_item("tau", s.tau)?;
-        d.set_item("tau_c", opt_f64(py, s.tau_c)?)?;
-        d.set_item("period", opt_f64(py, s.period)?)?;
-        d.set_item("lyapunov", opt_f64(py, s.lyapunov)?)?;
-        d.set_item("tau_f", opt_f64(py, s.tau_f())?)?;
-        d.set_item("stokes", opt_f64(py, s.stokes())?)?;
-        d.set_item("tau_over_tau_c", opt_f64(py, s.tau_over_tau_c())?)?;
-        d.set_item("max_speed", s.max_speed)?;
-        d.set_item("max_gradient", s.max_gradient)?;
-        d.set_item("initial_temperature", s.initial_temperature)?;
-        Ok(d)
+        crate::resolved::timescales_dict(py, self.engine.plan())
     }
 
     /// An independent deep copy (same state, counters and series; continues identically).
@@ -549,41 +518,12 @@ impl PySimulation {
 
     fn __repr__(&self) -> String {
         let e = &self.engine;
-        let s = e.scene();
-        let p = e.plan();
-        let flow = match &s.flow {
-            FlowSpec::Sine { alpha, period, .. } => format!("sine(alpha={alpha}, T={period})"),
-            FlowSpec::Cellular { speed, cells, oscillation, omega } => {
-                format!("cellular(U={speed}, cells={cells}, b={oscillation}, omega={omega})")
-            }
-            FlowSpec::Still {} => "still".into(),
-            FlowSpec::Uniform { velocity } => format!("uniform({}, {})", velocity[0], velocity[1]),
-        };
-        let coll = match &s.collisions {
-            CollisionSpec::None {} => "none".to_owned(),
-            CollisionSpec::Paper { tau_c, restitution, .. } => {
-                format!("paper(tau_c={tau_c}, r={restitution})")
-            }
-            CollisionSpec::HardDisk { restitution, .. } => {
-                format!("hard-disk(tau_c={}, r={restitution})", fmt_opt(p.timescales.tau_c))
-            }
-            CollisionSpec::Maxwell { tau_c, restitution, .. } => {
-                format!("maxwell(tau_c={tau_c}, r={restitution})")
-            }
-        };
-        let ts = &p.timescales;
         format!(
-            "Simulation({:?}, N={}, t={}/{}, dt={}, flow={flow}, tau={}, collisions={coll}; \
-             tau_f={}, St={}, tau/tau_c={})",
+            "Simulation({:?}, t={}/{}, {})",
             self.label,
-            e.particles().len(),
             sig(e.time(), 6),
-            s.run.t_end,
-            sig(p.dt, 4),
-            ts.tau,
-            fmt_opt(ts.tau_f()),
-            fmt_opt(ts.stokes()),
-            fmt_opt(ts.tau_over_tau_c()),
+            e.scene().run.t_end,
+            sandstir::scene::describe::brief(e.scene(), e.plan())
         )
     }
 }
@@ -592,13 +532,6 @@ impl PySimulation {
 fn sig(x: f64, digits: usize) -> String {
     let rounded: f64 = format!("{x:.*e}", digits.saturating_sub(1)).parse().unwrap_or(x);
     rounded.to_string()
-}
-
-fn fmt_opt(v: Option<f64>) -> String {
-    match v {
-        Some(x) => sig(x, 4),
-        None => "-".into(),
-    }
 }
 
 #[cfg(test)]

@@ -75,3 +75,53 @@ pub fn collisions_line(scene: &Scene, plan: &Plan) -> String {
         ),
     }
 }
+
+/// The flow in a few words and its parameters, for one-line summaries such as `repr`.
+pub fn flow_brief(scene: &Scene) -> String {
+    match &scene.flow {
+        FlowSpec::Sine { alpha, period, .. } => format!("sine(alpha={}, T={})", num(*alpha), num(*period)),
+        FlowSpec::Cellular { speed, cells, oscillation, omega } => format!(
+            "cellular(U={}, cells={cells}, b={}, omega={})",
+            num(*speed),
+            num(*oscillation),
+            num(*omega)
+        ),
+        FlowSpec::Still {} => "still".into(),
+        FlowSpec::Uniform { velocity } => format!("uniform({}, {})", num(velocity[0]), num(velocity[1])),
+    }
+}
+
+/// The collision model in a few words with tau_c and r, for one-line summaries.
+pub fn collisions_brief(scene: &Scene, plan: &Plan) -> String {
+    let tau_c = plan.timescales.tau_c.map(num).unwrap_or_else(|| "-".into());
+    match (&scene.collisions, scene.collisions.inelastic()) {
+        (CollisionSpec::None {}, _) | (_, None) => "none".into(),
+        (spec, Some(c)) => {
+            let model = match spec {
+                CollisionSpec::Paper { .. } => "paper",
+                CollisionSpec::HardDisk { .. } => "hard-disk",
+                CollisionSpec::Maxwell { .. } => "maxwell",
+                CollisionSpec::None {} => unreachable!("handled above"),
+            };
+            format!("{model}(tau_c={tau_c}, r={})", num(c.restitution))
+        }
+    }
+}
+
+/// One line: N, dt, flow, drag, collisions and the dimensionless numbers (`repr` of a
+/// simulation or a resolved scene in Python).
+pub fn brief(scene: &Scene, plan: &Plan) -> String {
+    let ts = &plan.timescales;
+    let opt = |v: Option<f64>| v.map(num).unwrap_or_else(|| "-".into());
+    format!(
+        "N={}, dt={}, flow={}, tau={}, collisions={}; tau_f={}, St={}, tau/tau_c={}",
+        scene.particles.count,
+        num(plan.dt),
+        flow_brief(scene),
+        num(ts.tau),
+        collisions_brief(scene, plan),
+        opt(ts.tau_f()),
+        opt(ts.stokes()),
+        opt(ts.tau_over_tau_c()),
+    )
+}

@@ -503,6 +503,19 @@ fn check_half_period(half: Option<f64>, dt: f64, warnings: &mut Vec<String>) -> 
     Ok(())
 }
 
+/// Steps of `dt` that reach time `t`: the first step grid point at or past `t`, with a relative
+/// slack of 1e-12 so that t = k dt computed in floating point lands on k, not k + 1. As f64, so
+/// that callers can refuse counts beyond u64.
+pub fn steps_to(t: f64, dt: f64) -> f64 {
+    ((t / dt) * (1.0 - 1e-12)).ceil()
+}
+
+/// Whole steps of `dt` nearest the interval `every` (records, snapshots, callbacks); 0 when
+/// `every` < dt/2, which callers raise to 1.
+pub fn steps_per(every: f64, dt: f64) -> u64 {
+    (every / dt).round() as u64
+}
+
 /// The step count and the record and snapshot cadences, in steps.
 struct Cadence {
     steps: u64,
@@ -513,10 +526,9 @@ struct Cadence {
 impl Cadence {
     fn of(scene: &Scene, dt: f64) -> Cadence {
         let t_end = scene.run.t_end;
-        let steps = ((t_end / dt) * (1.0 - 1e-12)).ceil().max(1.0) as u64;
+        let steps = steps_to(t_end, dt).max(1.0) as u64;
         let every = |spec: Option<f64>, default: f64| -> u64 {
-            let e = spec.unwrap_or(default);
-            ((e / dt).round() as u64).clamp(1, steps)
+            steps_per(spec.unwrap_or(default), dt).clamp(1, steps)
         };
         let record_every = every(scene.output.every.value(), t_end / 500.0);
         let snapshot_every = every(scene.output.snapshot_every.value(), t_end / 10.0);

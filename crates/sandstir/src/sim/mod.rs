@@ -5,16 +5,17 @@
 //! random number after the initial state.
 
 pub(crate) mod engine;
+mod initial;
 pub mod memory;
 mod record;
 
+pub use initial::{initial_state, initial_temperature, plan_of};
 pub use record::{Diagnostic, DiagnosticKind, Event, Series, Totals};
 
 use crate::analysis::boxcount::{BoxGrid, Dispersion};
 use crate::collide::CollisionStats;
 use crate::error::{Error, Result};
-use crate::rng::{Purpose, stream};
-use crate::scene::{Init, OnCollapse, Plan, Scene};
+use crate::scene::{OnCollapse, Plan, Scene};
 use crate::state::Particles;
 use engine::Stepper;
 use std::ops::ControlFlow;
@@ -60,9 +61,6 @@ impl Clone for Simulation {
     }
 }
 
-/// Particles in each initialisation stream (fixed: the initial state never depends on threads).
-const INIT_CHUNK: usize = 4096;
-
 impl Simulation {
     /// Validates the scene, draws the initial state and derives the plan.
     pub fn new(scene: Scene) -> Result<Simulation> {
@@ -93,7 +91,7 @@ impl Simulation {
                 scene.particles.count
             )));
         }
-        let t0 = if step == 0 { particles.temperature() } else { initial_state(&scene)?.temperature() };
+        let t0 = if step == 0 { particles.temperature() } else { initial_temperature(&scene) };
         let plan = Plan::new(&scene, t0)?;
         let tc = scene.collisions.inelastic().and_then(|c| c.tc);
         if tc.is_some() && particles.last_collision.len() != particles.len() {
@@ -329,60 +327,4 @@ impl Simulation {
         }
         Ok(())
     }
-}
-
-/// Draws the scene's initial state (docs/model.md Decisions 5): uniform positions, velocities from
-/// `particles.init`. Stream (seed, Init, 0, chunk) serves particles chunk*4096 .. +4096.
-pub fn initial_state(scene: &Scene) -> Result<Particles> {
-    // Before anything is allocated: a scene that cannot fit is refused with the bytes.
-    memory::check(scene)?;
-    let n = scene.particles.count;
-    let l = scene.domain.length;
-    let tracer = scene.drag.tau == 0.0;
-    let flow_u = engine::fluid_velocity_fn(scene);
-    let mut p = Particles {
-        length: l,
-        x: Vec::new(),
-        y: Vec::new(),
-        vx: Vec::new(),
-        vy: Vec::new(),
-        id: (0..n as u32).collect(),
-        last_collision: Vec::new(),
-    };
-    let bytes = n.saturating_mul(if tracer { 16 } else { 32 });
-    p.x.try_reserve_exact(n).map_err(|_| {
-        Error::param(
-            "particles.count",
-            n,
-            format!("needs {bytes} bytes of state, more than can be allocated"),
-        )
-    })?;
-    p.y.try_reserve_exact(n)
-        .map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
-    if !tracer {
-        p.vx.try_reserve_exact(n)
-            .map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
-        p.vy.try_reserve_exact(n)
-            .map_err(|_| Error::param("particles.count", n, "state too large to allocate"))?;
-    }
-    let sd = scene.particles.temperature.sqrt();
-    for chunk in 0..n.div_ceil(INIT_CHUNK) {
-        let mut r = stream(scene.run.seed, Purpose::Init, 0, chunk as u64);
-        for _ in chunk * INIT_CHUNK..((chunk + 1) * INIT_CHUNK).min(n) {
-            let x = l * r.uniform();
-            let y = l * r.uniform();
-            p.x.push(if x < l { x } else { 0.0 });
-            p.y.push(if y < l { y } else { 0.0 });
-            if !tracer {
-                let v = match scene.particles.init {
-                    Init::Fluid => flow_u(x, y),
-                    Init::Rest => [0.0, 0.0],
-                    Init::Maxwell => [sd * r.normal(), sd * r.normal()],
-                };
-                p.vx.push(v[0]);
-                p.vy.push(v[1]);
-            }
-        }
-    }
-    Ok(p)
 }
