@@ -12,9 +12,9 @@ use sandstir::collide::ntc::{Kernel, Ntc, NtcParams};
 use sandstir::collide::{Normal, Restitution};
 use sandstir::flight::{Drag, Scheme, advance};
 use sandstir::flow::{Amplitude, Sine, Still};
+use sandstir::particles::Particles;
 use sandstir::scene::{Scene, benchmark_scene};
 use sandstir::sim::Simulation;
-use sandstir::state::Particles;
 use std::hint::black_box;
 
 const SIZES: [usize; 3] = [10_000, 100_000, 1_000_000];

@@ -7,8 +7,8 @@
 
 use sandstir::flight::{Drag, Scheme, advance};
 use sandstir::flow::{Cellular, Field, Flow, Sine, Still, Uniform};
+use sandstir::particles::{Particles, min_image};
 use sandstir::rng::{self, Purpose};
-use sandstir::state::{Particles, min_image};
 
 const SINE: Sine = Sine { speed: 2.0, period: 1.0, length: 1.0 };
 const CELLULAR: Cellular = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };

@@ -82,7 +82,7 @@ fn work_per_initiation(sim: &mut Simulation, steps: u64) -> (f64, u64) {
 }
 
 /// Kinetic energy sum |v|^2/2 by compensated summation (order independent to ~1e-16).
-fn kinetic_exact(p: &sandstir::state::Particles) -> f64 {
+fn kinetic_exact(p: &sandstir::particles::Particles) -> f64 {
     let (mut s, mut c) = (0.0f64, 0.0f64);
     for (a, b) in p.vx.iter().zip(&p.vy) {
         let v = 0.5 * (a * a + b * b);

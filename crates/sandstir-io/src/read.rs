@@ -4,9 +4,9 @@ use crate::error::{Error, Result, input};
 use crate::{FORMAT, xdmf};
 use hdf5::types::VarLenUnicode;
 use hdf5::{File, Location};
+use sandstir::particles::Particles;
 use sandstir::sim::Series;
 use sandstir::sim::Totals;
-use sandstir::state::Particles;
 use std::path::{Path, PathBuf};
 
 /// One snapshot's place in the file.

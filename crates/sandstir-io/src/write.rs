@@ -3,9 +3,9 @@
 use crate::error::{Error, Result, input};
 use crate::{FORMAT, SERIES, set_attr, set_str, set_vec, snapshot_name, xdmf};
 use hdf5::{Extent, File, Group, Location};
+use sandstir::particles::Particles;
 use sandstir::scene::Scene;
 use sandstir::sim::{Series, Simulation};
-use sandstir::state::Particles;
 use std::path::{Path, PathBuf};
 
 /// What the header records about how the run was made.

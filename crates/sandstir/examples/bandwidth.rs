@@ -14,8 +14,8 @@
 //! (80 MB per column).
 use sandstir::flight::{Drag, Scheme, advance};
 use sandstir::flow::{Amplitude, Sine};
+use sandstir::particles::Particles;
 use sandstir::rng::{Purpose, stream};
-use sandstir::state::Particles;
 use std::time::Instant;
 
 /// Repetitions of each measurement; the best is kept (the least disturbed by other work).

@@ -16,8 +16,8 @@
 
 use sandstir::flight::{self, Drag, Scheme};
 use sandstir::flow::{Amplitude, Cellular, Field, Flow, Sine};
+use sandstir::particles::{Particles, min_image};
 use sandstir::rng::{Purpose, stream};
-use sandstir::state::{Particles, min_image};
 use std::io::Write;
 use std::time::Instant;
 

@@ -7,6 +7,7 @@
 //! fixes every equation and open choice, and the module docs cite its sections.
 //!
 //! Layout, following the physics:
+//! - [`particles`]: the particles' positions, velocities and collision times, as columns;
 //! - [`flow`]: prescribed fluid velocities (sine flow, cellular flow, still, uniform);
 //! - [`flight`]: free-flight integrators (EXP1, ETD2, tracer and ballistic paths, references);
 //! - [`cells`]: the counting-sort cell grid that collisions search;
@@ -23,9 +24,9 @@ pub mod error;
 pub mod fastmath;
 pub mod flight;
 pub mod flow;
+pub mod particles;
 pub mod rng;
 pub mod scene;
 pub mod sim;
-pub mod state;
 
 pub use error::{Error, Result};

@@ -3,9 +3,9 @@
 
 use sandstir::collide::ntc::{Kernel, Ntc, NtcParams};
 use sandstir::collide::{Normal, Restitution};
+use sandstir::particles::Particles;
 use sandstir::rng::{Purpose, stream};
 use sandstir::scene::{Scene, apply_override, parse_toml};
-use sandstir::state::Particles;
 
 /// N particles, uniform in the unit box, Gaussian velocities of temperature `t` per component
 /// with the sample mean removed (so momentum is zero to rounding).

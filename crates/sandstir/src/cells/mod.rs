@@ -5,7 +5,7 @@
 //! are adjacent in memory unless the row wraps. The sort is stable, hence its result is unique
 //! and does not depend on how the counting is split over threads.
 
-use crate::state::Particles;
+use crate::particles::Particles;
 
 mod reorder;
 pub(crate) use reorder::permute_local;

@@ -18,7 +18,7 @@
 //! column it replaces took a whole column (8 bytes per particle, 17 % of the NTC engine's
 //! memory), and the cycle walk a dependent cache miss per slot; both ran no faster.
 
-use crate::state::Particles;
+use crate::particles::Particles;
 
 /// Slots per block: the unit of the front-to-back rewrite.
 const BLOCK: usize = 4096;

@@ -30,8 +30,8 @@
 
 use super::{CollisionStats, Normal, Restitution, collide, prefetch, sample_normal_with_norm};
 use crate::cells::{CellGrid, Counter, SharedMut, permute_local};
+use crate::particles::Particles;
 use crate::rng::{Purpose, stream};
-use crate::state::Particles;
 
 /// Pair weight of the NTC scheme.
 #[derive(Clone, Copy, Debug, PartialEq)]

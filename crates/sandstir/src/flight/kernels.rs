@@ -5,7 +5,7 @@
 //! depends on that particle alone), with an optional hook on each block.
 
 use super::Hook;
-use crate::state::Particles;
+use crate::particles::Particles;
 
 /// Particle chunk per rayon task.
 #[cfg(feature = "parallel")]

@@ -16,7 +16,7 @@ mod schemes;
 pub use schemes::{Coefficients, etd2_one, exp1_one};
 
 use crate::flow::{Field, Flow};
-use crate::state::Particles;
+use crate::particles::Particles;
 use serde::{Deserialize, Serialize};
 
 /// Free-flight integrator.

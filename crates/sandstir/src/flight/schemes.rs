@@ -5,7 +5,7 @@
 use super::Hook;
 use super::kernels::{Kernel2, Kernel4, each2, each4, k4};
 use crate::flow::Field;
-use crate::state::{Particles, wrap};
+use crate::particles::{Particles, wrap};
 
 /// Step coefficients of the exponential schemes for z = h/tau (docs/model.md 1.1 and 1.2).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -7,8 +7,8 @@ use crate::collide::{CollisionStats, Restitution};
 use crate::error::Result;
 use crate::flight::{self, Drag, Scheme};
 use crate::flow::{Cellular, Field, Flow, Sine, Still, Uniform};
+use crate::particles::Particles;
 use crate::scene::{CollisionPlan, FlowSpec, Plan, Scene};
-use crate::state::Particles;
 
 /// One engine step, whatever the flow.
 pub(crate) trait Stepper: Send + Sync + std::fmt::Debug {

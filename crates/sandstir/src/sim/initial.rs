@@ -4,9 +4,9 @@
 
 use super::{engine, memory};
 use crate::error::{Error, Result};
+use crate::particles::Particles;
 use crate::rng::{Purpose, stream};
 use crate::scene::{Init, Plan, Scene};
-use crate::state::Particles;
 
 /// Particles in each initialisation stream (fixed: the initial state never depends on threads).
 const INIT_CHUNK: usize = 4096;

@@ -15,8 +15,8 @@ pub use record::{Diagnostic, DiagnosticKind, Event, Series, Totals};
 use crate::analysis::boxcount::{BoxGrid, Dispersion};
 use crate::collide::CollisionStats;
 use crate::error::{Error, Result};
+use crate::particles::Particles;
 use crate::scene::{OnCollapse, Plan, Scene};
-use crate::state::Particles;
 use engine::Stepper;
 use std::ops::ControlFlow;
 

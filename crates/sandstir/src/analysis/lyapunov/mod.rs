@@ -29,8 +29,8 @@ pub use tangent::{InertialScheme, InertialStep};
 use crate::error::{Error, Result};
 use crate::flight::{Coefficients, Scheme};
 use crate::flow::{Field, Flow};
+use crate::particles::wrap;
 use crate::rng::{self, Purpose};
-use crate::state::wrap;
 use nalgebra::{Matrix4, Vector2};
 
 /// How a Lyapunov measurement is run.
@@ -429,7 +429,7 @@ mod tests {
     use super::*;
     use crate::flight::{Drag, advance};
     use crate::flow::{Amplitude, Cellular, Sine};
-    use crate::state::Particles;
+    use crate::particles::Particles;
 
     fn cfg(scheme: Scheme, dt: f64) -> LyapunovConfig {
         LyapunovConfig {

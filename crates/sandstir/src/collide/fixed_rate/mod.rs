@@ -47,7 +47,7 @@ mod sweep;
 
 use super::{CollisionStats, Normal, Restitution};
 use crate::cells::{CellGrid, Counter, SharedMut};
-use crate::state::Particles;
+use crate::particles::Particles;
 use bands::{Band, make_bands};
 use hulls::Hull;
 use sampler::SCAN_MAX;

@@ -4,8 +4,8 @@
 
 use super::stencil::Stencil;
 use super::sweep::Ctx;
+use crate::particles::min_image;
 use crate::rng::Stream;
-use crate::state::min_image;
 
 /// Stencils up to this many particles are scanned exactly.
 pub(super) const SCAN_MAX: usize = 64;

@@ -180,7 +180,7 @@ mod tests {
     use super::*;
     use crate::collide::fixed_rate::FixedRateParams;
     use crate::collide::{Normal, Restitution};
-    use crate::state::{Particles, min_image};
+    use crate::particles::{Particles, min_image};
 
     /// The second index level finds every neighbour: for particles packed into dense clusters
     /// (and a few scattered ones), the sub-cell block around each particle contains every
