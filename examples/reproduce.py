@@ -280,8 +280,9 @@ def make_plan(args: argparse.Namespace) -> Plan:
 def sens_variants(study: str, panel: str) -> list[tuple[str, dict[str, Any], float]]:
     import sandstir
 
-    scene = sandstir.Simulation(SCENES[panel], run__t_end=1.0).scene
-    n = scene["particles"]["count"]
+    # The scene and its plan without building the particles; the default radius is the plan's.
+    resolved = sandstir.resolve(SCENES[panel])
+    scene = resolved.scene
     if study == "amplitude":
         return [("paper (U = 2 pi alpha L/T)", {}, 1.0),
                 ("displacement (U = 2 alpha L/T)", {"flow.amplitude": "displacement"}, 1.0)]
@@ -290,7 +291,7 @@ def sens_variants(study: str, panel: str) -> list[tuple[str, dict[str, Any], flo
         return [("participation (1/tau_c per particle)", {}, 1.0),
                 ("initiator (2/tau_c per particle)", {"collisions.tau_c": tau_c / 2}, 1.0)]
     if study == "radius":
-        r0 = 1.0 / math.sqrt(math.pi * n)
+        r0 = resolved.plan["radius"]
         return [(f"R = {f:g} L/sqrt(pi N)", {} if f == 1 else {"collisions.radius": f * r0}, 1.0)
                 for f in (1.0, 0.5, 2.0)]
     if study == "init":

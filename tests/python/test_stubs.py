@@ -53,7 +53,7 @@ def test_plot_and_examples_type_check_against_the_stubs() -> None:
     # way it reads the same _core.pyi (python/sandstir/ holds it beside plot.py).
     root = pathlib.Path(__file__).resolve().parents[2]
     pkg = root / "python" / "sandstir"
-    files = [str(pkg / name) for name in ("plot.py", "sweeps.py", "_progress.py", "_cli.py", "stats.py")]
+    files = [str(pkg / name) for name in ("plot.py", "sweeps", "_progress.py", "_cli.py", "stats.py")]
     result = subprocess.run(
         [sys.executable, "-m", "mypy", "--strict", "--no-incremental", str(root / "examples"), *files],
         capture_output=True,

@@ -14,7 +14,8 @@
 //! - [`collide`]: the binary collision rule and the three collision models;
 //! - [`analysis`]: box counting P(m), the index of dispersion, Lyapunov exponents;
 //! - [`scene`]: the serde scene description, its defaults and validation;
-//! - [`sim`]: the engine that ties one time step together.
+//! - [`sim`]: the simulation of a scene: its particles, plan and engine, the bookkeeping and
+//!   the run loop.
 #![warn(missing_docs)]
 
 pub mod analysis;

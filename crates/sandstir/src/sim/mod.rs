@@ -1,8 +1,15 @@
-//! The engine: one time step is free flight over [t_n, t_n + dt] (split at flow switches),
-//! then one collision step (Lie splitting, docs/model.md Decisions 7). The engine is generic over
-//! the flow, and picks the drag regime, the scheme and the collision model once per step, so
-//! the inner loops are monomorphised and a scene without collisions never sorts or draws a
-//! random number after the initial state.
+//! The simulation of one scene: [`Simulation`] holds the particles, the [`Plan`], the engine
+//! (`engine.rs`: the step, monomorphised for the scene's flow) and the bookkeeping (collision
+//! totals, the time series and the collapse diagnostics, `record.rs`), and runs the loop
+//! ([`Simulation::step`], [`Simulation::run_steps`], [`Simulation::run`]) with an observer
+//! called at every record and snapshot. The initial state is drawn in `initial.rs`; [`memory`]
+//! refuses a scene that would not fit before anything is allocated.
+//!
+//! One time step is free flight over [t_n, t_n + dt] (split at flow switches), then one
+//! collision step (Lie splitting, docs/model.md Decisions 7). The engine is generic over the
+//! flow, and picks the drag regime, the scheme and the collision model once per step, so the
+//! inner loops are monomorphised and a scene without collisions never sorts or draws a random
+//! number after the initial state.
 
 pub(crate) mod engine;
 mod initial;
