@@ -18,7 +18,11 @@ __all__ = [
     "Snapshot",
     "_StateKeeper",
     "__version__",
+    "_block_average",
     "_cli_main",
+    "_steady_start",
+    "_summarize",
+    "_verdict",
     "lyapunov",
     "open",
     "resolve",
@@ -323,8 +327,10 @@ class Simulation:
         """Accuracy warnings of the plan."""
     @property
     def plan(self) -> dict[str, Any]:
-        """Derived run parameters: dt and the rule that chose it, steps, record_every (time),
-        collision constants (radius, cells, diameter, collision_probability, ...)."""
+        """Derived run parameters: dt and the rule that chose it, steps, record_every and
+        snapshot_every (time), steps_per_period and record_phases (for a periodic flow whose
+        outputs sit at fixed phases, else None; docs/model.md Decision 9), collision constants
+        (radius, cells, diameter, collision_probability, ...)."""
     @property
     def timescales(self) -> dict[str, float | None]:
         """Physical time scales: tau, tau_c, period, lyapunov (the paper's fit), tau_f,

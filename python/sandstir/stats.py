@@ -136,9 +136,11 @@ def summarize(
         raise ValueError(f"n = {n}: must be at least 1")
     if blocks < 1:
         raise ValueError(f"blocks = {blocks}: must be at least 1")
-    cols = [_column(series[k]) for k in ("t", "energy", "dispersion", "collisions")]
+    t, energy, dispersion, collisions = (_column(series[k]) for k in ("t", "energy", "dispersion", "collisions"))
     p = None if period is None else float(period)
-    steady, t0, d, e, rate, records = _core._summarize(*cols, int(n), int(blocks), float(rel), STEADY_WINDOW, p)
+    steady, t0, d, e, rate, records = _core._summarize(
+        t, energy, dispersion, collisions, int(n), int(blocks), float(rel), STEADY_WINDOW, p
+    )
     return Summary(steady, t0, Estimate(*d), Estimate(*e), rate, records)
 
 

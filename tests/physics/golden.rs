@@ -76,41 +76,79 @@ const CELLULAR: &str = "[particles]\ncount = 2000\n[flow]\nkind = \"cellular\"\n
     oscillation = 0.1\nomega = 3.0\n[drag]\ntau = 0.5\n[collisions]\nmodel = \"paper\"\ntau_c = 0.1\n\
     restitution = 0.8\n[run]\nt_end = 2.0\n";
 
+/// Every scene below has a periodic flow. Since issue 17 their outputs sit at fixed phases of
+/// the period by default, which changes dt (the period becomes a whole number of steps that the
+/// record interval divides) and so every bit. `output.phase_align = false` keeps the plan these
+/// digests were recorded with; that they still match shows the old path is unchanged.
+const UNALIGNED: &str = "output.phase_align=false";
+
 /// (scene, overrides, digest). Short runs (a few thousand particle-steps to a few million).
 const CASES: &[(&str, &[&str], u64)] = &[
-    ("paper/fig1a", &["particles.count=2000", "run.t_end=6"], 0xb734ecea663c6fed),
-    ("paper/fig1b", &["particles.count=2000", "run.t_end=1"], 0x45e3c00f7a935431),
-    ("paper/fig1c", &["particles.count=4000", "run.t_end=3"], 0x58a9f8c73cd53269),
-    ("paper/fig1c", &["particles.count=2000", "run.t_end=2", "collisions.tc=0.005"], 0xc320184accde0cd6),
+    ("paper/fig1a", &["particles.count=2000", "run.t_end=6", UNALIGNED], 0xb734ecea663c6fed),
+    ("paper/fig1b", &["particles.count=2000", "run.t_end=1", UNALIGNED], 0x45e3c00f7a935431),
+    ("paper/fig1c", &["particles.count=4000", "run.t_end=3", UNALIGNED], 0x58a9f8c73cd53269),
+    (
+        "paper/fig1c",
+        &["particles.count=2000", "run.t_end=2", "collisions.tc=0.005", UNALIGNED],
+        0xc320184accde0cd6,
+    ),
     (
         "paper/fig3c",
-        &["particles.count=3000", "run.t_end=1", "collisions.model=hard-disk"],
+        &["particles.count=3000", "run.t_end=1", "collisions.model=hard-disk", UNALIGNED],
         0x36169b70c6584609,
     ),
-    ("paper/fig3c", &["particles.count=3000", "run.t_end=1", "collisions.model=maxwell"], 0x6d37fc8143273367),
+    (
+        "paper/fig3c",
+        &["particles.count=3000", "run.t_end=1", "collisions.model=maxwell", UNALIGNED],
+        0x6d37fc8143273367,
+    ),
     // Recorded at 33034f7, before the TC guard was written once (Restitution::tc_guarded).
     (
         "paper/fig3c",
-        &["particles.count=3000", "run.t_end=1", "collisions.model=hard-disk", "collisions.tc=0.01"],
+        &[
+            "particles.count=3000",
+            "run.t_end=1",
+            "collisions.model=hard-disk",
+            "collisions.tc=0.01",
+            UNALIGNED,
+        ],
         0x18611248a01aa11d,
     ),
-    (CELLULAR, &[], 0x17c55e180ee53ccd),
-    ("paper/fig1a", &["particles.count=2000", "run.t_end=6", "drag.tau=0"], 0x1eba86a2854bc7ca),
-    ("paper/fig3a", &["particles.count=1000", "run.t_end=2", "drag.tau=inf"], 0x2f8c9e3ce17ca11f),
-    ("paper/fig3a", &["particles.count=1000", "run.t_end=2", "drag.scheme=rk4"], 0xed9cc4ab9c620667),
+    (CELLULAR, &[UNALIGNED], 0x17c55e180ee53ccd),
+    ("paper/fig1a", &["particles.count=2000", "run.t_end=6", "drag.tau=0", UNALIGNED], 0x1eba86a2854bc7ca),
+    ("paper/fig3a", &["particles.count=1000", "run.t_end=2", "drag.tau=inf", UNALIGNED], 0x2f8c9e3ce17ca11f),
+    (
+        "paper/fig3a",
+        &["particles.count=1000", "run.t_end=2", "drag.scheme=rk4", UNALIGNED],
+        0xed9cc4ab9c620667,
+    ),
     // Large enough that the engine splits every phase across threads.
-    ("paper/fig1c", &["particles.count=200000", "run.t_end=0.1"], 0xd40780c7928b907d),
+    ("paper/fig1c", &["particles.count=200000", "run.t_end=0.1", UNALIGNED], 0xd40780c7928b907d),
     (
         "paper/fig3c",
-        &["particles.count=200000", "run.t_end=0.05", "collisions.model=hard-disk"],
+        &["particles.count=200000", "run.t_end=0.05", "collisions.model=hard-disk", UNALIGNED],
         0x632d324efa1e4fcc,
     ),
+];
+
+/// The same kind of runs at the default, phase-aligned plan; recorded when issue 17 made it the
+/// default (dt = T/P with P a multiple of the records per period, so these bits differ).
+const ALIGNED: &[(&str, &[&str], u64)] = &[
+    ("paper/fig1a", &["particles.count=2000", "run.t_end=6"], 0x71a0b2c8f110d662),
+    ("paper/fig1c", &["particles.count=4000", "run.t_end=3"], 0x1b6cdc2910252fcc),
+    // t_end = 2: records every 0.004 ask for 200 per period, P = 400 (396 unaligned).
+    (
+        "paper/fig3c",
+        &["particles.count=3000", "run.t_end=2", "collisions.model=hard-disk"],
+        0x86e9cba50653b6e0,
+    ),
+    (CELLULAR, &[], 0xda568ef61bf4f9ee),
 ];
 
 #[test]
 fn bundled_runs_match_their_recorded_digests() {
     let mut wrong = Vec::new();
-    for &(scene, overrides, want) in CASES {
+    for &(scene, overrides, want) in CASES.iter().chain(ALIGNED) {
         let got = digest(scene, overrides);
         eprintln!("({:?}, &{overrides:?}, {got:#018x}),", scene.lines().next().unwrap_or(""));
         if got != want {

@@ -125,6 +125,19 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
         plan.snapshot_every,
         num(plan.snapshot_every as f64 * plan.dt)
     );
+    match (plan.steps_per_period, plan.record_phases()) {
+        (Some(p), Some(m)) => {
+            let _ = writeln!(
+                o,
+                "  phases     T = {p} steps; records at {m} fixed phase{} of the period",
+                if m == 1 { "" } else { "s" }
+            );
+        }
+        _ if plan.timescales.period.is_some() => {
+            let _ = writeln!(o, "  phases     records drift against the flow period (not at fixed phases)");
+        }
+        _ => {}
+    }
     let _ = writeln!(
         o,
         "\nmemory       about {} for the engine (an upper estimate); output file about {} before \

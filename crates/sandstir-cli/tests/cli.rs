@@ -152,7 +152,16 @@ fn every_bundled_scene_runs_and_its_file_reads_back() {
         let info = sandstir(&d, &["info", &format!("{name}.h5")]);
         assert!(info.status.success(), "{scene}: {}", text(&info.stderr));
         let s = text(&info.stdout);
-        assert!(s.contains("(complete)") && s.contains("snapshots   1"), "{scene}:\n{s}");
+        assert!(s.contains("(complete)"), "{scene}:\n{s}");
+        // Automatic snapshots are never further apart than t_end/10 (on a periodic flow they
+        // may come closer, to sit at fixed phases): t = 0 and at least ten more.
+        let count: usize = s
+            .lines()
+            .find_map(|l| l.strip_prefix("snapshots"))
+            .and_then(|l| l.split_whitespace().next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{scene}: no snapshot count in\n{s}"));
+        assert!(count >= 11, "{scene}: {count} snapshots\n{s}");
     }
     // plot one of them
     let out = sandstir(&d, &["plot", "paper_fig1c.h5", "--out", "pics", "--times", "0,0.25"]);
@@ -224,6 +233,48 @@ fn resume_is_bit_identical() {
         let err = one_line_error(&out, &d);
         assert!(err.contains("already reached"), "{err}");
     }
+}
+
+#[test]
+fn a_file_written_before_phase_alignment_resumes_with_its_old_plan() {
+    // Files from before issue 17 have no `output.phase_align` in their scene. Such a file is
+    // made here from an unaligned run by taking the key out of its stored scene; resumed, it
+    // must continue exactly as the unaligned run does (not move to the aligned dt T/7900).
+    let d = tmp("resume-old");
+    let base = ["--quiet", "--force", "--set", "output.every=0.1", "--set", "output.snapshot_every=1"];
+    let unaligned = ["--set", "output.phase_align=false", "--set", "particles.count=300"];
+    let run = |out: &str, t_end: &str| {
+        let mut a = vec!["run", "paper/fig1a", "--out", out, "--set", t_end];
+        a.extend_from_slice(&base);
+        a.extend_from_slice(&unaligned);
+        let o = sandstir(&d, &a);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+    };
+    run("full.h5", "run.t_end=6");
+    run("old.h5", "run.t_end=3");
+    {
+        let f = hdf5::File::open_rw(d.join("old.h5")).expect("open");
+        let toml: hdf5::types::VarLenUnicode =
+            f.attr("scene_toml").expect("attr").read_scalar().expect("read");
+        let old: String = toml
+            .as_str()
+            .lines()
+            .filter(|l| !l.starts_with("phase_align"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(old.len(), toml.as_str().len(), "the stored scene names phase_align");
+        f.delete_attr("scene_toml").expect("delete");
+        let v: hdf5::types::VarLenUnicode = old.parse().expect("text");
+        f.new_attr::<hdf5::types::VarLenUnicode>()
+            .create("scene_toml")
+            .expect("attr")
+            .write_scalar(&v)
+            .expect("write");
+    }
+    let out = sandstir(&d, &["run", "--resume", "old.h5", "--quiet", "--set", "run.t_end=6"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(read_final(&d.join("full.h5")), read_final(&d.join("old.h5")), "final state");
+    assert_eq!(read_series(&d.join("full.h5")), read_series(&d.join("old.h5")), "series");
 }
 
 #[test]

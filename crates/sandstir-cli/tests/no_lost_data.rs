@@ -78,7 +78,7 @@ fn one_line_error(out: &Output, code: i32) -> String {
     err
 }
 
-/// A small, write-heavy run: 4000 particles, a snapshot (and checkpoint) every 6 steps, a
+/// A small, write-heavy run: 4000 particles, a snapshot (and checkpoint) every 8 steps, a
 /// record every 2 (given, not "auto", which follows t_end: the kill test changes t_end).
 const RUN: [&str; 10] = [
     "--set",
@@ -86,7 +86,8 @@ const RUN: [&str; 10] = [
     "--set",
     "output.every=0.001",
     "--set",
-    "output.snapshot_every=0.003",
+    // 2500 per period of 20000 steps: on the phase grid, as given (docs/scenes.md).
+    "output.snapshot_every=0.004",
     "--set",
     "output.velocities=true",
     "--set",
@@ -163,10 +164,10 @@ fn check_file(path: &Path, final_is_snapshot: bool) -> Result<usize, String> {
 }
 
 /// The snapshot interval of [`RUN`], in thousandths of a time unit, and its end in intervals.
-const SNAPSHOT_MILLIS: u64 = 3;
+const SNAPSHOT_MILLIS: u64 = 4;
 const RUN_SNAPSHOTS: u64 = 50;
 
-/// `run.t_end` for a run of `k` snapshot intervals: k * 0.003 as the decimal a user would type
+/// `run.t_end` for a run of `k` snapshot intervals: k * 0.004 as the decimal a user would type
 /// (the integer divided by 1000 is the double nearest that decimal).
 fn t_end_of(k: u64) -> String {
     format!("run.t_end={}", (k * SNAPSHOT_MILLIS) as f64 / 1000.0)

@@ -43,10 +43,15 @@ pub fn continuation<E: From<Error>>(
     let text = rf.str_attr("scene_toml")?;
     let mut table = scene::parse_toml(&text).map_err(|e| Error::from(e).context(&from))?;
     let every = |key: &str| rf.u64_attr_opt(key).map(|k| format!("{:?}", k as f64 * fin.dt));
+    // A file written before outputs were aligned with the flow's period (issue 17) has no
+    // `output.phase_align` in its scene: it continues with the cadences it was written with.
+    let written_unaligned =
+        !table.get("output").and_then(|o| o.as_table()).is_some_and(|o| o.contains_key("phase_align"));
     for (key, value) in [
         ("run.dt", Some(format!("{:?}", fin.dt))),
         ("output.every", every("record_every")),
         ("output.snapshot_every", every("snapshot_every")),
+        ("output.phase_align", written_unaligned.then(|| "false".to_owned())),
     ] {
         if let Some(v) = value.filter(|_| !overridden.contains(&key)) {
             scene::apply_override(&mut table, key, &v).map_err(|e| Error::from(e).context(&from))?;

@@ -164,6 +164,8 @@ impl Writer {
         set_attr(root, "steps", &plan.steps)?;
         set_attr(root, "record_every", &plan.record_every)?;
         set_attr(root, "snapshot_every", &plan.snapshot_every)?;
+        // 0 when the outputs are not at fixed phases of a periodic flow (docs/output.md).
+        set_attr(root, "steps_per_period", &plan.steps_per_period.unwrap_or(0))?;
         set_attr(root, "t_end", &scene.run.t_end)?;
         set_attr(root, "particles", &(scene.particles.count as u64))?;
         set_attr(root, "box_length", &scene.domain.length)?;

@@ -21,6 +21,8 @@ pub fn plan_dict<'py>(py: Python<'py>, p: &Plan) -> PyResult<Bound<'py, PyDict>>
     d.set_item("steps", p.steps)?;
     d.set_item("record_every", p.record_every as f64 * p.dt)?;
     d.set_item("snapshot_every", p.snapshot_every as f64 * p.dt)?;
+    d.set_item("steps_per_period", p.steps_per_period)?;
+    d.set_item("record_phases", p.record_phases())?;
     d.set_item("radius", opt_f64(py, p.radius())?)?;
     d.set_item("cells", p.cells())?;
     d.set_item("diameter", opt_f64(py, p.diameter())?)?;

@@ -104,7 +104,7 @@ def run_spec(
 ) -> SweepResult:
     """Runs a :class:`SweepSpec` into the directory ``out`` (see :func:`sweep`)."""
     _dask()  # a clear error before any work if dask is missing
-    import pandas  # noqa: F401
+    import pandas  # type: ignore[import-untyped, unused-ignore]  # noqa: F401
 
     d = Path(out)
     if d.exists() and not d.is_dir():

@@ -9,6 +9,7 @@ mod bundled;
 pub mod describe;
 mod load;
 mod overrides;
+pub mod phases;
 mod plan;
 mod validate;
 
@@ -347,10 +348,15 @@ impl Default for RunSpec {
 #[serde(deny_unknown_fields, default)]
 pub struct OutputSpec {
     /// Time between two records of the time series (E, D, collisions), or "auto"
-    /// (t_end / 500, on the step grid).
+    /// (t_end / 500, on the step grid; for a periodic flow at least 10 per period, at fixed
+    /// phases: scene::phases).
     pub every: Auto<f64>,
     /// Time between two position snapshots, or "auto" (t_end / 10).
     pub snapshot_every: Auto<f64>,
+    /// For a periodic flow: records and snapshots at fixed phases of the period, with dt
+    /// chosen so that they fit (docs/model.md Decision 9). Default true; false rounds the
+    /// intervals to the nearest step as for a steady flow.
+    pub phase_align: bool,
     /// Whether snapshots hold positions. Default true.
     pub positions: bool,
     /// Whether snapshots hold velocities. Default false.
@@ -361,6 +367,7 @@ impl Default for OutputSpec {
         OutputSpec {
             every: Auto::default(),
             snapshot_every: Auto::default(),
+            phase_align: true,
             positions: true,
             velocities: false,
         }

@@ -12,8 +12,12 @@
 //! - t_end/100;
 //!
 //! then shortened so that T/2 is a whole number of steps for the sine flow (steps never
-//! straddle a switch) or t_end is, otherwise.
+//! straddle a switch) or t_end is, otherwise. For a periodic flow (the sine flow, the
+//! oscillating cellular flow) the period is a whole number of steps instead, and the record
+//! and snapshot intervals fit it, so that outputs sit at fixed phases ([`super::phases`],
+//! docs/model.md Decision 9).
 
+use super::phases::{self, PhaseGrid};
 use super::{CollisionSpec, FlowSpec, Inelastic, Scene};
 use crate::error::{Error, Result};
 use crate::flight::Scheme;
@@ -99,6 +103,10 @@ pub struct Plan {
     pub record_every: u64,
     /// Steps between snapshots.
     pub snapshot_every: u64,
+    /// Steps per flow period when the outputs sit at fixed phases of a periodic flow
+    /// (docs/model.md Decision 9); `None` for a steady flow, with `output.phase_align = false`,
+    /// or when a given dt does not divide the period.
+    pub steps_per_period: Option<u64>,
     /// The collision model with its derived constants.
     pub collisions: CollisionPlan,
     /// What every collision model shares (restitution, TC guard, normal, on_collapse); `None`
@@ -113,6 +121,24 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// The number of distinct record phases per period: P / record_every when the record
+    /// interval divides the period, 1 when it is a whole number of periods; `None` when the
+    /// records are not at fixed phases.
+    pub fn record_phases(&self) -> Option<u64> {
+        let p = self.steps_per_period?;
+        let r = self.record_every;
+        if p.is_multiple_of(r) {
+            Some(p / r)
+        } else if r.is_multiple_of(p) {
+            Some(1)
+        } else {
+            None
+        }
+    }
+    /// The flow period in whole steps times dt (exactly the period for an aligned plan).
+    pub fn aligned_period(&self) -> Option<f64> {
+        self.steps_per_period.zip(self.timescales.period).map(|(_, t)| t)
+    }
     /// Fixed-rate scheme: neighbourhood radius R.
     pub fn radius(&self) -> Option<f64> {
         match self.collisions {
@@ -160,11 +186,17 @@ impl Plan {
         let model = ModelPlan::of(scene, t0, flow.max_speed, &mut warnings)?;
         let limits = dt_limits(scene, &flow, model.limit);
         let half = sine_half_period(scene);
-        let (dt, dt_reason) = time_step(scene, &limits, half);
+        let (dt, dt_reason, grid) = match phase_period(scene) {
+            Some(period) => aligned_time_step(scene, &limits, period, half.is_some(), &mut warnings),
+            None => {
+                let (dt, why) = time_step(scene, &limits, half);
+                (dt, why, None)
+            }
+        };
         let collision_probability = collision_probability(scene, dt, model.tau_c, &mut warnings)?;
         check_drag_stability(scene, dt)?;
         check_half_period(half, dt, &mut warnings)?;
-        let cadence = Cadence::of(scene, dt);
+        let cadence = Cadence::of(scene, dt, grid);
 
         Ok(Plan {
             dt,
@@ -172,6 +204,7 @@ impl Plan {
             steps: cadence.steps,
             record_every: cadence.record_every,
             snapshot_every: cadence.snapshot_every,
+            steps_per_period: grid.map(|g| g.steps_per_period),
             collisions: model.collisions,
             inelastic: scene.collisions.inelastic(),
             collision_probability,
@@ -388,17 +421,51 @@ fn sine_half_period(scene: &Scene) -> Option<f64> {
     }
 }
 
+/// The smallest limit (the first on a tie) and its reason.
+fn smallest(limits: &[Limit], t_end: f64) -> Limit {
+    limits.iter().min_by(|a, b| a.0.total_cmp(&b.0)).cloned().unwrap_or((t_end / 100.0, "t_end/100".into()))
+}
+
+/// The flow period the outputs are aligned with: a periodic flow's, unless the scene turns
+/// alignment off.
+fn phase_period(scene: &Scene) -> Option<f64> {
+    phases::forcing_period(scene).filter(|_| scene.output.phase_align)
+}
+
+/// A periodic flow: the user's dt (on the phase grid when T/dt is whole), or the smallest
+/// limit shortened so that the period is a whole number of steps that the output intervals
+/// fit (scene::phases).
+fn aligned_time_step(
+    scene: &Scene,
+    limits: &[Limit],
+    period: f64,
+    sine: bool,
+    warnings: &mut Vec<String>,
+) -> (f64, String, Option<PhaseGrid>) {
+    match scene.run.dt.value() {
+        Some(dt) => (dt, "given by run.dt".to_owned(), phases::given_grid(scene, period, dt, warnings)),
+        None => {
+            let (raw, why) = smallest(limits, scene.run.t_end);
+            // As f64 first: a count beyond u64 saturates, and the step count is refused later.
+            let p_min = (period / raw * (1.0 - 1e-12)).ceil().max(1.0) as u64;
+            let grid = phases::auto_grid(scene, period, p_min, sine, warnings);
+            let p = grid.steps_per_period;
+            (
+                period / p as f64,
+                format!("auto: {why}, on the grid T / {p} (outputs at fixed phases of the period)"),
+                Some(grid),
+            )
+        }
+    }
+}
+
 /// The user's dt, or the smallest limit shortened onto the grid T/2 (sine flow) or t_end.
 fn time_step(scene: &Scene, limits: &[Limit], half: Option<f64>) -> (f64, String) {
     let t_end = scene.run.t_end;
     match scene.run.dt.value() {
         Some(dt) => (dt, "given by run.dt".to_owned()),
         None => {
-            let (raw, why) = limits
-                .iter()
-                .min_by(|a, b| a.0.total_cmp(&b.0))
-                .cloned()
-                .unwrap_or((t_end / 100.0, "t_end/100".into()));
+            let (raw, why) = smallest(limits, t_end);
             let grid = half.unwrap_or(t_end);
             let k = (grid / raw * (1.0 - 1e-12)).ceil().max(1.0);
             (
@@ -524,9 +591,16 @@ struct Cadence {
 }
 
 impl Cadence {
-    fn of(scene: &Scene, dt: f64) -> Cadence {
+    fn of(scene: &Scene, dt: f64, grid: Option<PhaseGrid>) -> Cadence {
         let t_end = scene.run.t_end;
         let steps = steps_to(t_end, dt).max(1.0) as u64;
+        if let Some(g) = grid {
+            return Cadence {
+                steps,
+                record_every: g.record_every.clamp(1, steps),
+                snapshot_every: g.snapshot_every.clamp(1, steps),
+            };
+        }
         let every = |spec: Option<f64>, default: f64| -> u64 {
             steps_per(spec.unwrap_or(default), dt).clamp(1, steps)
         };
