@@ -85,7 +85,7 @@ fn collision_step(c: &mut Criterion) {
             tau_c: 0.01,
             radius: 1.0 / (std::f64::consts::PI * n as f64).sqrt(),
             restitution: Restitution { r: 0.6, tc: None },
-            normal: Normal::HardDisk,
+            normal: Normal::UniformImpact,
         };
         let mut fr = FixedRate::new(params, 1.0, n);
         let mut step = 0;
@@ -105,7 +105,7 @@ fn collision_step(c: &mut Criterion) {
             NtcParams {
                 kernel: Kernel::HardDisk { diameter: plan.diameter().expect("diameter") },
                 restitution: Restitution { r: 1.0, tc: None },
-                normal: Normal::HardDisk,
+                normal: Normal::UniformImpact,
                 cells: plan.cells().expect("cells"),
             },
             1.0,

@@ -20,6 +20,7 @@ __all__ = [
     "__version__",
     "_block_average",
     "_cli_main",
+    "_phase_profile",
     "_steady_start",
     "_summarize",
     "_verdict",
@@ -127,8 +128,29 @@ def _summarize(
     rel: float,
     window: int,
     period: float | None = None,
-) -> tuple[bool, float, tuple[float, float, int], tuple[float, float, int], float, int]:
+) -> tuple[
+    bool,
+    float,
+    tuple[float, float, int],
+    tuple[float, float, int],
+    float,
+    int,
+    tuple[float, float, int] | None,
+    tuple[float, float, int] | None,
+    int,
+]:
     """The steady-state summary as a tuple (internal: :func:`sandstir.stats.summarize`)."""
+
+def _phase_profile(
+    t: NDArray[np.float64],
+    x: NDArray[np.float64],
+    period: float,
+    start: float,
+    bins: int | None,
+    strobe_phase: float,
+    blocks: int,
+) -> tuple[list[float], list[float], list[float], int, float, tuple[float, float, int], tuple[float, float, int]]:
+    """The phase profile as a tuple (internal: :func:`sandstir.stats.phase_profile`)."""
 
 def _verdict(d: float, se: float) -> str:
     """The clustering verdict (internal: :func:`sandstir.stats.regime`)."""

@@ -27,7 +27,7 @@ state starts at the first record of the first steady period.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any, Mapping
 
 import numpy as np
@@ -35,7 +35,16 @@ from numpy.typing import ArrayLike
 
 from sandstir import _core
 
-__all__ = ["Estimate", "Summary", "block_average", "regime", "steady_start", "summarize"]
+__all__ = [
+    "Estimate",
+    "PhaseProfile",
+    "Summary",
+    "block_average",
+    "phase_profile",
+    "regime",
+    "steady_start",
+    "summarize",
+]
 
 #: Relative energy fluctuation below which a window counts as steady (the paper's "a small
 #: percentage of E").
@@ -98,21 +107,34 @@ class Summary:
 
     steady: bool
     steady_from: float
+    #: D over the steady part: with a flow ``period`` its phase-uniform average over whole
+    #: periods (every phase weighs the same), else the block average of the records.
     dispersion: Estimate
+    #: E, averaged as D is.
     energy: Estimate
     #: Collisions per particle per unit time over the averaging window.
     collision_rate: float
     records: int
+    #: With a flow ``period``: D at phase 0 (the switch of the sine flow, what the paper's
+    #: snapshots show); None without one.
+    dispersion_stroboscopic: Estimate | None = None
+    #: With a flow ``period``: E at phase 0.
+    energy_stroboscopic: Estimate | None = None
+    #: Whole periods the phase averages use (0: the records were averaged plainly).
+    periods: int = 0
 
     def as_row(self) -> dict[str, Any]:
-        """Flat dict for a table row (``dispersion``, ``dispersion_se``, ...)."""
+        """Flat dict for a table row (``dispersion``, ``dispersion_se``, ...; the stroboscopic
+        columns are NaN without a period)."""
         row: dict[str, Any] = {}
-        for k, v in asdict(self).items():
-            if isinstance(v, dict):
-                row[k] = v["mean"]
-                row[f"{k}_se"] = v["se"]
+        values = asdict(self)
+        for f in fields(self):
+            v = values[f.name]
+            if isinstance(v, dict) or f.name.endswith("_stroboscopic"):
+                row[f.name] = v["mean"] if v is not None else float("nan")
+                row[f"{f.name}_se"] = v["se"] if v is not None else float("nan")
             else:
-                row[k] = v
+                row[f.name] = v
         return row
 
 
@@ -125,12 +147,15 @@ def summarize(
     period: float | None = None,
 ) -> Summary:
     """Steady-state summary of a run's series (``Simulation.series`` or ``RunFile.series``)
-    for ``n`` particles. ``period``: detect the steady state on period means of E (see
-    :func:`steady_start`).
+    for ``n`` particles.
 
-    D and E are block averages over the steady part; the collision rate is the number of
-    collisions in that window divided by ``n`` and its duration (each collision involves two
-    particles, so the per-particle collision frequency is twice this).
+    Without ``period``, D and E are block averages of the records over the steady part. With the
+    flow ``period`` T (``Simulation.timescales["period"]``), the steady state is detected on
+    period means of E (see :func:`steady_start`), D and E are phase-uniform averages over the
+    whole steady periods with block errors over periods, and their stroboscopic values at phase
+    0 come with them (see :func:`phase_profile`; docs/model.md 7.1). The collision rate is the
+    number of collisions in the window divided by ``n`` and its duration (each collision
+    involves two particles, so the per-particle collision frequency is twice this).
     """
     if n < 1:
         raise ValueError(f"n = {n}: must be at least 1")
@@ -138,10 +163,94 @@ def summarize(
         raise ValueError(f"blocks = {blocks}: must be at least 1")
     t, energy, dispersion, collisions = (_column(series[k]) for k in ("t", "energy", "dispersion", "collisions"))
     p = None if period is None else float(period)
-    steady, t0, d, e, rate, records = _core._summarize(
+    steady, t0, d, e, rate, records, ds, es, periods = _core._summarize(
         t, energy, dispersion, collisions, int(n), int(blocks), float(rel), STEADY_WINDOW, p
     )
-    return Summary(steady, t0, Estimate(*d), Estimate(*e), rate, records)
+    return Summary(
+        steady,
+        t0,
+        Estimate(*d),
+        Estimate(*e),
+        rate,
+        records,
+        None if ds is None else Estimate(*ds),
+        None if es is None else Estimate(*es),
+        periods,
+    )
+
+
+@dataclass(frozen=True)
+class PhaseProfile:
+    """A recorded statistic over the phase of a periodic flow (docs/model.md 7.1).
+
+    ``phase[j]`` = j / bins are the bin centres (phase 0: t = 0 mod T, a switch of the sine
+    flow); ``mean[j]`` and ``se[j]`` the statistic in bin j over the whole periods used, with
+    block errors over periods. ``uniform`` is the phase-uniform average (each period's mean over
+    the bins, averaged over periods), ``stroboscopic`` the bin holding ``strobe_phase``.
+    """
+
+    period: float
+    phase: np.ndarray
+    mean: np.ndarray
+    se: np.ndarray
+    periods: int
+    #: Time the first period used starts.
+    start: float
+    uniform: Estimate
+    strobe_phase: float
+    stroboscopic: Estimate
+
+    @property
+    def strobe_differs(self) -> bool:
+        """Whether the stroboscopic value and the uniform average differ by more than 2 combined
+        standard errors (then the profile is worth showing)."""
+        se = float(np.hypot(self.uniform.se, self.stroboscopic.se))
+        return bool(abs(self.stroboscopic.mean - self.uniform.mean) > 2 * se)
+
+
+def phase_profile(
+    series: Mapping[str, ArrayLike],
+    period: float,
+    *,
+    key: str = "dispersion",
+    start: float | None = None,
+    bins: int | None = None,
+    strobe_phase: float = 0.0,
+    blocks: int = 10,
+) -> PhaseProfile:
+    """The profile of ``series[key]`` over the phase of a flow of period ``period``.
+
+    ``start``: the time from which whole periods count (default: the steady state's start by
+    :func:`steady_start` on period means of E, or the second half of the run if it never
+    settles). ``bins``: phase bins (default: the record phases, T over the record spacing;
+    with records at fixed phases every bin holds one record per period). ``strobe_phase`` in
+    [0, 1): where the stroboscopic value is taken. Raises ValueError for bad arguments or when
+    no whole period lies between ``start`` and the last record.
+    """
+    if key not in series:
+        raise ValueError(f"key = {key!r}: not in the series (it has {', '.join(series)})")
+    if bins is not None and bins < 1:
+        raise ValueError(f"bins = {bins}: must be at least 1")
+    if blocks < 1:
+        raise ValueError(f"blocks = {blocks}: must be at least 1")
+    t = _column(series["t"])
+    if start is None:
+        i0 = steady_start(t, series["energy"], period=period) if "energy" in series else None
+        start = float(t[i0]) if i0 is not None else float(t[len(t) // 2]) if len(t) else 0.0
+    phase, mean, se, periods, first, uniform, strobe = _core._phase_profile(
+        t, _column(series[key]), float(period), float(start), bins, float(strobe_phase), int(blocks)
+    )
+    return PhaseProfile(
+        float(period),
+        np.asarray(phase),
+        np.asarray(mean),
+        np.asarray(se),
+        int(periods),
+        float(first),
+        Estimate(*uniform),
+        float(strobe_phase),
+        Estimate(*strobe),
+    )
 
 
 def regime(d: float, se: float) -> str:

@@ -21,7 +21,7 @@ fn hard_disk_equilibrium_frequency() {
         let mut p = maxwellian(n, 1.0, 11);
         let t = p.temperature();
         let sigma = diameter_for(1.0, 1.0, n);
-        let mut model = ntc(Kernel::HardDisk { diameter: sigma }, 1.0, Normal::HardDisk, cells);
+        let mut model = ntc(Kernel::HardDisk { diameter: sigma }, 1.0, Normal::UniformImpact, cells);
         let dt: f64 = 0.01;
         let steps = 500;
         let mut collisions = 0u64;
@@ -47,7 +47,7 @@ fn fixed_rate_rate(n: usize, radius: f64, temperature: f64, steps: u64, seed: u6
         tau_c,
         radius,
         restitution: Restitution { r: 1.0, tc: None },
-        normal: Normal::HardDisk,
+        normal: Normal::UniformImpact,
     };
     let mut model = FixedRate::new(params, 1.0, n);
     let mut collisions = 0u64;

@@ -29,7 +29,7 @@ fn haff_law_with_sonine_correction() {
         let sigma = diameter_for(1.0, t0, n);
         let np = n as f64 - 1.0;
         let nu_of = |t: f64| 2.0 * np * sigma * (PI * t).sqrt();
-        let mut model = ntc(Kernel::HardDisk { diameter: sigma }, r, Normal::HardDisk, 1);
+        let mut model = ntc(Kernel::HardDisk { diameter: sigma }, r, Normal::UniformImpact, 1);
         let (mut t, mut coll) = (0.0, 0.0);
         let (mut ts, mut ys, mut ks) = (Vec::new(), Vec::new(), Vec::new());
         let mut step = 0u64;
@@ -96,7 +96,7 @@ fn haff_with_drag_closed_form() {
     let got = drag_and_collide(
         n,
         Kernel::HardDisk { diameter: sigma },
-        Normal::HardDisk,
+        Normal::UniformImpact,
         r,
         tau,
         0.02,
@@ -142,7 +142,7 @@ fn fixed_rate_exponential_cooling() {
             tau_c,
             radius: 1.0,
             restitution: Restitution { r, tc: None },
-            normal: Normal::HardDisk,
+            normal: Normal::UniformImpact,
         };
         let mut model = FixedRate::new(params, 1.0, n);
         let rate = 0.4576 * (1.0 - r * r) / tau_c;
@@ -178,7 +178,7 @@ fn elastic_relaxation_to_the_maxwellian() {
         let (kernel, normal) = if maxwell {
             (Kernel::Maxwell { k: 1.0 / (n as f64 - 1.0) }, Normal::Isotropic)
         } else {
-            (Kernel::HardDisk { diameter: diameter_for(1.0, 1.0, n) }, Normal::HardDisk)
+            (Kernel::HardDisk { diameter: diameter_for(1.0, 1.0, n) }, Normal::UniformImpact)
         };
         let mut model = ntc(kernel, 1.0, normal, 1);
         let e0 = kinetic(&p);
@@ -235,7 +235,7 @@ fn langevin_steady_state() {
     let (r, tau, tb): (f64, f64, f64) = (0.6, 10.0, 1.0);
     let mut p = maxwellian(n, tb, 19);
     let sigma = diameter_for(1.0, tb, n);
-    let mut model = ntc(Kernel::HardDisk { diameter: sigma }, r, Normal::HardDisk, 1);
+    let mut model = ntc(Kernel::HardDisk { diameter: sigma }, r, Normal::UniformImpact, 1);
     let dt: f64 = 0.005;
     let e = (-dt / tau).exp();
     let kick = (tb * (1.0 - e * e)).sqrt();

@@ -115,7 +115,7 @@ fn collision_energy_bookkeeping_closes() {
         tau_c: 0.01,
         radius: 0.02,
         restitution: Restitution { r: 0.6, tc: None },
-        normal: Normal::HardDisk,
+        normal: Normal::UniformImpact,
     };
     let mut fr = FixedRate::new(params, 1.0, n);
     let dt = 5e-4;

@@ -95,7 +95,9 @@ def test_a_resume_that_differs_is_detected(tmp_path: pathlib.Path) -> None:
 def test_load_reads_a_file_written_by_the_cli(tmp_path: pathlib.Path) -> None:
     def run(out: str, t_end: float) -> None:
         subprocess.run(
-            [console(), "run", "paper/fig1d", "--out", out, "--quiet",
+            # Records every T/67 (output.every = 0.003 on the phase grid), so that t_end = 0.5
+            # is off the record grid and the run ends with an extra record.
+            [console(), "run", "paper/fig1d", "--out", out, "--quiet", "--set", "output.every=0.003",
              "--set", f"run.t_end={t_end}", "--set", "output.velocities=true"],
             check=True, cwd=tmp_path, capture_output=True,
         )

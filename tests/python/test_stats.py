@@ -97,3 +97,60 @@ def test_regime_uses_three_standard_errors() -> None:
     assert stats.regime(1.29, 0.1) == "homogeneous"
     assert stats.regime(0.69, 0.1) == "sub-Poisson"
     assert stats.regime(float("nan"), 0.1) == "undetermined"
+
+
+def test_phase_profile_recovers_a_periodic_statistic_and_names_its_averages() -> None:
+    # x = f(phase) exactly, records at 10 fixed phases of T = 2 from t = 0 to 60: every bin is
+    # f at its phase to round-off, the uniform average is the mean of the ten values and the
+    # stroboscopic value is f(0) = 4 (docs/model.md 7.1).
+    def f(s: np.ndarray) -> np.ndarray:
+        return 1 + 3 * np.exp(-s / 0.02) + 0.2 * np.sin(2 * np.pi * s)
+
+    period = 2.0
+    t = np.arange(301) * period / 10
+    x = f((t / period) % 1.0)
+    series = {"t": t, "energy": np.ones_like(t), "dispersion": x, "collisions": np.zeros_like(t)}
+    p = stats.phase_profile(series, period)
+    assert p.mean.shape == (10,) and p.periods == 30 and p.start == 0.0
+    np.testing.assert_allclose(p.mean, f(np.arange(10) / 10), atol=1e-12)
+    assert p.uniform.mean == pytest.approx(f(np.arange(10) / 10).mean(), abs=1e-12)
+    assert p.stroboscopic.mean == pytest.approx(4.0, abs=1e-12)
+    # summarize with the period reports the same two numbers, each under its own name.
+    s = stats.summarize(series, 10, period=period)
+    assert s.dispersion == p.uniform and s.dispersion_stroboscopic == p.stroboscopic and s.periods == 30
+    row = s.as_row()
+    assert row["dispersion_stroboscopic"] == pytest.approx(4.0) and "dispersion_stroboscopic_se" in row
+    plain = stats.summarize(series, 10).as_row()
+    assert np.isnan(plain["dispersion_stroboscopic"]) and plain["periods"] == 0
+    # Another phase, coarser bins.
+    half = stats.phase_profile(series, period, bins=2, strobe_phase=0.5)
+    assert half.mean.shape == (2,) and half.strobe_phase == 0.5
+
+
+def test_phase_profile_refuses_bad_arguments_with_their_names() -> None:
+    t = np.arange(0.0, 10.0, 0.1)
+    series = {"t": t, "energy": np.ones_like(t), "dispersion": np.ones_like(t)}
+    with pytest.raises(ValueError, match="key = 'temperature'"):
+        stats.phase_profile(series, 1.0, key="temperature")
+    with pytest.raises(ValueError, match="bins = 0"):
+        stats.phase_profile(series, 1.0, bins=0)
+    with pytest.raises(ValueError, match="strobe_phase"):
+        stats.phase_profile(series, 1.0, strobe_phase=1.0)
+    with pytest.raises(ValueError, match="period"):
+        stats.phase_profile(series, -1.0)
+    with pytest.raises(ValueError, match="no whole period"):
+        stats.phase_profile(series, 100.0)
+
+
+def test_a_default_run_of_a_sine_flow_summarizes_by_phase() -> None:
+    import sandstir
+
+    sim = sandstir.Simulation("paper/fig1d", run__t_end=2.0)
+    sim.run()
+    period = sim.timescales["period"]
+    phases = sim.plan["record_phases"]
+    assert sim.plan["steps_per_period"] is not None and phases is not None and phases >= 10
+    s = stats.summarize(sim.series, sim.n, period=period)
+    assert s.periods > 0 and s.dispersion_stroboscopic is not None
+    p = stats.phase_profile(sim.series, period)
+    assert p.mean.shape == (phases,) and p.uniform == s.dispersion

@@ -9,8 +9,22 @@ use sandstir::analysis::stats::{self, Estimate, SteadyRule};
 /// (mean, se, blocks) of an [`Estimate`].
 type EstimateTuple = (f64, f64, usize);
 
-/// (steady, steady_from, D, E, collision_rate, records) of a summary.
-type SummaryTuple = (bool, f64, EstimateTuple, EstimateTuple, f64, usize);
+/// (steady, steady_from, D, E, collision_rate, records, D stroboscopic, E stroboscopic,
+/// periods) of a summary.
+type SummaryTuple = (
+    bool,
+    f64,
+    EstimateTuple,
+    EstimateTuple,
+    f64,
+    usize,
+    Option<EstimateTuple>,
+    Option<EstimateTuple>,
+    usize,
+);
+
+/// (phase, mean, se, periods, from, uniform, strobe) of a phase profile.
+type ProfileTuple = (Vec<f64>, Vec<f64>, Vec<f64>, usize, f64, EstimateTuple, EstimateTuple);
 
 fn estimate(e: Estimate) -> EstimateTuple {
     (e.mean, e.se, e.blocks)
@@ -36,7 +50,7 @@ pub fn steady_start(
     stats::steady_start(t.as_slice()?, energy.as_slice()?, &SteadyRule { rel, window, period }).py_err()
 }
 
-/// (steady, steady_from, (D mean, se, blocks), (E mean, se, blocks), collision_rate, records).
+/// The summary as a [`SummaryTuple`].
 #[pyfunction]
 #[pyo3(name = "_summarize", signature = (t, energy, dispersion, collisions, n, blocks, rel, window, period = None))]
 pub fn summarize(
@@ -60,7 +74,53 @@ pub fn summarize(
         &SteadyRule { rel, window, period },
     )
     .py_err()?;
-    Ok((s.steady, s.steady_from, estimate(s.dispersion), estimate(s.energy), s.collision_rate, s.records))
+    Ok((
+        s.steady,
+        s.steady_from,
+        estimate(s.dispersion),
+        estimate(s.energy),
+        s.collision_rate,
+        s.records,
+        s.dispersion_stroboscopic.map(estimate),
+        s.energy_stroboscopic.map(estimate),
+        s.periods,
+    ))
+}
+
+/// The phase profile of `x` (`sandstir::analysis::phases`) as a [`ProfileTuple`]; `bins` None
+/// takes the record phases ([`stats::record_bins`]).
+#[pyfunction]
+#[pyo3(name = "_phase_profile", signature = (t, x, period, start, bins, strobe_phase, blocks))]
+pub fn phase_profile(
+    t: PyReadonlyArray1<'_, f64>,
+    x: PyReadonlyArray1<'_, f64>,
+    period: f64,
+    start: f64,
+    bins: Option<usize>,
+    strobe_phase: f64,
+    blocks: usize,
+) -> PyResult<ProfileTuple> {
+    let t = t.as_slice()?;
+    let bins = bins.unwrap_or_else(|| stats::record_bins(t, period));
+    let p = sandstir::analysis::phases::phase_profile(
+        t,
+        x.as_slice()?,
+        period,
+        start,
+        bins,
+        strobe_phase,
+        blocks,
+    )
+    .py_err()?;
+    Ok((
+        p.phase,
+        p.bins.iter().map(|b| b.mean).collect(),
+        p.bins.iter().map(|b| b.se).collect(),
+        p.periods,
+        p.from,
+        estimate(p.uniform),
+        estimate(p.strobe),
+    ))
 }
 
 /// "clustered", "homogeneous", "sub-Poisson" or "undetermined".

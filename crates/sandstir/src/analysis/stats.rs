@@ -1,6 +1,8 @@
 //! Steady-state statistics of a run's time series (docs/model.md 6 and 7): where the steady
 //! state starts, block averages with standard errors, and the summary numbers (D, E, collision
-//! rate) that `sandstir plot`, the sweeps and the reproduction report.
+//! rate) that `sandstir plot`, the sweeps and the reproduction report. With a flow period the
+//! summary's D and E are phase-uniform averages over whole periods, and their stroboscopic
+//! values at phase 0 come with them (docs/model.md 7.1, [`super::phases`]).
 //!
 //! This is the one home of the steady-state rule: `sandstir.stats` in Python and the CLI call
 //! it, so a number means the same thing wherever it is printed.
@@ -188,10 +190,19 @@ pub struct Summary {
     pub steady: bool,
     /// Time the steady state starts (NaN when not steady).
     pub steady_from: f64,
-    /// Block average of D over the averaging window.
+    /// D over the averaging window: the block average of the records, or with a flow period
+    /// its phase-uniform average over the whole periods of the window (super::phases), with
+    /// block errors over periods.
     pub dispersion: Estimate,
-    /// Block average of E over the averaging window.
+    /// E, averaged as D is.
     pub energy: Estimate,
+    /// With a flow period: D's stroboscopic value at phase 0 (the switch of the sine flow).
+    pub dispersion_stroboscopic: Option<Estimate>,
+    /// With a flow period: E's stroboscopic value at phase 0.
+    pub energy_stroboscopic: Option<Estimate>,
+    /// Whole periods the phase averages use (0 without a flow period, or when the window
+    /// holds no whole period and the records were averaged plainly).
+    pub periods: usize,
     /// Collisions per particle per unit time over the window (each collision involves two
     /// particles, so the per-particle collision frequency is twice this).
     pub collision_rate: f64,
@@ -239,14 +250,40 @@ pub fn summarize_columns(
     let last = t.len() - 1;
     let span = t[last] - t[i0];
     let rate = if span > 0.0 { (collisions[last] - collisions[i0]) / (n as f64 * span) } else { f64::NAN };
+    let phase = |x: &[f64], period: f64| {
+        super::phases::phase_profile(t, x, period, t[i0], record_bins(t, period), 0.0, blocks).ok()
+    };
+    let profiles = rule.period.and_then(|p| phase(dispersion, p).zip(phase(energy, p)));
+    let (d, e, d_strobe, e_strobe, periods) = match profiles {
+        Some((d, e)) => (d.uniform, e.uniform, Some(d.strobe), Some(e.strobe), d.periods),
+        None => {
+            (block_average(&dispersion[i0..], blocks)?, block_average(&energy[i0..], blocks)?, None, None, 0)
+        }
+    };
     Ok(Summary {
         steady: found.is_some(),
         steady_from: if found.is_some() { t[i0] } else { f64::NAN },
-        dispersion: block_average(&dispersion[i0..], blocks)?,
-        energy: block_average(&energy[i0..], blocks)?,
+        dispersion: d,
+        energy: e,
+        dispersion_stroboscopic: d_strobe,
+        energy_stroboscopic: e_strobe,
+        periods,
         collision_rate: rate,
         records: t.len() - i0,
     })
+}
+
+/// The number of phase bins that records at times `t` resolve in a flow of period `period`:
+/// T over the median record spacing, rounded (the record phases when records sit at fixed
+/// phases); 1 when records are a period or more apart.
+pub fn record_bins(t: &[f64], period: f64) -> usize {
+    let mut gaps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).filter(|g| *g > 0.0).collect();
+    if gaps.is_empty() {
+        return 1;
+    }
+    gaps.sort_by(f64::total_cmp);
+    let median = gaps[gaps.len() / 2];
+    (period / median).round().max(1.0) as usize
 }
 
 /// The clustering verdict on a mean index of dispersion `d` with standard error `se`

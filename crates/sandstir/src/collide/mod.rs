@@ -13,10 +13,13 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Normal {
-    /// Hard-disk law: the impact parameter is uniform, sin(theta) ~ U(-1, 1) with theta the
-    /// angle between n and g (docs/model.md 3.2; Decisions 4). Default.
+    /// The hard-disk law: the impact parameter is uniform, sin(theta) ~ U(-1, 1) with theta
+    /// the angle between n and g (docs/model.md 3.2; Decisions 4). Default. In scenes
+    /// `normal = "hard-disk"` (the name of the law) or `"uniform-impact"`, which does not
+    /// read like the collision model of that name.
     #[default]
-    HardDisk,
+    #[serde(rename = "hard-disk", alias = "uniform-impact")]
+    UniformImpact,
     /// n uniform on the unit circle, independent of g (the standard inelastic Maxwell model).
     Isotropic,
 }
@@ -24,7 +27,7 @@ pub enum Normal {
 /// Draws the collision normal for relative velocity `g`.
 #[inline]
 pub fn sample_normal(rng: &mut Stream, g: [f64; 2], law: Normal) -> [f64; 2] {
-    let norm = if law == Normal::HardDisk { g[0].hypot(g[1]) } else { 0.0 };
+    let norm = if law == Normal::UniformImpact { g[0].hypot(g[1]) } else { 0.0 };
     sample_normal_with_norm(rng, g, norm, law)
 }
 
@@ -33,7 +36,7 @@ pub fn sample_normal(rng: &mut Stream, g: [f64; 2], law: Normal) -> [f64; 2] {
 #[inline]
 pub fn sample_normal_with_norm(rng: &mut Stream, g: [f64; 2], norm: f64, law: Normal) -> [f64; 2] {
     match law {
-        Normal::HardDisk => {
+        Normal::UniformImpact => {
             if norm == 0.0 {
                 return [1.0, 0.0]; // g = 0: the collision changes nothing whatever n is
             }
@@ -180,7 +183,7 @@ mod tests {
         for k in 0..n {
             let phi = k as f64 / n as f64;
             let g = [3.0 * cos_2pi(phi), 3.0 * sin_2pi(phi)];
-            let nn = sample_normal(&mut rng, g, Normal::HardDisk);
+            let nn = sample_normal(&mut rng, g, Normal::UniformImpact);
             let c = (nn[0] * g[0] + nn[1] * g[1]) / 3.0;
             assert!((nn[0].hypot(nn[1]) - 1.0).abs() < 1e-15);
             c1 += c;

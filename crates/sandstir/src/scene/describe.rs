@@ -51,7 +51,7 @@ pub fn collisions_line(scene: &Scene, plan: &Plan) -> String {
     let auto = |a: bool| if a { " (auto)" } else { "" };
     match &scene.collisions {
         CollisionSpec::None {} => "none".into(),
-        CollisionSpec::Paper { tau_c, restitution, radius, .. } => format!(
+        CollisionSpec::FixedRate { tau_c, restitution, radius, .. } => format!(
             "paper (fixed-rate neighbourhood), tau_c = {}, r = {}, R = {}{}",
             num(*tau_c),
             num(*restitution),
@@ -98,7 +98,7 @@ pub fn collisions_brief(scene: &Scene, plan: &Plan) -> String {
         (CollisionSpec::None {}, _) | (_, None) => "none".into(),
         (spec, Some(c)) => {
             let model = match spec {
-                CollisionSpec::Paper { .. } => "paper",
+                CollisionSpec::FixedRate { .. } => "paper",
                 CollisionSpec::HardDisk { .. } => "hard-disk",
                 CollisionSpec::Maxwell { .. } => "maxwell",
                 CollisionSpec::None {} => unreachable!("handled above"),

@@ -207,8 +207,10 @@ impl Default for DragSpec {
 pub enum CollisionSpec {
     /// No collisions (default): the collision step costs nothing.
     None {},
-    /// The paper's fixed-rate neighbourhood scheme (docs/model.md 3.4).
-    Paper {
+    /// The paper's fixed-rate neighbourhood scheme (docs/model.md 3.4): `model = "paper"`,
+    /// or `"fixed-rate"`, the name of the scheme (the code's `collide::fixed_rate`).
+    #[serde(rename = "paper", alias = "fixed-rate")]
+    FixedRate {
         /// Mean time between two collisions of one particle (time).
         tau_c: f64,
         /// Coefficient of restitution r in [0, 1]. Default 1.
@@ -303,7 +305,7 @@ impl CollisionSpec {
     pub fn inelastic(&self) -> Option<Inelastic> {
         match self {
             CollisionSpec::None {} => None,
-            CollisionSpec::Paper { restitution, normal, tc, on_collapse, .. }
+            CollisionSpec::FixedRate { restitution, normal, tc, on_collapse, .. }
             | CollisionSpec::HardDisk { restitution, normal, tc, on_collapse, .. }
             | CollisionSpec::Maxwell { restitution, normal, tc, on_collapse, .. } => Some(Inelastic {
                 restitution: *restitution,
@@ -409,5 +411,31 @@ impl Scene {
     /// Whether the scene has collisions.
     pub fn has_collisions(&self) -> bool {
         !matches!(self.collisions, CollisionSpec::None {})
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn collisions(model: &str, normal: &str) -> Scene {
+        Scene::from_toml(&format!(
+            "[collisions]\nmodel = \"{model}\"\ntau_c = 0.1\nrestitution = 0.8\nnormal = \"{normal}\"\n"
+        ))
+        .expect("scene")
+    }
+
+    #[test]
+    fn descriptive_names_are_aliases_and_files_keep_the_old_ones() {
+        // "fixed-rate" names the paper's scheme, "uniform-impact" the hard-disk normal law; a
+        // scene written out still says "paper" and "hard-disk", so every existing file and
+        // digest is unchanged.
+        let old = collisions("paper", "hard-disk");
+        let new = collisions("fixed-rate", "uniform-impact");
+        assert_eq!(old, new);
+        assert!(matches!(new.collisions, CollisionSpec::FixedRate { normal: Normal::UniformImpact, .. }));
+        let text = new.to_toml();
+        assert!(text.contains("model = \"paper\"") && text.contains("normal = \"hard-disk\""), "{text}");
+        assert!(!text.contains("fixed-rate") && !text.contains("uniform-impact"), "{text}");
     }
 }

@@ -31,6 +31,11 @@
 use super::{FlowSpec, Scene};
 use std::f64::consts::PI;
 
+/// The most steps per period that outputs are aligned to (about 1e12): a period longer than
+/// that in steps is far longer than any run, and its step counts would no longer be exact in
+/// floating point.
+pub const MAX_STEPS_PER_PERIOD: u64 = 1 << 40;
+
 /// Relative slack for "this interval is a whole number of periods" and similar tests.
 const SLACK: f64 = 1e-9;
 
@@ -120,9 +125,13 @@ pub struct PhaseGrid {
 }
 
 /// The automatic record interval of a periodic flow: t_end/500 as for any scene, but at least
-/// [`AUTO_RECORDS_PER_PERIOD`] records per period and at most [`AUTO_MAX_RECORDS`] records.
-fn auto_record_target(t_end: f64, period: f64) -> f64 {
-    (t_end / 500.0).min(period / AUTO_RECORDS_PER_PERIOD).max(t_end / AUTO_MAX_RECORDS)
+/// [`AUTO_RECORDS_PER_PERIOD`] records per period and one per Stokes time tau of inertial
+/// grains (after a switch of the sine flow they are compressed and relax within a few tau: fig.
+/// 1a's D rises from 1 to about 4 within 0.2 of a switch, docs/model.md 7.1, which ten records
+/// per period T = 10 would miss entirely), and at most [`AUTO_MAX_RECORDS`] records.
+fn auto_record_target(t_end: f64, period: f64, tau: f64) -> f64 {
+    let response = if tau > 0.0 && tau.is_finite() { tau } else { f64::INFINITY };
+    (t_end / 500.0).min(period / AUTO_RECORDS_PER_PERIOD).min(response).max(t_end / AUTO_MAX_RECORDS)
 }
 
 fn requests(scene: &Scene, period: f64) -> [Request; 2] {
@@ -132,7 +141,7 @@ fn requests(scene: &Scene, period: f64) -> [Request; 2] {
     [
         Request {
             key: "output.every",
-            every: rec.unwrap_or_else(|| auto_record_target(t_end, period)),
+            every: rec.unwrap_or_else(|| auto_record_target(t_end, period, scene.drag.tau)),
             given: rec.is_some(),
         },
         Request { key: "output.snapshot_every", every: snap.unwrap_or(t_end / 10.0), given: snap.is_some() },
@@ -156,7 +165,8 @@ pub fn auto_grid(
 ) -> PhaseGrid {
     let reqs = requests(scene, period);
     let mut q: u64 = if sine { 2 } else { 1 };
-    let base = round_up(p_min, q);
+    // p_min <= MAX_STEPS_PER_PERIOD (the caller's check), so this cannot overflow.
+    let base = round_up(p_min, q).unwrap_or(p_min);
     let mut p = base;
     let mut fits = [None, None];
     let mut costly = [None, None];
@@ -171,13 +181,15 @@ pub fn auto_grid(
                 Fit::PerPeriod(m) if given => (m, GIVEN_GROWTH),
                 Fit::PerPeriod(m) => (round_above(m), AUTO_GROWTH),
             };
-            let grown = round_up(p_min, lcm(q, m));
-            if grown as f64 <= growth * base as f64 {
-                q = lcm(q, m);
-                p = grown;
-                fits[i] = Some(Fit::PerPeriod(m));
-            } else {
-                costly[i] = Some((m, grown));
+            // None: the steps per period this would need do not fit in a u64.
+            let grown = lcm(q, m).and_then(|l| Some((l, round_up(p_min, l)?)));
+            match grown {
+                Some((l, g)) if g as f64 <= growth * base as f64 => {
+                    q = l;
+                    p = g;
+                    fits[i] = Some(Fit::PerPeriod(m));
+                }
+                _ => costly[i] = Some((m, grown.map(|(_, g)| g))),
             }
         }
     }
@@ -186,12 +198,14 @@ pub fn auto_grid(
         if let Some((m, grown)) = costly[i] {
             // m: the given count, or the automatic target's round count.
             let d = if r.given {
-                why[i] = Some(format!(
-                    "{m} per period would take the period in {grown} steps, {:.2} times the {base} \
-                     the accuracy limit needs; run.dt = T/{} gives it exactly",
-                    grown as f64 / base as f64,
-                    lcm(q, m)
-                ));
+                why[i] = Some(match grown {
+                    Some(g) => format!(
+                        "{m} per period would take the period in {g} steps, {:.2} times the {base} \
+                         the accuracy limit needs; run.dt = T/{g} gives it exactly",
+                        g as f64 / base as f64
+                    ),
+                    None => format!("{m} per period would take more steps per period than can be counted"),
+                });
                 nearest_divisor(p, m)
             } else {
                 smallest_divisor_at_least(p, m)
@@ -206,6 +220,13 @@ pub fn auto_grid(
 pub fn given_grid(scene: &Scene, period: f64, dt: f64, warnings: &mut Vec<String>) -> Option<PhaseGrid> {
     let ratio = period / dt;
     let p = ratio.round();
+    if p > MAX_STEPS_PER_PERIOD as f64 {
+        warnings.push(format!(
+            "the flow period T = {period} is {ratio:.3e} steps of run.dt = {dt}: outputs are not aligned \
+             with its phases (at most {MAX_STEPS_PER_PERIOD} steps per period are)"
+        ));
+        return None;
+    }
     if p < 1.0 || (ratio - p).abs() > SLACK * ratio {
         warnings.push(format!(
             "run.dt = {dt} does not divide the flow period T = {period} (T/dt = {ratio:.6}): records \
@@ -270,17 +291,18 @@ fn describe_fit(f: Fit) -> String {
     }
 }
 
-/// The first multiple of `q` at or above `n` (n, q >= 1).
-fn round_up(n: u64, q: u64) -> u64 {
-    n.max(1).div_ceil(q) * q
+/// The first multiple of `q` at or above `n` (n, q >= 1); `None` if it overflows.
+fn round_up(n: u64, q: u64) -> Option<u64> {
+    n.max(1).div_ceil(q.max(1)).checked_mul(q.max(1))
 }
 
 fn gcd(a: u64, b: u64) -> u64 {
     if b == 0 { a } else { gcd(b, a % b) }
 }
 
-fn lcm(a: u64, b: u64) -> u64 {
-    a / gcd(a, b) * b
+/// The least common multiple of a, b >= 1; `None` if it overflows.
+fn lcm(a: u64, b: u64) -> Option<u64> {
+    (a / gcd(a, b).max(1)).checked_mul(b)
 }
 
 /// The smallest of 1, 2, 5, 10, 20, 50, ... at or above `n`.
@@ -353,9 +375,11 @@ mod tests {
         // 7896 = 2^3 3 7 47: 12 is nearer 10 than 8 on a log scale (ln 1.2 < ln 1.25).
         assert_eq!(nearest_divisor(7896, 10), 12);
         assert_eq!(nearest_divisor(7900, 10), 10);
-        assert_eq!(round_up(7896, 10), 7900);
-        assert_eq!(round_up(7896, 2), 7896);
-        assert_eq!(lcm(20, 50), 100);
+        assert_eq!(round_up(7896, 10), Some(7900));
+        assert_eq!(round_up(7896, 2), Some(7896));
+        assert_eq!(round_up(u64::MAX - 1, 1 << 40), None);
+        assert_eq!(lcm(20, 50), Some(100));
+        assert_eq!(lcm(u64::MAX, u64::MAX - 1), None);
     }
 
     #[test]
@@ -417,8 +441,11 @@ mod tests {
             // At least 10 records per period when the run is shorter than 2e4 periods.
             assert!(scene.run.t_end / period <= 2e4, "{name}");
             assert!(plan.record_phases().expect("phases") >= 10, "{name}: {} phases", p / r);
-            // Round record intervals in the bundled scenes: T/10.
-            assert_eq!(p / r, 10, "{name}");
+            // Round record intervals in the bundled scenes: T/10, or tau when that is shorter
+            // (fig. 1a-c: tau = 0.1, T = 10).
+            let want =
+                if scene.drag.tau < period / 10.0 { (period / scene.drag.tau).round() as u64 } else { 10 };
+            assert_eq!(p / r, want, "{name}");
             // The automatic intervals cost at most 2 % more steps than the unaligned grid
             // T/2 = k dt of the same limits (AUTO_GROWTH).
             let old = plan_of(&unaligned(&scene)).expect("plan");
@@ -433,13 +460,13 @@ mod tests {
     }
 
     #[test]
-    fn fig1a_records_ten_phases_per_period_every_time_unit() {
-        // T = 10; the drag limit gives P_min = 7896 (dt 5/3948 as before issue 17); ten records
-        // per period need P = 7900, 0.05 % more steps.
+    fn fig1a_records_a_hundred_phases_per_period_one_per_stokes_time() {
+        // T = 10, tau = 0.1; the drag limit gives P_min = 7896 (dt 5/3948 as before issue 17);
+        // a record every tau = T/100 needs P = 7900, 0.05 % more steps.
         let plan = plan_of(&bundled("paper/fig1a").expect("bundled")).expect("plan");
         assert_eq!(plan.steps_per_period, Some(7900));
-        assert_eq!(plan.record_every, 790);
-        assert_eq!(plan.record_phases(), Some(10));
+        assert_eq!(plan.record_every, 79);
+        assert_eq!(plan.record_phases(), Some(100));
         // Snapshots every t_end/10 = 50 = five periods.
         assert_eq!(plan.snapshot_every, 5 * 7900);
     }
@@ -495,7 +522,7 @@ mod tests {
         scene.run.dt = Auto::Value(10.0 / 8000.0);
         let plan = plan_of(&scene).expect("plan");
         assert_eq!(plan.steps_per_period, Some(8000));
-        assert_eq!(plan.record_every, 800);
+        assert_eq!(plan.record_every, 80, "one record per tau = 0.1, 100 per period");
         scene.run.dt = Auto::Value(0.0013);
         let plan = plan_of(&scene).expect("plan");
         assert_eq!(plan.steps_per_period, None);
@@ -539,6 +566,7 @@ mod tests {
         sim.run(&mut |_, _| std::ops::ControlFlow::Continue(())).expect("run");
         let plan = sim.plan();
         let m = plan.record_phases().expect("phases") as f64;
+        assert_eq!(m, 100.0, "one record per tau = T/100");
         let t = &sim.series().t;
         assert_eq!(t.len(), 1 + 100 * m as usize / 10, "t = 0 and every T/m up to t_end");
         for &ti in t {
@@ -547,5 +575,45 @@ mod tests {
             let k = ti * m / 10.0;
             assert!((k - k.round()).abs() <= 1e-9 * k.max(1.0), "t = {ti} is not on the phase grid");
         }
+    }
+
+    #[test]
+    fn a_period_too_long_to_count_in_steps_is_not_aligned_and_says_so() {
+        // Found by the Python fuzz tests: flow.period = 6e16 made the step counts overflow.
+        for dt in [None, Some(1e-3)] {
+            let mut scene = bundled("paper/fig1a").expect("bundled");
+            if let crate::scene::FlowSpec::Sine { period, .. } = &mut scene.flow {
+                *period = 5.959405947095534e16;
+            }
+            scene.run.t_end = 1.0;
+            if let Some(dt) = dt {
+                scene.run.dt = Auto::Value(dt);
+            }
+            let plan = plan_of(&scene).expect("plan");
+            assert_eq!(plan.steps_per_period, None);
+            assert!(plan.warnings.iter().any(|w| w.contains("not aligned")), "{:?}", plan.warnings);
+        }
+        // Two given counts per period that fit one at a time but whose lcm overflows a u64: T =
+        // 1e9 is about 7.9e11 steps; records at m1 (odd, about half of that) make P = 2 m1;
+        // snapshots at m2 = m1 + 2 (coprime to 2 m1) would need 2 m1 m2 ~ 3e23 steps. The
+        // second is moved to a divisor of P, not wrapped around.
+        let mut scene = bundled("paper/fig1a").expect("bundled");
+        let big = 1e9;
+        if let crate::scene::FlowSpec::Sine { period, .. } = &mut scene.flow {
+            *period = big;
+        }
+        scene.output.phase_align = false;
+        let p_old = (big / plan_of(&scene).expect("plan").dt).round() as u64;
+        let m1 = p_old / 2 + if (p_old / 2).is_multiple_of(2) { 1 } else { 2 };
+        let m2 = m1 + 2;
+        scene.output.phase_align = true;
+        scene.output.every = Auto::Value(big / m1 as f64);
+        scene.output.snapshot_every = Auto::Value(big / m2 as f64);
+        let plan = plan_of(&scene).expect("plan");
+        assert_eq!(plan.steps_per_period, Some(2 * m1));
+        assert_eq!(plan.record_every, 2);
+        // The nearest divisor of 2 m1 to m2 is m1 (T/m1 is within 5e-12 of the asked T/m2, too
+        // close to warn about).
+        assert_eq!(plan.snapshot_every, 2);
     }
 }

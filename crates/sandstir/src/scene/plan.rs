@@ -294,7 +294,7 @@ impl ModelPlan {
             CollisionSpec::None {} => {
                 Ok(ModelPlan { collisions: CollisionPlan::None, tau_c: None, limit: None })
             }
-            CollisionSpec::Paper { tau_c, radius, .. } => {
+            CollisionSpec::FixedRate { tau_c, radius, .. } => {
                 Ok(fixed_rate(*tau_c, radius.value(), &inputs, warnings))
             }
             CollisionSpec::HardDisk { tau_c, diameter, reference_temperature, cells, .. } => {
@@ -446,9 +446,18 @@ fn aligned_time_step(
         Some(dt) => (dt, "given by run.dt".to_owned(), phases::given_grid(scene, period, dt, warnings)),
         None => {
             let (raw, why) = smallest(limits, scene.run.t_end);
-            // As f64 first: a count beyond u64 saturates, and the step count is refused later.
-            let p_min = (period / raw * (1.0 - 1e-12)).ceil().max(1.0) as u64;
-            let grid = phases::auto_grid(scene, period, p_min, sine, warnings);
+            let p_min = (period / raw * (1.0 - 1e-12)).ceil().max(1.0);
+            if p_min.is_nan() || p_min > phases::MAX_STEPS_PER_PERIOD as f64 {
+                warnings.push(format!(
+                    "the flow period T = {period} is {p_min:.3e} steps of the automatic dt: outputs are \
+                     not aligned with its phases (at most {} steps per period are)",
+                    phases::MAX_STEPS_PER_PERIOD
+                ));
+                let half = sine.then_some(period / 2.0);
+                let (dt, why) = time_step(scene, limits, half);
+                return (dt, why, None);
+            }
+            let grid = phases::auto_grid(scene, period, p_min as u64, sine, warnings);
             let p = grid.steps_per_period;
             (
                 period / p as f64,
@@ -485,7 +494,7 @@ fn collision_probability(
 ) -> Result<Option<f64>> {
     match &scene.collisions {
         CollisionSpec::None {} => Ok(None),
-        CollisionSpec::Paper { tau_c: tc, .. } => {
+        CollisionSpec::FixedRate { tau_c: tc, .. } => {
             let p = dt / (2.0 * tc);
             if p > 1.0 {
                 return Err(Error::TimeStep {

@@ -95,7 +95,7 @@ impl Scene {
     fn validate_collisions(&self) -> Result<()> {
         let (restitution, tc, cells) = match &self.collisions {
             CollisionSpec::None {} => return Ok(()),
-            CollisionSpec::Paper { tau_c, restitution, radius, tc, .. } => {
+            CollisionSpec::FixedRate { tau_c, restitution, radius, tc, .. } => {
                 positive("collisions.tau_c", *tau_c)?;
                 if let Some(r) = radius.value() {
                     positive("collisions.radius", r)?;

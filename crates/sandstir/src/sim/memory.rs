@@ -19,7 +19,7 @@ pub fn bytes_per_particle(scene: &Scene) -> u64 {
     }
     b += match scene.collisions {
         CollisionSpec::None {} => 0,
-        CollisionSpec::Paper { .. } => 20,
+        CollisionSpec::FixedRate { .. } => 20,
         CollisionSpec::HardDisk { .. } | CollisionSpec::Maxwell { .. } => 12,
     };
     b

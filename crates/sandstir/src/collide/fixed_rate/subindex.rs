@@ -210,7 +210,7 @@ mod tests {
             tau_c: 1.0,
             radius,
             restitution: Restitution { r: 1.0, tc: None },
-            normal: Normal::HardDisk,
+            normal: Normal::UniformImpact,
         };
         let mut fr = FixedRate::new(params, 1.0, n);
         assert!(fr.sub_k >= 2, "the test needs sub-cells (k = {})", fr.sub_k);
