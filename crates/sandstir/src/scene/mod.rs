@@ -202,6 +202,11 @@ impl Default for DragSpec {
 }
 
 /// `[collisions]`, chosen by `model`.
+///
+/// The fields every model shares (restitution, normal, tc, on_collapse) are declared in each
+/// variant and read in one place, [`CollisionSpec::inelastic`]. They cannot be declared once
+/// in a shared struct: serde's `flatten` does not work together with `deny_unknown_fields`,
+/// and a misspelt key must stay an error that names it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "model", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum CollisionSpec {
