@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
     from sandstir.sweeps import SweepResult
 
-__all__ = ["snapshot", "pm", "series", "phase", "Source"]
+__all__ = ["snapshot", "pm", "series", "phase_profile", "phase", "Source"]
 
 #: What the functions draw: a simulation, an open run file, or a run file's path.
 Source: TypeAlias = Simulation | RunFile | str | os.PathLike[str]
@@ -134,6 +134,44 @@ def series(source: Source) -> Figure:
         ax_d.legend()
     ax_d.set_xlabel("t")
     ax_d.set_ylabel("D")
+    return fig
+
+
+def _period(sim: Simulation | RunFile) -> float | None:
+    """The flow period when the flow is periodic in time (docs/model.md 7.1), else None."""
+    from sandstir import stats
+
+    return stats.flow_period(sim.scene)
+
+
+def phase_profile(source: Source) -> Figure:
+    """E and D over the phase of a periodic flow in the steady state (docs/model.md 7.1): the
+    bin means with one-standard-error bars over whole periods, the phase-uniform average (grey
+    line) and the stroboscopic value at phase 0 (orange point), as
+    :func:`sandstir.stats.phase_profile` computes them. Raises ValueError for a steady flow or
+    a series without a whole steady period."""
+    try:
+        from matplotlib.figure import Figure
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError("sandstir.plot needs matplotlib: pip install 'sandstir[plot]'") from e
+    from sandstir import stats
+
+    sim = _resolve(source)
+    period = _period(sim)
+    if period is None:
+        raise ValueError(f"{sim.source}: the flow is not periodic in time, so there is no phase to plot")
+    s = sim.series
+    fig = Figure(figsize=(6, 6), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True)
+    for ax, key, label in zip(axes, ("energy", "dispersion"), ("E = <|v|²>", "D")):
+        p = stats.phase_profile(s, period, key=key)
+        ax.errorbar(p.phase, p.mean, yerr=np.nan_to_num(p.se), lw=1.5, capsize=0, label=f"{len(p.phase)} phase bins")
+        ax.axhline(p.uniform.mean, color="0.5", lw=1, label=f"phase-uniform average {p.uniform}")
+        ax.plot([0.0], [p.stroboscopic.mean], "o", color="tab:orange", label=f"stroboscopic (phase 0) {p.stroboscopic}")
+        ax.set_ylabel(label)
+        ax.legend(fontsize="small")
+    axes[0].set_title(f"{sim.source}: T = {period:g}, {p.periods} periods from t = {p.start:g}")
+    axes[1].set_xlabel("phase t/T mod 1 (0: a switch of the sine flow)")
     return fig
 
 

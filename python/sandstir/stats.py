@@ -40,6 +40,7 @@ __all__ = [
     "PhaseProfile",
     "Summary",
     "block_average",
+    "flow_period",
     "phase_profile",
     "regime",
     "steady_start",
@@ -251,6 +252,21 @@ def phase_profile(
         float(strobe_phase),
         Estimate(*strobe),
     )
+
+
+def flow_period(scene: Mapping[str, Any]) -> float | None:
+    """The period T of a scene's flow when its statistics are periodic in time (the sine flow;
+    the cellular flow when it oscillates: ``oscillation`` != 0 and ``omega`` > 0, T = 2 pi /
+    omega), else None. ``scene``: a scene dict (``Simulation.scene``, ``RunFile.scene``)."""
+    flow = scene.get("flow", {})
+    kind = flow.get("kind")
+    if kind == "sine":
+        return float(flow.get("period", 10.0))
+    if kind == "cellular":
+        omega = float(flow.get("omega", 2.0))
+        if float(flow.get("oscillation", 0.1)) != 0.0 and omega > 0.0:
+            return 2.0 * float(np.pi) / omega
+    return None
 
 
 def regime(d: float, se: float) -> str:

@@ -76,3 +76,21 @@ def test_figures_from_run_files(tmp_path: Any) -> None:
     from_sim = plot.pm(sim).axes[0]
     assert from_file.get_title() == from_sim.get_title()
     np.testing.assert_array_equal(from_file.lines[0].get_ydata(), from_sim.lines[0].get_ydata())
+
+
+def test_phase_profile_figure_from_a_simulation_and_a_run_file(tmp_path: Any) -> None:
+    # fig. 1d (T = 0.2) over 3 time units: 15 periods, the second half of them steady or not;
+    # the figure shows E and D over the phase with the two named averages.
+    sim = sandstir.Simulation("paper/fig1d", run__t_end=3.0)
+    sim.run()
+    fig = plot.phase_profile(sim)
+    ax_e, ax_d = fig.axes
+    labels = [t.get_text() for t in ax_d.get_legend().get_texts()]
+    assert any(lab.startswith("phase-uniform average") for lab in labels)
+    assert any(lab.startswith("stroboscopic (phase 0)") for lab in labels)
+    sim.save(tmp_path / "f.h5")
+    assert isinstance(plot.phase_profile(tmp_path / "f.h5"), Figure)
+    steady = sandstir.Simulation({"flow": {"kind": "cellular", "oscillation": 0.0}}, run__t_end=1.0)
+    steady.run()
+    with pytest.raises(ValueError, match="not periodic"):
+        plot.phase_profile(steady)

@@ -150,8 +150,13 @@ def test_results_equal_runs_done_one_by_one(tmp_path: pathlib.Path, client: Any)
         theirs = contents(tmp_path / "s" / row.file)
         assert theirs == contents(mine)
         assert len(theirs) > 50 and "/final/positions" in theirs and "/@scene_toml" in theirs
-        summary = sandstir.stats.summarize(sandstir.open(mine).series, 200)
+        f = sandstir.open(mine)
+        # A sine flow: the row is summarized with its period (t_end = 2 holds no whole period of
+        # T = 10, so the records are averaged plainly and there is no stroboscopic value).
+        summary = sandstir.stats.summarize(f.series, 200, period=sandstir.stats.flow_period(f.scene))
+        assert summary.periods == row.periods == 0
         assert summary.dispersion.mean == row.dispersion and summary.energy.mean == row.energy
+        assert summary.dispersion_stroboscopic is None and np.isnan(row.dispersion_stroboscopic)
 
 
 @pytest.mark.slow

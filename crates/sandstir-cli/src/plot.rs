@@ -5,7 +5,10 @@
 //! - `pm.png`: the box-occupation histogram P(m) against the Poisson and binomial references
 //!   (like figure 2), at the final time and averaged over the snapshots of the steady state (the
 //!   rule of `sandstir::analysis::stats`; the second half of the run when it finds none);
-//! - `series.png`: E(t) and the index of dispersion D(t), with D = 1 marked.
+//! - `series.png`: E(t) and the index of dispersion D(t), with D = 1 marked;
+//! - `phase_profile.png` (a periodic flow): E and D over the phase of the flow period in the steady
+//!   state, with error bars, their phase-uniform averages and the stroboscopic values at
+//!   phase 0 (`sandstir::analysis::phases`, docs/model.md 7.1).
 
 use crate::cli::PlotArgs;
 use crate::error::{CliResult, input, runtime};
@@ -14,6 +17,7 @@ use crate::report::num;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use sandstir::analysis::boxcount::BoxGrid;
+use sandstir::analysis::phases::{PhaseProfile, phase_profile};
 use sandstir::analysis::stats::{self, SteadyRule};
 use std::path::{Path, PathBuf};
 
@@ -50,6 +54,9 @@ pub fn plot(args: &PlotArgs) -> CliResult<String> {
     let p = dir.join("series.png");
     series(&rf, &title, &p)?;
     written.push(p);
+    if let Some(p) = phase(&rf, &title, &dir)? {
+        written.push(p);
+    }
     Ok(written.iter().map(|p| format!("wrote {}\n", p.display())).collect())
 }
 
@@ -335,5 +342,105 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
         ))
         .map_err(pe)?;
     root.present().map_err(pe)?;
+    Ok(())
+}
+
+/// E and D over the phase of a periodic flow in the steady state (none for a steady flow, or
+/// when the steady part holds no whole period).
+fn phase(rf: &RunFile, title: &str, dir: &Path) -> CliResult<Option<PathBuf>> {
+    let Some(period) = rf.f64_attr("period").ok().filter(|p| p.is_finite() && *p > 0.0) else {
+        return Ok(None);
+    };
+    let s = rf.series()?;
+    if s.len() < 2 {
+        return Ok(None);
+    }
+    let (from, window) = steady_window(rf, s.t[s.len() - 1]);
+    let bins = stats::record_bins(&s.t, period);
+    let profile = |x: &[f64]| phase_profile(&s.t, x, period, from, bins, 0.0, stats::BLOCKS).ok();
+    let (Some(e), Some(d)) = (profile(&s.energy), profile(&s.dispersion)) else {
+        return Ok(None);
+    };
+    let path = dir.join("phase_profile.png");
+    {
+        let root = BitMapBackend::new(&path, (820, 640)).into_drawing_area();
+        root.fill(&WHITE).map_err(pe)?;
+        let (top, bottom) = root.split_vertically(320);
+        let head =
+            format!("{title}: E over the phase (T = {}), {window}, {} periods", num(period), d.periods);
+        panel(&top, &head, "E", &e)?;
+        panel(&bottom, "index of dispersion D over the phase", "D", &d)?;
+        root.present().map_err(pe)?;
+    }
+    Ok(Some(path))
+}
+
+/// One phase profile: bin means with 1-se bars, the phase-uniform average (grey line) and the
+/// stroboscopic value at phase 0 (orange point), both named in the legend.
+fn panel(
+    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+    caption: &str,
+    y: &str,
+    p: &PhaseProfile,
+) -> CliResult<()> {
+    let pts: Vec<(f64, f64, f64)> = p
+        .phase
+        .iter()
+        .zip(&p.bins)
+        .filter(|(_, b)| b.mean.is_finite())
+        .map(|(s, b)| (*s, b.mean, b.se))
+        .collect();
+    let err = |se: f64| if se.is_finite() { se } else { 0.0 };
+    let hi = pts.iter().map(|(_, m, se)| m + err(*se)).fold(f64::MIN, f64::max);
+    let lo = pts.iter().map(|(_, m, se)| m - err(*se)).fold(f64::MAX, f64::min);
+    let pad = 0.08 * (hi - lo).max(1e-12 * hi.abs().max(1.0));
+    let (lo, hi) = (if y == "D" { lo.min(1.0) - pad } else { lo - pad }, hi + pad);
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FAMILY, 16))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-0.02f64..1.0, lo..hi)
+        .map_err(pe)?;
+    chart
+        .configure_mesh()
+        .light_line_style(WHITE)
+        .x_label_formatter(&|v| num(*v))
+        .y_label_formatter(&|v| num(*v))
+        .x_desc("phase (0: t = 0 mod T, a switch of the sine flow)")
+        .y_desc(y)
+        .label_style((FAMILY, 14))
+        .axis_desc_style((FAMILY, 16))
+        .draw()
+        .map_err(pe)?;
+    let u = p.uniform;
+    chart
+        .draw_series(LineSeries::new(vec![(0.0, u.mean), (1.0, u.mean)], GREY.stroke_width(1)))
+        .map_err(pe)?
+        .label(format!("phase-uniform average {} +- {}", num(u.mean), num(u.se)))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], GREY.stroke_width(2)));
+    chart
+        .draw_series(pts.iter().map(|&(s, m, se)| {
+            PathElement::new(vec![(s, m - err(se)), (s, m + err(se))], BLUE.stroke_width(1))
+        }))
+        .map_err(pe)?;
+    chart
+        .draw_series(LineSeries::new(pts.iter().map(|&(s, m, _)| (s, m)), BLUE.stroke_width(2)))
+        .map_err(pe)?
+        .label(format!("{y} in {} phase bins (mean +- se over periods)", p.bins.len()))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLUE.stroke_width(2)));
+    let st = p.strobe;
+    chart
+        .draw_series(std::iter::once(Circle::new((0.0, st.mean), 5, ORANGE.filled())))
+        .map_err(pe)?
+        .label(format!("stroboscopic (phase 0) {} +- {}", num(st.mean), num(st.se)))
+        .legend(|(x, y)| Circle::new((x + 8, y), 4, ORANGE.filled()));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(GREY)
+        .label_font((FAMILY, 13))
+        .draw()
+        .map_err(pe)?;
     Ok(())
 }

@@ -170,6 +170,21 @@ fn every_bundled_scene_runs_and_its_file_reads_back() {
         let len = std::fs::metadata(d.join("pics").join(png)).map(|m| m.len()).unwrap_or(0);
         assert!(len > 5_000, "{png}: {len} bytes");
     }
+    // t_end = 0.5 is a twentieth of fig. 1c's period: no whole period, no phase picture.
+    assert!(!d.join("pics").join("phase_profile.png").exists());
+}
+
+#[test]
+fn plot_draws_the_phase_profile_of_a_periodic_flow() {
+    // fig. 1d, T = 0.2, to t = 3: fifteen periods, records at fixed phases of each.
+    let d = tmp("phase-plot");
+    let out = short_run(&d, "paper/fig1d", "f1d", &["--set", "run.t_end=3"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = sandstir(&d, &["plot", "f1d.h5", "--out", "pics"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("phase_profile.png"), "{}", text(&out.stdout));
+    let len = std::fs::metadata(d.join("pics").join("phase_profile.png")).map(|m| m.len()).unwrap_or(0);
+    assert!(len > 5_000, "phase_profile.png: {len} bytes");
 }
 
 #[test]

@@ -47,7 +47,7 @@ def run_task(task: _Task) -> dict[str, Any]:
             )
         sim.run()
         sim.save(task.path, force=True)
-        row = _summary_row(sim.series, sim.n, sim.dispersion().sd_null, sim.t)
+        row = _summary_row(sim.series, sim.n, sim.dispersion().sd_null, sim.t, sim.scene)
         row["warnings"] = "\n".join(str(w.message) for w in caught)
     except (SandstirError, ValueError) as e:
         row = _failed_row(f"{type(e).__name__}: {e}")
