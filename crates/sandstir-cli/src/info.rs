@@ -55,6 +55,9 @@ pub fn info(path: &Path) -> CliResult<String> {
         last(&s.energy),
         last(&s.dispersion)
     );
+    if let Some(line) = steady_line(&rf, &s, n) {
+        let _ = writeln!(o, "steady D    {line}");
+    }
     let snaps = rf.snapshots()?;
     match (snaps.first(), snaps.last()) {
         (Some(a), Some(b)) => {
@@ -97,4 +100,31 @@ pub fn info(path: &Path) -> CliResult<String> {
         let _ = writeln!(o, "sidecar     {} (open it in ParaView)", side.display());
     }
     Ok(o)
+}
+
+/// The steady-state D of the series, named as what it is: for a periodic flow the
+/// phase-uniform average over whole periods and the stroboscopic value at phase 0
+/// (`analysis::stats::summarize`, docs/model.md 7.1); `None` for a series too short to say.
+fn steady_line(rf: &RunFile, s: &sandstir::sim::Series, n: u64) -> Option<String> {
+    use sandstir::analysis::stats::{self, SteadyRule};
+    let period = rf.f64_attr("period").ok().filter(|p| p.is_finite() && *p > 0.0);
+    let rule = SteadyRule { period, ..SteadyRule::default() };
+    let sum = stats::summarize(s, n.max(1), stats::BLOCKS, &rule).ok()?;
+    let d = sum.dispersion;
+    let window = if sum.steady {
+        format!("steady state from t = {}", num(sum.steady_from))
+    } else {
+        "second half, no steady state found".into()
+    };
+    Some(match sum.dispersion_stroboscopic {
+        Some(st) => format!(
+            "{} +- {} phase-uniform over {} periods, {} +- {} stroboscopic at phase 0 ({window})",
+            num(d.mean),
+            num(d.se),
+            sum.periods,
+            num(st.mean),
+            num(st.se)
+        ),
+        None => format!("{} +- {} over the records ({window})", num(d.mean), num(d.se)),
+    })
 }

@@ -185,6 +185,10 @@ fn plot_draws_the_phase_profile_of_a_periodic_flow() {
     assert!(text(&out.stdout).contains("phase_profile.png"), "{}", text(&out.stdout));
     let len = std::fs::metadata(d.join("pics").join("phase_profile.png")).map(|m| m.len()).unwrap_or(0);
     assert!(len > 5_000, "phase_profile.png: {len} bytes");
+    // `info` names the two averages.
+    let info = text(&sandstir(&d, &["info", "f1d.h5"]).stdout);
+    let line = info.lines().find(|l| l.starts_with("steady D")).unwrap_or_else(|| panic!("{info}"));
+    assert!(line.contains("phase-uniform over") && line.contains("stroboscopic at phase 0"), "{line}");
 }
 
 #[test]
