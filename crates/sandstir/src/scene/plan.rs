@@ -135,10 +135,6 @@ impl Plan {
             None
         }
     }
-    /// The flow period in whole steps times dt (exactly the period for an aligned plan).
-    pub fn aligned_period(&self) -> Option<f64> {
-        self.steps_per_period.zip(self.timescales.period).map(|(_, t)| t)
-    }
     /// Fixed-rate scheme: neighbourhood radius R.
     pub fn radius(&self) -> Option<f64> {
         match self.collisions {
