@@ -87,3 +87,24 @@ fn fig1a_phase_statistics_agree_with_a_finely_sampled_run() {
     eprintln!("drifting records: plain mean {:?}, {zc:.2} se from the fine run", plain.dispersion);
     assert!(zc > 3.0, "drifting records: {:?} against {:?} ({zc:.2} se)", plain.dispersion, b.uniform);
 }
+
+#[test]
+fn fig1a_phase_statistics_agree_between_dt_and_dt_over_2() {
+    // docs/model.md 6.1 (i) for a collisionless scene: the phase-uniform D and E at the
+    // default dt = T/7900 and at dt/2, compared at the same record phases (every tau), agree
+    // within 2 combined standard errors (the criterion 6.1 (i) states). The two runs share the
+    // seed but not the trajectory (chaotic flow), so the estimates are independent.
+    let period = 10.0;
+    let rule = SteadyRule { period: Some(period), ..SteadyRule::default() };
+    let at = |dt: &str| {
+        let sim = run("paper/fig1a", &[dt]);
+        summarize(sim.series(), 500, BLOCKS, &rule).expect("summary")
+    };
+    let (a, b) = (at("run.dt=0.0012658227848101266"), at("run.dt=0.0006329113924050633"));
+    assert_eq!((a.periods, b.periods), (50, 50));
+    for (what, x, y) in [("D", a.dispersion, b.dispersion), ("E", a.energy, b.energy)] {
+        let zz = z(x.mean, x.se, y.mean, y.se);
+        eprintln!("{what}: {x:?} at dt, {y:?} at dt/2: {zz:.2} se");
+        assert!(zz < 2.0, "{what}: {x:?} at dt against {y:?} at dt/2 ({zz:.2} se)");
+    }
+}
