@@ -24,6 +24,7 @@ __all__ = [
     "_steady_start",
     "_summarize",
     "_verdict",
+    "_window_start",
     "lyapunov",
     "open",
     "resolve",
@@ -140,6 +141,11 @@ def _summarize(
     int,
 ]:
     """The steady-state summary as a tuple (internal: :func:`sandstir.stats.summarize`)."""
+
+def _window_start(
+    t: NDArray[np.float64], energy: NDArray[np.float64], rel: float, window: int, period: float | None = None
+) -> tuple[int, bool]:
+    """First record of the averaging window and whether the run is steady there (internal)."""
 
 def _phase_profile(
     t: NDArray[np.float64],

@@ -201,13 +201,6 @@ class PhaseProfile:
     strobe_phase: float
     stroboscopic: Estimate
 
-    @property
-    def strobe_differs(self) -> bool:
-        """Whether the stroboscopic value and the uniform average differ by more than 2 combined
-        standard errors (then the profile is worth showing)."""
-        se = float(np.hypot(self.uniform.se, self.stroboscopic.se))
-        return bool(abs(self.stroboscopic.mean - self.uniform.mean) > 2 * se)
-
 
 def phase_profile(
     series: Mapping[str, ArrayLike],
@@ -221,9 +214,9 @@ def phase_profile(
 ) -> PhaseProfile:
     """The profile of ``series[key]`` over the phase of a flow of period ``period``.
 
-    ``start``: the time from which whole periods count (default: the steady state's start by
-    :func:`steady_start` on period means of E, or the second half of the run if it never
-    settles). ``bins``: phase bins (default: the record phases, T over the record spacing;
+    ``start``: the time from which whole periods count (default: where :func:`summarize`
+    starts averaging, the steady state's start on period means of E or the second half of the
+    run if it never settles). ``bins``: phase bins (default: the record phases, T over the record spacing;
     with records at fixed phases every bin holds one record per period). ``strobe_phase`` in
     [0, 1): where the stroboscopic value is taken. Raises ValueError for bad arguments or when
     no whole period lies between ``start`` and the last record.
@@ -236,8 +229,10 @@ def phase_profile(
         raise ValueError(f"blocks = {blocks}: must be at least 1")
     t = _column(series["t"])
     if start is None:
-        i0 = steady_start(t, series["energy"], period=period) if "energy" in series else None
-        start = float(t[i0]) if i0 is not None else float(t[len(t) // 2]) if len(t) else 0.0
+        if "energy" not in series:
+            raise ValueError("start: give it, or a series with 'energy' to find the steady state from")
+        i0, _ = _core._window_start(t, _column(series["energy"]), STEADY_REL, STEADY_WINDOW, float(period))
+        start = float(t[i0])
     phase, mean, se, periods, first, uniform, strobe = _core._phase_profile(
         t, _column(series[key]), float(period), float(start), bins, float(strobe_phase), int(blocks)
     )

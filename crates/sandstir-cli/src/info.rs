@@ -107,7 +107,7 @@ pub fn info(path: &Path) -> CliResult<String> {
 /// (`analysis::stats::summarize`, docs/model.md 7.1); `None` for a series too short to say.
 fn steady_line(rf: &RunFile, s: &sandstir::sim::Series, n: u64) -> Option<String> {
     use sandstir::analysis::stats::{self, SteadyRule};
-    let period = rf.f64_attr("period").ok().filter(|p| p.is_finite() && *p > 0.0);
+    let period = rf.forcing_period();
     let rule = SteadyRule { period, ..SteadyRule::default() };
     let sum = stats::summarize(s, n.max(1), stats::BLOCKS, &rule).ok()?;
     let d = sum.dispersion;

@@ -19,6 +19,7 @@ use plotters::style::FontStyle;
 use sandstir::analysis::boxcount::BoxGrid;
 use sandstir::analysis::phases::{PhaseProfile, phase_profile};
 use sandstir::analysis::stats::{self, SteadyRule};
+use sandstir::sim::Series;
 use std::path::{Path, PathBuf};
 
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
@@ -141,13 +142,12 @@ fn positions(rf: &RunFile, chosen: &[SnapMeta], title: &str, path: &Path) -> Cli
 /// Where the steady state of the file's series starts (the core's rule, `analysis::stats`, on
 /// period means of E under periodic forcing), and a label for it; the second half of the run
 /// when the rule finds none.
-fn steady_window(rf: &RunFile, last_t: f64) -> (f64, String) {
-    let period = rf.f64_attr("period").ok().filter(|p| p.is_finite() && *p > 0.0);
+fn steady_window(rf: &RunFile, series: Option<&Series>, last_t: f64) -> (f64, String) {
+    let period = rf.forcing_period();
     let rule = SteadyRule { period, ..SteadyRule::default() };
-    let series = rf.series().ok();
-    match series.as_ref().and_then(|s| stats::steady_start(&s.t, &s.energy, &rule).ok().flatten()) {
+    match series.and_then(|s| stats::steady_start(&s.t, &s.energy, &rule).ok().flatten()) {
         Some(i) => {
-            let t0 = series.as_ref().map_or(0.0, |s| s.t[i]);
+            let t0 = series.map_or(0.0, |s| s.t[i]);
             (t0, format!("steady state from t = {}", num(t0)))
         }
         None => (0.5 * last_t, "second half (no steady state found)".into()),
@@ -161,7 +161,7 @@ fn pm(rf: &RunFile, snaps: &[SnapMeta], title: &str, dir: &Path) -> CliResult<Op
     let l = rf.f64_attr("box_length")?;
     let mut avg: Option<(Vec<f64>, usize, String)> = None;
     if let (Ok(grid), Some(last)) = (BoxGrid::new(fin.kx as usize, fin.ky as usize), snaps.last()) {
-        let (from, window) = steady_window(rf, last.t);
+        let (from, window) = steady_window(rf, rf.series().ok().as_ref(), last.t);
         let late: Vec<&SnapMeta> = snaps.iter().filter(|s| s.t >= from && s.t > 0.0).collect();
         if late.len() >= 2 {
             let mut acc: Vec<f64> = Vec::new();
@@ -348,14 +348,14 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
 /// E and D over the phase of a periodic flow in the steady state (none for a steady flow, or
 /// when the steady part holds no whole period).
 fn phase(rf: &RunFile, title: &str, dir: &Path) -> CliResult<Option<PathBuf>> {
-    let Some(period) = rf.f64_attr("period").ok().filter(|p| p.is_finite() && *p > 0.0) else {
+    let Some(period) = rf.forcing_period() else {
         return Ok(None);
     };
     let s = rf.series()?;
     if s.len() < 2 {
         return Ok(None);
     }
-    let (from, window) = steady_window(rf, s.t[s.len() - 1]);
+    let (from, window) = steady_window(rf, Some(&s), s.t[s.len() - 1]);
     let bins = stats::record_bins(&s.t, period);
     let profile = |x: &[f64]| phase_profile(&s.t, x, period, from, bins, 0.0, stats::BLOCKS).ok();
     let (Some(e), Some(d)) = (profile(&s.energy), profile(&s.dispersion)) else {

@@ -137,6 +137,14 @@ impl RunFile {
         a.read_scalar::<u64>().ok().or_else(|| a.read_scalar::<u32>().ok().map(u64::from))
     }
 
+    /// The flow period when the file's flow is periodic in time (the sine flow, the oscillating
+    /// cellular flow: `scene::phases::forcing_period` of the stored scene), else `None`; also
+    /// `None` when the stored scene does not parse.
+    pub fn forcing_period(&self) -> Option<f64> {
+        let scene = sandstir::scene::Scene::from_toml(&self.str_attr("scene_toml").ok()?).ok()?;
+        sandstir::scene::phases::forcing_period(&scene)
+    }
+
     /// `/series`.
     pub fn series(&self) -> Result<Series> {
         let g = self.file.group("series").map_err(|_| self.missing("/series"))?;

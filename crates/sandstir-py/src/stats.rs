@@ -50,6 +50,19 @@ pub fn steady_start(
     stats::steady_start(t.as_slice()?, energy.as_slice()?, &SteadyRule { rel, window, period }).py_err()
 }
 
+/// (first record of the averaging window, whether it starts the steady state).
+#[pyfunction]
+#[pyo3(name = "_window_start", signature = (t, energy, rel, window, period = None))]
+pub fn window_start(
+    t: PyReadonlyArray1<'_, f64>,
+    energy: PyReadonlyArray1<'_, f64>,
+    rel: f64,
+    window: usize,
+    period: Option<f64>,
+) -> PyResult<(usize, bool)> {
+    stats::window_start(t.as_slice()?, energy.as_slice()?, &SteadyRule { rel, window, period }).py_err()
+}
+
 /// The summary as a [`SummaryTuple`].
 #[pyfunction]
 #[pyo3(name = "_summarize", signature = (t, energy, dispersion, collisions, n, blocks, rel, window, period = None))]

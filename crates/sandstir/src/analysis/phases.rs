@@ -45,18 +45,10 @@ pub struct PhaseProfile {
     pub strobe: Estimate,
 }
 
-impl PhaseProfile {
-    /// Whether the stroboscopic value and the phase-uniform average differ by more than 2
-    /// combined standard errors (when they do, the profile is worth showing).
-    pub fn strobe_differs(&self) -> bool {
-        let se = self.uniform.se.hypot(self.strobe.se);
-        (self.strobe.mean - self.uniform.mean).abs() > 2.0 * se
-    }
-}
-
-/// The bin of phase `s` in [0, 1) for `bins` bins centred on j / bins.
+/// The bin of phase `s` for `bins` bins centred on j / bins (s may lie half a bin outside
+/// [0, 1): the bins wrap around).
 fn bin_of(s: f64, bins: usize) -> usize {
-    ((s * bins as f64).round() as usize) % bins
+    ((s * bins as f64).round() as i64).rem_euclid(bins as i64) as usize
 }
 
 /// The phase profile of `x` recorded at times `t` in a flow of period `period`, over the whole
@@ -114,7 +106,7 @@ pub fn phase_profile(
             continue;
         }
         let s = ti / period - k_abs as f64;
-        let j = ((s * bins as f64).round() as i64).rem_euclid(bins as i64) as usize;
+        let j = bin_of(s, bins);
         let cell = k as usize * bins + j;
         sum[cell] += xi;
         count[cell] += 1;
@@ -184,7 +176,6 @@ mod tests {
         let mean: f64 = (0..m).map(|j| profile(j as f64 / m as f64)).sum::<f64>() / m as f64;
         assert!((p.uniform.mean - mean).abs() < 1e-12);
         assert!((p.strobe.mean - 4.0).abs() < 1e-12);
-        assert!(p.strobe_differs() || p.uniform.se == 0.0);
     }
 
     #[test]
@@ -229,7 +220,6 @@ mod tests {
         }
         let want = 0.1 / 4000f64.sqrt();
         assert!(p.uniform.se > want / 2.0 && p.uniform.se < 2.0 * want, "uniform se {}", p.uniform.se);
-        assert!(!p.strobe_differs() || (p.strobe.mean - p.uniform.mean).abs() < 4.0 * 0.005);
     }
 
     #[test]

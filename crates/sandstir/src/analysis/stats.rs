@@ -245,8 +245,7 @@ pub fn summarize_columns(
             collisions.len()
         )));
     }
-    let found = steady_start(t, energy, rule)?;
-    let i0 = found.unwrap_or(t.len() / 2).min(t.len() - 2);
+    let (i0, steady) = window_start(t, energy, rule)?;
     let last = t.len() - 1;
     let span = t[last] - t[i0];
     let rate = if span > 0.0 { (collisions[last] - collisions[i0]) / (n as f64 * span) } else { f64::NAN };
@@ -261,8 +260,8 @@ pub fn summarize_columns(
         }
     };
     Ok(Summary {
-        steady: found.is_some(),
-        steady_from: if found.is_some() { t[i0] } else { f64::NAN },
+        steady,
+        steady_from: if steady { t[i0] } else { f64::NAN },
         dispersion: d,
         energy: e,
         dispersion_stroboscopic: d_strobe,
@@ -271,6 +270,20 @@ pub fn summarize_columns(
         collision_rate: rate,
         records: t.len() - i0,
     })
+}
+
+/// The first record of the averaging window of a series of at least two records, and whether
+/// it is the steady state's start: the rule's first steady record, else the middle record (the
+/// second half), and never one of the last two.
+pub fn window_start(t: &[f64], energy: &[f64], rule: &SteadyRule) -> Result<(usize, bool)> {
+    if t.len() < 2 {
+        return Err(Error::Inconsistent(format!(
+            "the series has {} records: at least 2 are needed",
+            t.len()
+        )));
+    }
+    let found = steady_start(t, energy, rule)?;
+    Ok((found.unwrap_or(t.len() / 2).min(t.len() - 2), found.is_some()))
 }
 
 /// The number of phase bins that records at times `t` resolve in a flow of period `period`:
