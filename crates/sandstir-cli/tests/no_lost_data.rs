@@ -244,7 +244,7 @@ fn sigkill_at_random_times_never_loses_the_last_checkpoint() {
             .expect("ls")
             .filter_map(|e| e.ok())
             .map(|e| e.file_name().to_string_lossy().into_owned())
-            .filter(|n| n.ends_with(".tmp"))
+            .filter(|n| n.ends_with(".tmp") || n.ends_with(".lock"))
             .collect();
         assert!(leftovers.is_empty(), "kill {k}: temporary files left after the resume: {leftovers:?}");
     }
@@ -378,12 +378,32 @@ fn unwritable_paths_give_clear_errors() {
 
 #[test]
 fn a_second_writer_of_the_same_file_is_refused_and_the_first_run_completes() {
+    second_writer_is_refused(None);
+}
+
+#[test]
+fn a_second_writer_is_refused_without_hdf5_file_locking() {
+    // HDF5_USE_FILE_LOCKING=FALSE (users set it for file systems without locks) turns off the
+    // lock HDF5 takes on the copies; the run's own lock file still refuses the second writer.
+    second_writer_is_refused(Some("FALSE"));
+}
+
+/// Two runs writing one file, with `HDF5_USE_FILE_LOCKING` set to `locking` in both if given.
+fn second_writer_is_refused(locking: Option<&str>) {
     // Run 1 writes `shared.h5` and never ends by itself (t_end = 1e6 would take hours): the
     // overlap of the two writers holds by construction, whatever the machine's speed or load.
     // While run 1 holds its private copies, run 2 (with --force, so that "already exists" does
     // not stop it first) must be refused with one clear line; then the test stops run 1 with
     // SIGINT (Ctrl-C), and run 1 must close a sound file with no temporary names left.
-    let d = tmp("second-writer");
+    let d = tmp(if locking.is_some() { "second-writer-nolock" } else { "second-writer" });
+    let command = || {
+        let mut c = Command::new(BIN);
+        c.current_dir(&*d);
+        if let Some(v) = locking {
+            c.env("HDF5_USE_FILE_LOCKING", v);
+        }
+        c
+    };
     let args = |force: bool| {
         let mut a = vec!["run", "paper/fig1b", "--out", "shared.h5", "--quiet"];
         if force {
@@ -402,18 +422,13 @@ fn a_second_writer_of_the_same_file_is_refused_and_the_first_run_completes() {
         ]);
         a
     };
-    let mut first = Command::new(BIN)
-        .args(args(false))
-        .current_dir(&*d)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn");
+    let mut first =
+        command().args(args(false)).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().expect("spawn");
     // The copy appears at run 1's first checkpoint, after its Ctrl-C handler is in place; the
     // wait is a guard against a hang only.
     let copy = d.join(".shared.h5.a.tmp");
     assert!(wait_for(|| copy.exists(), HANG_GUARD), "run 1 never created its copy");
-    let second = sandstir(&d, &args(true));
+    let second = command().args(args(true)).output().expect("runs");
     assert!(first.try_wait().expect("poll").is_none(), "run 1 ended by itself: {:?}", first.try_wait());
     let err = one_line_error(&second, 2);
     assert!(err.contains("`shared.h5` is being written by another sandstir run"), "{err}");
@@ -426,7 +441,7 @@ fn a_second_writer_of_the_same_file_is_refused_and_the_first_run_completes() {
     // the stop, which `--resume` continues.
     let n = check_file(&d.join("shared.h5"), false).expect("run 1 left a sound file");
     assert!(n >= 1, "{n} snapshots");
-    for tmp in [".shared.h5.a.tmp", ".shared.h5.b.tmp"] {
+    for tmp in [".shared.h5.a.tmp", ".shared.h5.b.tmp", ".shared.h5.lock"] {
         assert!(!d.join(tmp).exists(), "{tmp} left behind");
     }
 }

@@ -3,11 +3,12 @@
 //! HDF5 updates its metadata (group B-trees, object headers, the superblock) in place and a
 //! flush writes it piece by piece, so a process killed during a write or a flush can leave a
 //! file that HDF5 cannot open, or whose `/final` mixes two checkpoints (both were seen with
-//! SIGKILL at random times, `tests/kill.rs`). No HDF5 setting makes a flush atomic; a rename
-//! is. So the run writes two private copies of the file beside the target, `.NAME.a.tmp` and
-//! `.NAME.b.tmp`, and each checkpoint goes to one of them in turn: the copy first catches up
-//! with the snapshot the other one received, then gets the new snapshot, series, final state
-//! and P(m), is flushed, and is then hard-linked into place as `NAME` with one atomic rename.
+//! SIGKILL at random times, `sandstir-cli/tests/no_lost_data.rs`). No HDF5 setting makes a
+//! flush atomic; a rename is. So the run writes two private copies of the file beside the
+//! target, `.NAME.a.tmp` and `.NAME.b.tmp`, and each checkpoint goes to one of them in turn: the
+//! copy first catches up with the snapshot the other one received, then gets the new snapshot,
+//! series, final state and P(m), is flushed, and is then hard-linked into place as `NAME` with
+//! one atomic rename.
 //! `NAME` is therefore always a copy that is complete up to a checkpoint and that nothing
 //! writes to, whatever moment the process dies at: readers and `--resume` see the last
 //! checkpoint (or, before the first one, no file, or the untouched old file with `--force`).
@@ -16,7 +17,28 @@
 //! hard link, so about twice the file's size in all), and each snapshot is written twice, the
 //! second time read back from the first copy (measured in `docs/output.md`). At the end the
 //! temporary names are removed; after a kill they stay, and the next run or `--resume` of
-//! `NAME` reuses them.
+//! `NAME` replaces them.
+//!
+//! **One writer per file.** Two runs writing the same `NAME` would write into each other's
+//! copies, so the second one is refused. The refusal must not depend on timing: checking
+//! that a copy is free and then opening it leaves a gap in which another run can do the same
+//! (HDF5 only locks a file once it has opened it), and a run that truncated or removed the
+//! other one's copies in that gap destroyed its data. So, before it touches any copy, a run
+//! takes an exclusive lock on a third file beside the target, `.NAME.lock` (an empty file,
+//! created if missing, locked with `File::try_lock` and held for the writer's whole life).
+//! Taking that lock is the one atomic step that decides which run owns the copies; a run that
+//! cannot take it is refused at once, having changed nothing. The owner then creates each copy
+//! exclusively (`create_new`, O_EXCL): a copy that is already there is a leftover of a killed
+//! run (nobody else can hold the lock file), and is removed first (after a kill, one of the
+//! copies is `NAME` itself, so it is unlinked, never truncated). Only the names a run created
+//! itself are removed when it ends. The lock file goes last, after both copies are closed.
+//!
+//! The lock file is this module's own, so it works with `HDF5_USE_FILE_LOCKING=FALSE`, which
+//! turns off the lock HDF5 takes on the copies. A lock file left by a killed run holds no lock
+//! (the system drops a process's locks when it dies) and blocks nothing. Two further checks
+//! guard against runs that do not use the lock file, or file systems without locks: a copy that
+//! exists and that HDF5 holds locked is refused rather than removed, and so is a copy that
+//! reappears while it is being replaced, or that HDF5 cannot lock when the run opens it.
 
 use crate::error::{Error, Result, input};
 use crate::write::{Meta, Writer};
@@ -37,11 +59,15 @@ pub struct SafeWriter {
     /// Whether `target` exists and may be replaced (set by the first commit, or by --force,
     /// or because it is the file being resumed).
     replace: bool,
-    /// The temporary paths, removed when the writer is dropped.
+    /// The temporary paths, removed when the writer is dropped (after `files` are closed).
     _guards: [RemoveOnDrop; 2],
+    /// The lock that makes this run the only writer of `target`; the last field, so that it
+    /// is released only after the copies are closed and their names removed.
+    _lock: RunLock,
 }
 
-/// Removes a temporary name when dropped (the target keeps its own link to the data).
+/// Removes a temporary name when dropped (the target keeps its own link to the data). Made
+/// only for a name this run created itself (see [`create_copy`]).
 #[derive(Debug)]
 struct RemoveOnDrop(PathBuf);
 
@@ -53,23 +79,145 @@ impl Drop for RemoveOnDrop {
 
 /// `.NAME.SUFFIX.tmp` beside `target`.
 fn beside(target: &Path, suffix: &str) -> PathBuf {
-    let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    target.with_file_name(format!(".{name}.{suffix}.tmp"))
+    beside_with(target, &format!("{suffix}.tmp"))
 }
 
-/// Refuses a temporary copy that another live process is writing: HDF5 holds an exclusive
-/// lock on every file it writes, so a lock that cannot be taken means a run is under way.
-fn not_in_use(tmp: &Path, target: &Path) -> Result<()> {
-    let Ok(f) = std::fs::OpenOptions::new().read(true).open(tmp) else { return Ok(()) };
-    match f.try_lock() {
-        Ok(()) => Ok(()),
-        Err(std::fs::TryLockError::WouldBlock) => Err(input(format!(
-            "`{}` is being written by another sandstir run (it holds `{}`)",
-            target.display(),
-            tmp.display()
-        ))),
-        // A file system without locks: nothing to learn from it.
-        Err(std::fs::TryLockError::Error(_)) => Ok(()),
+/// `.NAME.EXTENSION` beside `target`.
+fn beside_with(target: &Path, extension: &str) -> PathBuf {
+    let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    target.with_file_name(format!(".{name}.{extension}"))
+}
+
+/// The refusal of a second writer of `target`; `held` is the file that shows the other run.
+fn busy(target: &Path, held: &Path) -> Error {
+    input(format!(
+        "`{}` is being written by another sandstir run (it holds `{}`)",
+        target.display(),
+        held.display()
+    ))
+}
+
+/// The exclusive right to write `target`: a lock on `.NAME.lock` beside it, held as long as
+/// this value lives. Dropping it removes the name and then releases the lock, in that order
+/// (see [`RunLock::take`] for why the order matters).
+#[derive(Debug)]
+struct RunLock {
+    path: PathBuf,
+    /// The open lock file: the system releases the lock when it is closed (after `drop`).
+    _file: std::fs::File,
+}
+
+impl RunLock {
+    /// Takes the lock of `target`, or refuses with [`busy`] when a live run holds it.
+    ///
+    /// The lock file is created if missing and never truncated (it stays empty). A file left
+    /// by a killed run is unlocked, so `try_lock` takes it. A run that ends removes the name
+    /// while it still holds the lock; another run may have opened the file just before, and
+    /// would then lock a file that no longer has that name while a third run creates and locks
+    /// a new one. So after locking, the name must still be the locked file, else the run tries
+    /// again with whatever the name is now.
+    fn take(target: &Path) -> Result<RunLock> {
+        let path = beside_with(target, "lock");
+        let cannot =
+            |e: std::io::Error| input(format!("cannot write output file `{}`: {e}", target.display()));
+        // Each retry means another run released the lock in between; a few suffice, the bound
+        // only rules out spinning forever.
+        for _ in 0..64 {
+            let file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .map_err(cannot)?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => return Err(busy(target, &path)),
+                // A file system without locks: the exclusive creation of the copies (and
+                // HDF5's own lock, where it works) is then all that separates two runs.
+                Err(std::fs::TryLockError::Error(_)) => return Ok(RunLock { path, _file: file }),
+            }
+            match std::fs::metadata(&path) {
+                Ok(now) if same_inode(&file.metadata().map_err(cannot)?, &now) => {
+                    return Ok(RunLock { path, _file: file });
+                }
+                // Removed or replaced since it was opened: that run is over, look again.
+                Ok(_) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(cannot(e)),
+            }
+        }
+        Err(busy(target, &path))
+    }
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        // Still locked here: the lock is released when `_file` is closed, right after.
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Whether two metadata describe the same file (device and inode).
+#[cfg(unix)]
+fn same_inode(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.dev() == b.dev() && a.ino() == b.ino()
+}
+
+/// Whether two metadata describe the same file: elsewhere an open file cannot be removed, so
+/// the name cannot have changed.
+#[cfg(not(unix))]
+fn same_inode(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
+    true
+}
+
+/// Whether a live process is writing the existing file `tmp`: HDF5 holds an exclusive lock on
+/// every file it writes (unless `HDF5_USE_FILE_LOCKING=FALSE`). Only a run that does not use
+/// the lock file can be such a process, since the caller holds it.
+fn locked_by_hdf5(tmp: &Path) -> bool {
+    let Ok(f) = std::fs::OpenOptions::new().read(true).open(tmp) else { return false };
+    // A file system without locks (`Error`) tells nothing: the file counts as a leftover.
+    matches!(f.try_lock(), Err(std::fs::TryLockError::WouldBlock))
+}
+
+/// Creates the copy `tmp` of `target` exclusively, and returns the guard that removes it. A
+/// file already there is a leftover of a killed run (the caller holds the lock of `target`):
+/// it is removed, not truncated, since after a kill one copy is also `target` itself. The
+/// checks refuse instead of removing what looks like another live run's copy.
+fn create_copy(tmp: &Path, target: &Path) -> Result<RemoveOnDrop> {
+    let cannot = |e: std::io::Error| input(format!("cannot write output file `{}`: {e}", target.display()));
+    let create = || std::fs::OpenOptions::new().write(true).create_new(true).open(tmp);
+    match create() {
+        Ok(_) => return Ok(RemoveOnDrop(tmp.to_owned())),
+        Err(e) if e.kind() != std::io::ErrorKind::AlreadyExists => return Err(cannot(e)),
+        Err(_) => {}
+    }
+    if locked_by_hdf5(tmp) {
+        return Err(busy(target, tmp));
+    }
+    match std::fs::remove_file(tmp) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(cannot(e)),
+    }
+    match create() {
+        Ok(_) => Ok(RemoveOnDrop(tmp.to_owned())),
+        // Created again meanwhile: another run, which did not take the lock file, got it.
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Err(busy(target, tmp)),
+        Err(e) => Err(cannot(e)),
+    }
+}
+
+/// Words a failure of HDF5 to open the copy `tmp` that this run created: a lock HDF5 cannot
+/// take means another process has the file open (a run that does not use the lock file, or a
+/// reader that locks), which is the refusal of a second writer, not a failed write.
+fn opening(target: &Path, tmp: &Path, e: Error) -> Error {
+    let msg = e.to_string().to_lowercase();
+    if msg.contains("unable to lock file") || msg.contains("unable to lock the file") {
+        busy(target, tmp)
+    } else {
+        describe(target, e)
     }
 }
 
@@ -130,44 +278,45 @@ impl SafeWriter {
     /// as it was until the first checkpoint replaces it.
     pub fn create(target: &Path, force: bool) -> Result<SafeWriter> {
         check_target(target, force)?;
+        // First the lock, then the copies (module docs). Locals drop in reverse order, so on
+        // an error below the lock is released last, after the copies made are removed.
+        let lock = RunLock::take(target)?;
         let paths = [beside(target, "a"), beside(target, "b")];
-        for p in &paths {
-            not_in_use(p, target)?;
-        }
-        let guards = paths.clone().map(RemoveOnDrop);
-        let open = |p: &Path| -> Result<Writer> {
-            std::fs::OpenOptions::new()
-                .write(true)
-                .create(true)
-                .truncate(true)
-                .open(p)
-                .map_err(|e| input(format!("cannot write output file `{}`: {e}", target.display())))?;
-            Writer::create(p, true).map_err(|e| describe(target, e))
+        let open = |p: &Path| -> Result<(Writer, RemoveOnDrop)> {
+            let guard = create_copy(p, target)?;
+            Ok((Writer::create(p, true).map_err(|e| opening(target, p, e))?, guard))
         };
-        let files = [open(&paths[0])?, open(&paths[1])?];
-        Ok(SafeWriter::new(target, files, force, guards))
+        let (a, guard_a) = open(&paths[0])?;
+        let (b, guard_b) = open(&paths[1])?;
+        Ok(SafeWriter::new(target, [a, b], force, [guard_a, guard_b], lock))
     }
 
     /// Continues the run file `target` in place: both copies start as copies of it (without
     /// the snapshots after the resumed state); `target` itself is never written.
     pub fn reopen(target: &Path, keep: &[SnapMeta], prefix: Series) -> Result<SafeWriter> {
+        let lock = RunLock::take(target)?;
         let paths = [beside(target, "a"), beside(target, "b")];
-        for p in &paths {
-            not_in_use(p, target)?;
-        }
-        let guards = paths.clone().map(RemoveOnDrop);
-        let open = |p: &Path| -> Result<Writer> {
-            let _ = std::fs::remove_file(p);
+        let open = |p: &Path| -> Result<(Writer, RemoveOnDrop)> {
+            // The copies a killed run left are replaced by fresh copies of `target` (one of
+            // them is `target` itself, which must not be written: it is unlinked first).
+            let guard = create_copy(p, target)?;
             std::fs::copy(target, p).map_err(|e| {
                 describe(target, Error::Runtime(format!("cannot copy it to `{}`: {e}", p.display())))
             })?;
-            Writer::reopen(p, keep, prefix.clone()).map_err(|e| describe(target, e))
+            Ok((Writer::reopen(p, keep, prefix.clone()).map_err(|e| opening(target, p, e))?, guard))
         };
-        let files = [open(&paths[0])?, open(&paths[1])?];
-        Ok(SafeWriter::new(target, files, true, guards))
+        let (a, guard_a) = open(&paths[0])?;
+        let (b, guard_b) = open(&paths[1])?;
+        Ok(SafeWriter::new(target, [a, b], true, [guard_a, guard_b], lock))
     }
 
-    fn new(target: &Path, mut files: [Writer; 2], replace: bool, guards: [RemoveOnDrop; 2]) -> SafeWriter {
+    fn new(
+        target: &Path,
+        mut files: [Writer; 2],
+        replace: bool,
+        guards: [RemoveOnDrop; 2],
+        lock: RunLock,
+    ) -> SafeWriter {
         for f in &mut files {
             f.sidecar = false;
         }
@@ -178,6 +327,7 @@ impl SafeWriter {
             lacking: [Vec::new(), Vec::new()],
             replace,
             _guards: guards,
+            _lock: lock,
         }
     }
 
@@ -274,9 +424,109 @@ impl SafeWriter {
 
     /// Closes both copies and removes their temporary names (the target keeps the last one).
     pub fn close(self) -> Result<()> {
-        let SafeWriter { target, files, _guards, .. } = self;
+        let SafeWriter { target, files, _guards, _lock, .. } = self;
         let [a, b] = files;
-        a.close().and(b.close()).map_err(|e| describe(&target, e))
-        // `_guards` drops here and removes the temporary names.
+        let closed = a.close().and(b.close()).map_err(|e| describe(&target, e));
+        // The temporary names go first, then the lock (module docs).
+        drop(_guards);
+        drop(_lock);
+        closed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fresh folder, removed when dropped.
+    struct Dir(PathBuf);
+
+    impl Dir {
+        fn new(name: &str) -> Dir {
+            let d = std::env::temp_dir().join(format!("sandstir-io-swap-{}-{name}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&d);
+            std::fs::create_dir_all(&d).expect("mkdir");
+            Dir(d)
+        }
+
+        /// The names in the folder, sorted.
+        fn names(&self) -> Vec<String> {
+            let mut v: Vec<String> = std::fs::read_dir(&self.0)
+                .expect("ls")
+                .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+                .collect();
+            v.sort();
+            v
+        }
+    }
+
+    impl Drop for Dir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    fn refused(r: Result<SafeWriter>) -> String {
+        match r {
+            Err(Error::Input(m)) => m,
+            other => panic!("not refused as input: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_second_writer_is_refused_and_touches_nothing() {
+        let d = Dir::new("second");
+        let t = d.0.join("t.h5");
+        let first = SafeWriter::create(&t, false).expect("first writer");
+        let held = d.names();
+        assert_eq!(held, [".t.h5.a.tmp", ".t.h5.b.tmp", ".t.h5.lock"]);
+        let sizes = |names: &[String]| -> Vec<u64> {
+            names.iter().map(|n| std::fs::metadata(d.0.join(n)).expect("stat").len()).collect()
+        };
+        let before = sizes(&held);
+        for second in [SafeWriter::create(&t, true), SafeWriter::reopen(&t, &[], Series::default())] {
+            let m = refused(second);
+            assert!(m.contains("`") && m.contains("is being written by another sandstir run"), "{m}");
+            assert_eq!(d.names(), held, "the first writer's files are all there");
+            assert_eq!(sizes(&held), before, "and none was truncated");
+        }
+        drop(first);
+        assert!(d.names().is_empty(), "left: {:?}", d.names());
+        // Once the first writer is gone, the file can be written again.
+        drop(SafeWriter::create(&t, false).expect("after the first writer"));
+        assert!(d.names().is_empty(), "left: {:?}", d.names());
+    }
+
+    #[test]
+    fn a_killed_runs_leftovers_block_nothing_and_the_old_file_stays_until_replaced() {
+        // What SIGKILL leaves: the target hard-linked to one copy, the other copy, and an
+        // unlocked lock file.
+        let d = Dir::new("leftovers");
+        let t = d.0.join("t.h5");
+        let old: Vec<u8> = (0..4096u32).map(|i| (i % 251) as u8).collect();
+        std::fs::write(&t, &old).expect("write");
+        std::fs::hard_link(&t, d.0.join(".t.h5.a.tmp")).expect("link");
+        std::fs::write(d.0.join(".t.h5.b.tmp"), b"half a checkpoint").expect("write");
+        std::fs::write(d.0.join(".t.h5.lock"), b"").expect("write");
+        let w = SafeWriter::create(&t, true).expect("the leftovers do not block");
+        assert!(std::fs::read(&t).expect("read") == old, "the old file changed before the first checkpoint");
+        drop(w);
+        assert_eq!(d.names(), ["t.h5"]);
+        assert!(std::fs::read(&t).expect("read") == old, "the old file changed");
+    }
+
+    #[test]
+    fn a_copy_locked_by_another_process_is_refused_not_removed() {
+        // A writer that does not use the lock file (HDF5 locks the copy it writes).
+        let d = Dir::new("hdf5-locked");
+        let t = d.0.join("t.h5");
+        let copy = d.0.join(".t.h5.b.tmp");
+        std::fs::write(&copy, b"another run's copy").expect("write");
+        let other = std::fs::File::open(&copy).expect("open");
+        other.try_lock().expect("lock");
+        let m = refused(SafeWriter::create(&t, true));
+        assert!(m.contains("is being written by another sandstir run") && m.contains(".t.h5.b.tmp"), "{m}");
+        assert_eq!(d.names(), [".t.h5.b.tmp"], "only the other run's copy is left");
+        assert_eq!(std::fs::read(&copy).expect("read"), b"another run's copy");
     }
 }
