@@ -261,3 +261,104 @@ fn langevin_steady_state() {
     let ratio = sum / count / lo;
     assert!((ratio - 1.0).abs() < 0.006, "T/T_theory = {ratio}");
 }
+
+/// A moving gas of N = 2e4 inelastic particles (r = 0.8) cooling freely in a fluid at rest,
+/// as a user writes it: automatic dt and automatic NTC cells unless `cells` says otherwise.
+const FREE_COOLING: &str = r#"
+[particles]
+count = 20000
+init = "maxwell"
+temperature = 1.0
+[flow]
+kind = "still"
+[drag]
+tau = inf
+[collisions]
+restitution = 0.8
+[run]
+t_end = 0.6
+"#;
+
+/// Runs FREE_COOLING with `model` and its keys; returns (t, T) and the plan's diameter, cells
+/// and repeat index.
+fn free_cooling(extra: &[(&str, &str)], seed: u64) -> (Vec<f64>, Vec<f64>, sandstir::scene::Plan) {
+    let seed = seed.to_string();
+    let mut keys = vec![("run.seed", seed.as_str())];
+    keys.extend_from_slice(extra);
+    let mut sim = sandstir::sim::Simulation::new(scene(FREE_COOLING, &keys).expect("scene")).expect("sim");
+    sim.run(&mut |_, _| std::ops::ControlFlow::Continue(())).expect("run");
+    let s = sim.series();
+    (s.t.clone(), s.temperature.clone(), sim.plan().clone())
+}
+
+/// Least-squares slope of f(T) against t over t0 < t.
+fn slope_after(t: &[f64], temp: &[f64], t0: f64, f: impl Fn(f64) -> f64) -> f64 {
+    let (x, y): (Vec<f64>, Vec<f64>) =
+        t.iter().zip(temp).filter(|(t, _)| **t > t0).map(|(t, v)| (*t, f(*v))).unzip();
+    fit_line(&x, &y).0
+}
+
+/// Issue 17, docs/model.md 3.5 "Automatic cells": Haff's law holds with `cells = "auto"` in a
+/// moving gas at N = 2e4 (tau_c = 0.01 at T0, so about 20 collisions per particle by t = 0.6).
+/// The slope of T^-1/2 over 0.15 < t < 0.6, divided by (1 - r^2) n' sigma sqrt(pi)(1 + 3 a2/16)/2
+/// with the first Sonine a2 = -0.0219 of r = 0.8 (docs/model.md 4.1), averaged over 4 seeds, is
+/// within the 1 % of T4.1. Measured with `examples/haff_cells.rs` (dt = 1e-4): one seed scatters
+/// by sd 0.3-0.55 %, so 4 seeds have se <= 0.28 %; the auto grid (2 x 2 cells, repeat index
+/// 0.008) gave 0.9994 +- 0.0014 and a single cell 0.9963-0.9988, so the 1 % bound sits more than
+/// 3 se from what an unbiased scheme gives (this test, at the automatic dt: 1.0006, seed sd
+/// 0.27 %). The control: the grid of the old rule (a side of a third of the mean free path,
+/// 239 x 239 cells, repeat index 0.95) measured 0.9005 +- 0.001 (here 0.906) and must fail the
+/// same bound.
+#[test]
+fn haff_law_with_automatic_cells() {
+    let hard = [("collisions.model", "hard-disk"), ("collisions.tau_c", "0.01")];
+    let ratio = |cells: Option<&str>, seed: u64| {
+        let mut keys = hard.to_vec();
+        keys.extend(cells.map(|c| ("collisions.cells", c)));
+        let (t, temp, plan) = free_cooling(&keys, seed);
+        let (r, a2, np) = (0.8, -0.0219, 20_000.0 - 1.0);
+        let theory =
+            (1.0 - r * r) * np * plan.diameter().unwrap() * PI.sqrt() * (1.0 + 3.0 * a2 / 16.0) / 2.0;
+        (slope_after(&t, &temp, 0.15, |v| v.powf(-0.5)) / theory, plan)
+    };
+    let runs: Vec<(f64, _)> = (1..=4).map(|s| ratio(None, s)).collect();
+    let plan = &runs[0].1;
+    assert!(plan.repeat_index().unwrap() <= sandstir::scene::REPEAT_INDEX_MAX, "{:?}", plan.repeat_index());
+    let mean = runs.iter().map(|r| r.0).sum::<f64>() / 4.0;
+    assert!((mean - 1.0).abs() < 0.01, "auto cells ({:?} per side): slope/theory = {mean}", plan.cells());
+    let (old, old_plan) = ratio(Some("239"), 1);
+    assert!(old_plan.repeat_index().unwrap() > 0.9);
+    assert!((old - 1.0).abs() > 0.01, "the control must fail: 239 cells gave {old}");
+}
+
+/// The Maxwell model's free cooling with automatic cells: E = <|v|^2> decays as
+/// exp(-(1 - r^2) nu t/4) with the isotropic normal (docs/model.md T4.3 without drag; nu =
+/// 1/tau_c = 100 exactly, a rate of 9 per unit time), so the slope of ln T over 0.05 < t < 0.3
+/// (T falls by e^-2.3 there) is within 1 % of it, averaged over 4 seeds. The rate is set by the
+/// velocity law through nothing but <|v|^2>, so the only error besides the O(nu dt) explicit-step
+/// bias (nu dt = 0.02 with 1 - r^2 = 0.36: the step's expected factor 1 - 0.0018 against
+/// exp(-0.0018), 2e-6 of the rate) is the statistical one: one seed scattered by sd 0.35 % here
+/// (0.9990, 0.9948, 1.0015, 1.0031 of the theory), so 4 seeds have se 0.18 % and the 1 % bound is
+/// more than 5 se away. The old grid (239 cells per side, repeat index 0.95) gave 0.9345 and must
+/// fail the same bound: pairs that stay in their cell meet again, whatever their relative speed.
+#[test]
+fn maxwell_cooling_with_automatic_cells() {
+    let keys = [
+        ("collisions.model", "maxwell"),
+        ("collisions.tau_c", "0.01"),
+        ("collisions.normal", "isotropic"),
+        ("run.t_end", "0.3"),
+    ];
+    let ratio = |cells: Option<&str>, seed: u64| {
+        let mut k = keys.to_vec();
+        k.extend(cells.map(|c| ("collisions.cells", c)));
+        let (t, temp, plan) = free_cooling(&k, seed);
+        let theory = -(1.0 - 0.8 * 0.8) * 100.0 / 4.0;
+        (slope_after(&t, &temp, 0.05, f64::ln) / theory, plan)
+    };
+    let runs: Vec<(f64, _)> = (1..=4).map(|s| ratio(None, s)).collect();
+    let mean = runs.iter().map(|r| r.0).sum::<f64>() / 4.0;
+    assert!((mean - 1.0).abs() < 0.01, "auto cells ({:?} per side): rate/theory = {mean}", runs[0].1.cells());
+    let (old, _) = ratio(Some("239"), 1);
+    assert!((old - 1.0).abs() > 0.01, "the control must fail: 239 cells gave {old}");
+}

@@ -25,6 +25,7 @@ pub fn plan_dict<'py>(py: Python<'py>, p: &Plan) -> PyResult<Bound<'py, PyDict>>
     d.set_item("record_phases", p.record_phases())?;
     d.set_item("radius", opt_f64(py, p.radius())?)?;
     d.set_item("cells", p.cells())?;
+    d.set_item("repeat_index", p.repeat_index())?;
     d.set_item("diameter", opt_f64(py, p.diameter())?)?;
     d.set_item("maxwell_k", opt_f64(py, p.maxwell_k())?)?;
     d.set_item("reference_temperature", opt_f64(py, p.reference_temperature())?)?;

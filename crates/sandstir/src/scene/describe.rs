@@ -59,21 +59,28 @@ pub fn collisions_line(scene: &Scene, plan: &Plan) -> String {
             auto(matches!(radius, Auto::Auto(_)))
         ),
         CollisionSpec::HardDisk { restitution, cells, .. } => format!(
-            "hard-disk (Bird NTC), diameter = {}, r = {}, {} cells per side{}{}",
+            "hard-disk (Bird NTC), diameter = {}, r = {}, {} cells per side{}{}{}",
             num(plan.diameter().unwrap_or(f64::NAN)),
             num(*restitution),
             plan.cells().unwrap_or(0),
             auto(matches!(cells, Auto::Auto(_))),
+            repeat(plan),
             plan.reference_temperature().map(|t| format!(", reference T = {}", num(t))).unwrap_or_default()
         ),
         CollisionSpec::Maxwell { tau_c, restitution, cells, .. } => format!(
-            "maxwell (NTC, rate independent of |g|), tau_c = {}, r = {}, {} cells per side{}",
+            "maxwell (NTC, rate independent of |g|), tau_c = {}, r = {}, {} cells per side{}{}",
             num(*tau_c),
             num(*restitution),
             plan.cells().unwrap_or(0),
-            auto(matches!(cells, Auto::Auto(_)))
+            auto(matches!(cells, Auto::Auto(_))),
+            repeat(plan)
         ),
     }
+}
+
+/// ", repeat index 0.01" for NTC cells of a moving gas (docs/model.md 3.5).
+fn repeat(plan: &Plan) -> String {
+    plan.repeat_index().map(|r| format!(", repeat index {r:.3}")).unwrap_or_default()
 }
 
 /// The flow in a few words and its parameters, for one-line summaries such as `repr`.

@@ -16,7 +16,7 @@ mod validate;
 pub use bundled::{BUNDLED, benchmark_scene, bundled, bundled_text};
 pub use load::{SceneSource, find, not_found};
 pub use overrides::{apply_override, parse_toml};
-pub use plan::{CollisionPlan, Plan, TimeScales, steps_per, steps_to};
+pub use plan::{CollisionPlan, Plan, REPEAT_INDEX_MAX, TimeScales, repeat_index, steps_per, steps_to};
 
 use crate::collide::Normal;
 use crate::flight::Scheme;

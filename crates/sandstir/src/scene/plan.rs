@@ -80,6 +80,8 @@ pub enum CollisionPlan {
         cells: usize,
         /// Temperature at which the scene's tau_c holds (None when the diameter was given).
         reference_temperature: Option<f64>,
+        /// The cells' repeat index (see [`repeat_index`]); `None` for a gas at rest.
+        repeat_index: Option<f64>,
     },
     /// NTC with inelastic Maxwell molecules (docs/model.md 3.6).
     Maxwell {
@@ -87,6 +89,8 @@ pub enum CollisionPlan {
         k: f64,
         /// Cells per side.
         cells: usize,
+        /// The cells' repeat index (see [`repeat_index`]); `None` for a gas at rest.
+        repeat_index: Option<f64>,
     },
 }
 
@@ -149,6 +153,16 @@ impl Plan {
             _ => None,
         }
     }
+    /// NTC and Maxwell: the repeat index of the cells ([`repeat_index`]); `None` otherwise or
+    /// for a gas at rest.
+    pub fn repeat_index(&self) -> Option<f64> {
+        match self.collisions {
+            CollisionPlan::HardDisk { repeat_index, .. } | CollisionPlan::Maxwell { repeat_index, .. } => {
+                repeat_index
+            }
+            _ => None,
+        }
+    }
     /// Hard disks: diameter sigma.
     pub fn diameter(&self) -> Option<f64> {
         match self.collisions {
@@ -179,7 +193,7 @@ impl Plan {
     pub fn new(scene: &Scene, t0: f64) -> Result<Plan> {
         let flow = FlowScales::of(scene);
         let mut warnings = Vec::new();
-        let model = ModelPlan::of(scene, t0, flow.max_speed, &mut warnings)?;
+        let model = ModelPlan::of(scene, t0, &flow, &mut warnings)?;
         let limits = dt_limits(scene, &flow, model.limit);
         let half = sine_half_period(scene);
         let (dt, dt_reason, grid) = match phase_period(scene) {
@@ -275,17 +289,20 @@ struct ModelInputs {
     t0: f64,
     /// Temperature scale for collision rates: T0, or U^2/4 when the initial state is cold.
     t_scale: f64,
+    /// Whether the fluid velocity varies in space (then NTC cells are at most L/50).
+    sheared: bool,
 }
 
 impl ModelPlan {
     /// Resolves the scene's collision model; the fixed-rate scheme may add a warning.
-    fn of(scene: &Scene, t0: f64, max_speed: f64, warnings: &mut Vec<String>) -> Result<ModelPlan> {
+    fn of(scene: &Scene, t0: f64, flow: &FlowScales, warnings: &mut Vec<String>) -> Result<ModelPlan> {
+        let max_speed = flow.max_speed;
         let l = scene.domain.length;
         let n = scene.particles.count as f64;
         let partner_density = (n - 1.0).max(1.0) / (l * l);
         // Temperature scale for collision rates when the initial state is cold.
         let t_scale = if t0 > 0.0 { t0 } else { 0.25 * max_speed * max_speed };
-        let inputs = ModelInputs { l, n, partner_density, t0, t_scale };
+        let inputs = ModelInputs { l, n, partner_density, t0, t_scale, sheared: flow.max_gradient > 0.0 };
         match &scene.collisions {
             CollisionSpec::None {} => {
                 Ok(ModelPlan { collisions: CollisionPlan::None, tau_c: None, limit: None })
@@ -294,9 +311,11 @@ impl ModelPlan {
                 Ok(fixed_rate(*tau_c, radius.value(), &inputs, warnings))
             }
             CollisionSpec::HardDisk { tau_c, diameter, reference_temperature, cells, .. } => {
-                hard_disk(*tau_c, *diameter, *reference_temperature, cells.value(), &inputs)
+                hard_disk(*tau_c, *diameter, *reference_temperature, cells.value(), &inputs, warnings)
             }
-            CollisionSpec::Maxwell { tau_c, cells, .. } => Ok(maxwell(*tau_c, cells.value(), &inputs)),
+            CollisionSpec::Maxwell { tau_c, cells, .. } => {
+                Ok(maxwell(*tau_c, cells.value(), &inputs, warnings))
+            }
         }
     }
 }
@@ -329,8 +348,9 @@ fn hard_disk(
     tr: Option<f64>,
     c: Option<usize>,
     inputs: &ModelInputs,
+    warnings: &mut Vec<String>,
 ) -> Result<ModelPlan> {
-    let ModelInputs { l, partner_density, t0, t_scale, .. } = *inputs;
+    let ModelInputs { partner_density, t0, t_scale, .. } = *inputs;
     let mut reference_temperature = None;
     let sigma = match (tc, d) {
         (Some(tc), _) => {
@@ -356,33 +376,93 @@ fn hard_disk(
     let nu = 2.0 * partner_density * sigma * (PI * t_scale).sqrt();
     let tc_eff = if nu > 0.0 { 1.0 / nu } else { f64::INFINITY };
     let limit = (nu > 0.0).then(|| (0.02 / nu, "nu dt = 0.02 (docs/model.md 3.5)".into()));
+    // l = 1/(2 sqrt(2) n' sigma) (docs/model.md 3.3), whatever the temperature; infinite for
+    // point disks, which never collide.
     let mfp = 1.0 / (2.0 * 2f64.sqrt() * partner_density * sigma);
-    let cells = c.unwrap_or_else(|| auto_cells(l, Some(mfp)));
+    let (cells, repeat_index) = ntc_cells(c, mfp.is_finite().then_some(mfp), inputs, warnings);
     Ok(ModelPlan {
-        collisions: CollisionPlan::HardDisk { diameter: sigma, cells, reference_temperature },
+        collisions: CollisionPlan::HardDisk { diameter: sigma, cells, reference_temperature, repeat_index },
         tau_c: Some(tc.unwrap_or(tc_eff)),
         limit,
     })
 }
 
 /// Inelastic Maxwell molecules: K = 1/(tau_c n'), dt limited by nu dt = 0.02.
-fn maxwell(tc: f64, c: Option<usize>, inputs: &ModelInputs) -> ModelPlan {
-    let ModelInputs { l, partner_density, t_scale, .. } = *inputs;
+fn maxwell(tc: f64, c: Option<usize>, inputs: &ModelInputs, warnings: &mut Vec<String>) -> ModelPlan {
+    let ModelInputs { partner_density, t_scale, .. } = *inputs;
     let limit = (0.02 * tc, "nu dt = 0.02 (docs/model.md 3.5)".into());
+    // The mean speed sqrt(pi T/2) of a 2D Maxwellian times the mean free time.
     let mfp = (t_scale > 0.0).then(|| (PI * t_scale / 2.0).sqrt() * tc);
-    let cells = c.unwrap_or_else(|| auto_cells(l, mfp));
+    let (cells, repeat_index) = ntc_cells(c, mfp, inputs, warnings);
     ModelPlan {
-        collisions: CollisionPlan::Maxwell { k: 1.0 / (tc * partner_density), cells },
+        collisions: CollisionPlan::Maxwell { k: 1.0 / (tc * partner_density), cells, repeat_index },
         tau_c: Some(tc),
         limit: Some(limit),
     }
 }
 
-/// NTC cells per side when "auto": a side of at most a third of the mean free path, between 50
-/// and 4096 cells (50 without a mean free path).
-fn auto_cells(l: f64, mfp: Option<f64>) -> usize {
-    let by_mfp = mfp.map(|m| (3.0 * l / m).ceil()).unwrap_or(50.0);
-    if by_mfp.is_nan() { 50 } else { by_mfp.clamp(50.0, 4096.0) as usize }
+/// The largest repeat index the automatic NTC cells allow: about 0.2 % less cooling than the
+/// Haff rate (docs/model.md 3.5, "Automatic cells": 0.22 % per 0.01 of index, measured).
+pub const REPEAT_INDEX_MAX: f64 = 0.01;
+
+/// A repeat index above which `sandstir check` warns (a cooling-rate bias near 1 %).
+const REPEAT_INDEX_WARN: f64 = 0.05;
+
+/// Most NTC cells per side.
+const MAX_CELLS: usize = 4096;
+
+/// Fewest NTC cells per side in a flow with gradients (side <= L/50, docs/model.md 3.5).
+const SHEARED_CELLS: usize = 50;
+
+/// The repeat index of `cells` NTC cells per side for N particles of mean free path `mfp` in a
+/// box of side L: rho = L c/(N l) = (h/l)/N_c, the collisions one particle has while it crosses
+/// a cell of side h divided by the particles N_c sharing it, i.e. the expected number of times a
+/// given pair of the same cell collides while both stay in it. DSMC draws partners without
+/// looking at positions, so two particles that just collided and are flying apart may collide
+/// again as long as they share a cell; with rho near 1 a large share of all collisions are such
+/// repeats among a few neighbours whose velocities the earlier collisions made alike, and the
+/// gas cools too slowly (10 % at rho = 1, docs/model.md 3.5).
+pub fn repeat_index(cells: usize, n: f64, l: f64, mfp: f64) -> f64 {
+    l * cells as f64 / (n * mfp)
+}
+
+/// NTC cells per side and their repeat index: the scene's, or automatic. The automatic grid
+/// is the finest that keeps the repeat index at most [`REPEAT_INDEX_MAX`], and never finer than
+/// a third of the mean free path (Bird's rule) or [`MAX_CELLS`]; in a flow with gradients it is
+/// at least [`SHEARED_CELLS`] per side whatever the repeat index, because a coarser grid lets
+/// particles collide across the flow's velocity differences (docs/model.md 3.5). Without a mean
+/// free path (a gas at rest) the grid is the flow's minimum. A repeat index above
+/// [`REPEAT_INDEX_WARN`] is a warning.
+fn ntc_cells(
+    given: Option<usize>,
+    mfp: Option<f64>,
+    inputs: &ModelInputs,
+    warnings: &mut Vec<String>,
+) -> (usize, Option<f64>) {
+    let ModelInputs { l, n, sheared, .. } = *inputs;
+    let floor = if sheared { SHEARED_CELLS } else { 1 };
+    let cells = given.unwrap_or_else(|| match mfp {
+        Some(m) => {
+            let by_mfp = (3.0 * l / m).ceil().min(MAX_CELLS as f64);
+            let by_repeat = (REPEAT_INDEX_MAX * n * m / l).floor();
+            (by_mfp.min(by_repeat).max(floor as f64)) as usize
+        }
+        None => floor,
+    });
+    let rho = mfp.map(|m| repeat_index(cells, n, l, m));
+    if let (Some(rho), Some(m)) = (rho, mfp)
+        && rho > REPEAT_INDEX_WARN
+    {
+        let fewer = ((REPEAT_INDEX_WARN * n * m / l).floor() as usize).max(1);
+        let why = if given.is_some() { "collisions.cells" } else { "the flow needs L/50" };
+        warnings.push(format!(
+            "NTC cells: {cells} per side ({why}) give a repeat index of {rho:.3} (> {REPEAT_INDEX_WARN}): \
+             pairs that just collided meet again in their cell, and the gas cools too slowly \
+             (about 2 % at 0.08, 10 % at 1; docs/model.md 3.5); at most {fewer} cells per side \
+             keep it below {REPEAT_INDEX_WARN}"
+        ));
+    }
+    (cells, rho)
 }
 
 /// Whether the scene's free-flight scheme is one of the explicit reference schemes.

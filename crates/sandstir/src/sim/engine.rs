@@ -157,7 +157,7 @@ pub(crate) fn build(scene: &Scene, plan: &Plan) -> Result<Box<dyn Stepper>> {
                 let kernel = Kernel::HardDisk { diameter };
                 Collider::Ntc(Box::new(Ntc::new(NtcParams { kernel, restitution, normal, cells }, l)))
             }
-            CollisionPlan::Maxwell { k, cells } => {
+            CollisionPlan::Maxwell { k, cells, .. } => {
                 let kernel = Kernel::Maxwell { k };
                 Collider::Ntc(Box::new(Ntc::new(NtcParams { kernel, restitution, normal, cells }, l)))
             }
