@@ -25,6 +25,7 @@ __all__ = [
     "_summarize",
     "_verdict",
     "_window_start",
+    "converge",
     "lyapunov",
     "open",
     "resolve",
@@ -76,6 +77,31 @@ def lyapunov(
     ``run.seed``; ``dt`` defaults to T/2 for tracers in the sine flow (exact) and otherwise to
     the scene's automatic time step without collisions. Overrides as for :class:`Simulation`.
     The GIL is released while it runs.
+    """
+
+def converge(
+    scene: _SceneLike,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    seeds: int = 2,
+    particles: bool = False,
+    cells: bool = False,
+    **kwargs: Any,
+) -> dict[str, Any]:
+    """Runs the scene at its own resolution and at dt/2 (``particles=True``: also 2N;
+    ``cells=True``: also half and twice the NTC cells), for seeds 1 to ``seeds`` each, and
+    compares every steady-state statistic (phase-uniform and stroboscopic D and E, the collision
+    rate) between the reference and each variant in combined standard errors: they agree below
+    2 (docs/model.md 6.1 (i)). Every variant keeps the reference's record interval, so records sit
+    at the same phases. Errors are the larger of the block error and the seed-to-seed standard
+    error.
+
+    Returns a dict: ``converged`` (every comparison agrees), ``false_alarm`` (the chance that a
+    converged scene fails at least one comparison by chance), ``period``, ``seeds``,
+    ``statistics`` (names), ``variants`` (dicts with ``name``, ``dt``, ``particles``, ``cells``,
+    ``steady``, ``periods`` (the whole periods the phase averages used), ``values`` mapping each statistic to ``(mean, se)`` or None, ``seed_means``) and
+    ``comparisons`` (dicts with ``variant``, ``statistic``, ``z``, ``agrees``). The command line
+    equivalent is ``sandstir converge SCENE``. The GIL is released while it runs.
     """
 
 def resolve(scene: _SceneLike, overrides: Mapping[str, Any] | None = None, **kwargs: Any) -> ResolvedScene:
@@ -358,7 +384,8 @@ class Simulation:
         """Derived run parameters: dt and the rule that chose it, steps, record_every and
         snapshot_every (time), steps_per_period and record_phases (for a periodic flow whose
         outputs sit at fixed phases, else None; docs/model.md Decision 9), collision constants
-        (radius, cells, diameter, collision_probability, ...)."""
+        (radius, cells, repeat_index of the NTC cells (docs/model.md 3.5), diameter,
+        collision_probability, ...)."""
     @property
     def timescales(self) -> dict[str, float | None]:
         """Physical time scales: tau, tau_c, period, lyapunov (the paper's fit), tau_f,

@@ -88,23 +88,57 @@ fn fig1a_phase_statistics_agree_with_a_finely_sampled_run() {
     assert!(zc > 3.0, "drifting records: {:?} against {:?} ({zc:.2} se)", plain.dispersion, b.uniform);
 }
 
-#[test]
-fn fig1a_phase_statistics_agree_between_dt_and_dt_over_2() {
-    // docs/model.md 6.1 (i) for a collisionless scene: the phase-uniform D and E at the
-    // default dt = T/7900 and at dt/2, compared at the same record phases (every tau), agree
-    // within 2 combined standard errors (the criterion 6.1 (i) states). The two runs share the
-    // seed but not the trajectory (chaotic flow), so the estimates are independent.
-    let period = 10.0;
-    let rule = SteadyRule { period: Some(period), ..SteadyRule::default() };
-    let at = |dt: &str| {
-        let sim = run("paper/fig1a", &[dt]);
-        summarize(sim.series(), 500, BLOCKS, &rule).expect("summary")
-    };
-    let (a, b) = (at("run.dt=0.0012658227848101266"), at("run.dt=0.0006329113924050633"));
-    assert_eq!((a.periods, b.periods), (50, 50));
-    for (what, x, y) in [("D", a.dispersion, b.dispersion), ("E", a.energy, b.energy)] {
-        let zz = z(x.mean, x.se, y.mean, y.se);
-        eprintln!("{what}: {x:?} at dt, {y:?} at dt/2: {zz:.2} se");
-        assert!(zz < 2.0, "{what}: {x:?} at dt against {y:?} at dt/2 ({zz:.2} se)");
+/// The bundled scene `name` as a table with `overrides` applied.
+fn table(name: &str, overrides: &[(&str, &str)]) -> toml::Table {
+    let mut t = parse_toml(bundled_text(name).expect("bundled")).expect("toml");
+    for (k, v) in overrides {
+        apply_override(&mut t, k, v).expect("override");
     }
+    t
+}
+
+/// docs/model.md 6.1 (i) through `analysis::converge` (what `sandstir converge` runs): short
+/// runs of fig. 1a (no collisions) and fig. 1c (the paper's collisions, tau_c = 0.01) at their
+/// default dt and at dt/2, records every tau at the same phases, agree in every statistic
+/// (phase-uniform and stroboscopic D, E and slip temperature) within 2 combined standard errors. t_end = 200
+/// gives 20 periods; one seed each (the two runs share it but not the trajectory: the flow is
+/// chaotic, so after a few Lyapunov times they are independent samples). Each comparison of a
+/// converged scheme fails by chance with probability 4.6 %; the seeds are fixed, so the test is
+/// deterministic. Measured: fig. 1a 1.52, 1.26, 0.30 se (D, E, slip T) and 1.08, 1.40, 0.00
+/// stroboscopic (the grains have relaxed onto the fluid at the switch: a slip of 1e-27);
+/// fig. 1c 0.37, 0.21, 0.19 and 0.07, 0.36, 0.34.
+///
+/// The control: fig. 1a with `phase_align = false` and records every 1 (the grid of the first
+/// wave: dt = 5/3948, so records drift across the switches, and at dt/2 they drift the other
+/// way) must fail, because the plain means then sample the compression after each switch at
+/// rates set by the drift (issue 17 measured 1.35 against 1.006; here D differs by 5.3 se).
+#[test]
+fn fig1a_and_fig1c_converge_in_dt_and_a_drifting_record_grid_does_not() {
+    use sandstir::analysis::converge::{Request, STATISTICS, converge};
+    let req = Request { seeds: vec![1], particles: false, cells: false };
+    let go = |name: &str, extra: &[(&str, &str)]| {
+        let mut o = vec![("run.t_end", "200")];
+        o.extend_from_slice(extra);
+        converge(&table(name, &o), &req, &mut |_, _, _| ControlFlow::Continue(()))
+            .expect("runs")
+            .expect("report")
+    };
+    for name in ["paper/fig1a", "paper/fig1c"] {
+        let r = go(name, &[]);
+        assert_eq!(r.period, Some(10.0), "{name}: phase-aligned records");
+        assert_eq!(r.comparisons.len(), 6, "{name}: D, E, slip T and their stroboscopic values");
+        for c in &r.comparisons {
+            eprintln!("{name}: {} {:.2} se", STATISTICS[c.statistic], c.z);
+            assert!(
+                c.pass,
+                "{name}: {} differs by {:.2} se between dt and dt/2",
+                STATISTICS[c.statistic], c.z
+            );
+        }
+    }
+    let drift = go("paper/fig1a", &[("output.phase_align", "false"), ("output.every", "1")]);
+    assert_eq!(drift.period, None);
+    let d = drift.comparisons.iter().find(|c| c.statistic == 0).expect("D compared");
+    eprintln!("drifting grid: D {:.2} se", d.z);
+    assert!(!d.pass && !drift.converged(), "the drifting grid must fail: D within {:.2} se", d.z);
 }

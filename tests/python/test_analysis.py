@@ -111,3 +111,33 @@ def test_lyapunov_errors() -> None:
         sandstir.lyapunov("paper/fig1a", dt=-1.0)
     with pytest.raises(sandstir.ParameterError, match="tau"):
         sandstir.lyapunov("paper/fig1a", drag__tau=float("inf"))
+
+
+def test_converge_reports_every_statistic_and_a_verdict() -> None:
+    # A short collisional scene (200 grains, t_end = 10, 10 periods) at dt and dt/2, 2 seeds:
+    # the structure of the report and its internal consistency (each z is the difference over
+    # the combined error of the two values it compares; agrees means z < 2).
+    scene = small_scene(run={"t_end": 10.0, "seed": 1})
+    r = sandstir.converge(scene, seeds=2)
+    assert [v["name"] for v in r["variants"]] == ["reference", "dt/2"]
+    ref, half = r["variants"]
+    assert half["dt"] == pytest.approx(ref["dt"] / 2, rel=1e-12)
+    assert r["seeds"] == [1, 2] and r["period"] == 1.0
+    assert set(r["statistics"]) >= {"D", "E", "slip T", "D stroboscopic", "collision rate"}
+    for c in r["comparisons"]:
+        a = ref["values"][c["statistic"]]
+        b = next(v for v in r["variants"] if v["name"] == c["variant"])["values"][c["statistic"]]
+        assert c["z"] == pytest.approx(abs(b[0] - a[0]) / np.hypot(a[1], b[1]), rel=1e-9)
+        assert c["agrees"] == (c["z"] < 2)
+    assert r["converged"] == all(c["agrees"] for c in r["comparisons"])
+    assert len(ref["seed_means"]["D"]) == 2
+    assert 0 < r["false_alarm"] < 1
+
+
+def test_converge_errors() -> None:
+    with pytest.raises(sandstir.ParameterError, match="seeds"):
+        sandstir.converge(small_scene(), seeds=0)
+    with pytest.raises(sandstir.InconsistentError, match="cells"):
+        sandstir.converge(small_scene(), seeds=1, cells=True)
+    with pytest.raises(sandstir.ParameterError, match="restitution"):
+        sandstir.converge(small_scene(), {"collisions.restitution": 2.0}, seeds=1)

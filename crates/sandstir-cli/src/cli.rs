@@ -28,6 +28,9 @@ pub enum Command {
     Run(RunArgs),
     /// Measure the largest Lyapunov exponent of a scene's free flight (collisions ignored).
     Lyapunov(LyapunovArgs),
+    /// Run a scene at dt and dt/2 (optionally 2N particles, half and twice the collision
+    /// cells), several seeds each, and say whether its statistics agree (docs/model.md 6.1).
+    Converge(ConvergeArgs),
     /// Summarise what an output file holds.
     Info(InfoArgs),
     /// Draw PNG pictures from an output file (a sweep directory's phase diagram: the Python
@@ -112,6 +115,29 @@ pub struct LyapunovArgs {
     /// automatic dt].
     #[arg(long, value_name = "DT")]
     pub dt: Option<f64>,
+}
+
+/// `sandstir converge`.
+#[derive(Debug, Args)]
+pub struct ConvergeArgs {
+    /// Scene file (TOML) or bundled scene name (see `sandstir scenes`).
+    #[arg(value_name = "SCENE")]
+    pub scene: String,
+    /// Override a scene field, e.g. `--set run.t_end=200` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Seeds per resolution: 1, 2, ..., N (the seed spread enters the error bars).
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    pub seeds: u64,
+    /// Also run with twice the particles.
+    #[arg(long)]
+    pub particles: bool,
+    /// Also run with half and twice the collision cells (hard-disk and maxwell).
+    #[arg(long)]
+    pub cells: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// `sandstir info`.

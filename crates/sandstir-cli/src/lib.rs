@@ -6,6 +6,7 @@
 //! `sandstir-io` crate's, which the Python package uses directly.
 
 mod cli;
+mod converge;
 pub mod error;
 mod info;
 mod lyapunov;
@@ -38,6 +39,7 @@ fn dispatch(cli: Cli, command_line: &str) -> CliResult<i32> {
         }
         Command::Run(a) => return run::run(a, command_line),
         Command::Lyapunov(a) => print(&mut out, lyapunov::lyapunov(&a)?),
+        Command::Converge(a) => return converge::converge(&a),
         Command::Info(a) => print(&mut out, info::info(&a.file)?),
         Command::Plot(a) => print(&mut out, plot::plot(&a)?),
         Command::Sweep { .. } => {

@@ -30,7 +30,7 @@ fn set_threads(threads: Option<usize>) -> CliResult<()> {
 
 /// Ctrl-C asks the run to stop at the next record; a second Ctrl-C ends the process at once
 /// (the file then holds everything up to the last snapshot).
-fn install_interrupt() -> Arc<AtomicBool> {
+pub(crate) fn install_interrupt() -> Arc<AtomicBool> {
     let flag = Arc::new(AtomicBool::new(false));
     let f = flag.clone();
     let installed = ctrlc::set_handler(move || {

@@ -53,6 +53,17 @@ pub fn build_edited(
     seed: Option<u64>,
     edit: impl FnOnce(&mut toml::Table),
 ) -> CliResult<Scene> {
+    let table = table_edited(text, sets, seed, edit)?;
+    Ok(Scene::from_table(table)?)
+}
+
+/// The scene table of [`build_edited`] (parsed, edited, overridden), before validation.
+pub fn table_edited(
+    text: &str,
+    sets: &[String],
+    seed: Option<u64>,
+    edit: impl FnOnce(&mut toml::Table),
+) -> CliResult<toml::Table> {
     let mut table = scene::parse_toml(text).map_err(Fail::from)?;
     edit(&mut table);
     for kv in sets {
@@ -64,7 +75,7 @@ pub fn build_edited(
             .map_err(|_| input(format!("--seed {s} is too large: the largest seed is {}", i64::MAX)))?;
         scene::apply_override(&mut table, "run.seed", &s.to_string())?;
     }
-    Ok(Scene::from_table(table)?)
+    Ok(table)
 }
 
 /// Loads SCENE with its overrides.

@@ -401,6 +401,38 @@ fn a_scene_too_large_for_memory_is_refused_at_once() {
 }
 
 #[test]
+fn converge_prints_the_resolutions_the_comparisons_and_a_verdict() {
+    // A short NTC scene with --cells: the reference, dt/2 and the two cell grids, one line per
+    // comparison, and a verdict; bad input is an input error (exit 2).
+    let d = tmp("converge");
+    let args = [
+        "converge",
+        "paper/fig1c",
+        "--set",
+        "run.t_end=5",
+        "--set",
+        "particles.count=400",
+        "--set",
+        "collisions.model=hard-disk",
+        "--seeds",
+        "2",
+        "--cells",
+        "-q",
+    ];
+    let out = sandstir(&d, &args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let s = text(&out.stdout);
+    for want in ["reference", "dt/2", "cells/2", "2 cells", "vs reference:", "verdict: "] {
+        assert!(s.contains(want), "no `{want}` in:\n{s}");
+    }
+    let bad = sandstir(&d, &["converge", "paper/fig1a", "--seeds", "0"]);
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad.stderr));
+    let no_cells = sandstir(&d, &["converge", "paper/fig1a", "--cells", "--set", "run.t_end=1"]);
+    assert_eq!(no_cells.status.code(), Some(2), "{}", text(&no_cells.stderr));
+    assert!(text(&no_cells.stderr).contains("cells"), "{}", text(&no_cells.stderr));
+}
+
+#[test]
 fn lyapunov_of_tracers_matches_the_fit() {
     // Tracers in fig. 3a's flow (alpha = 0.5 in the paper's convention, a shear of pi/2 per
     // half period), 200 initial conditions over 100 periods, dt = T/2 (exact). The fit

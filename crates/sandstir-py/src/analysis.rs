@@ -141,3 +141,89 @@ pub fn lyapunov(
     let e = py.detach(|| scene_exponent(&scene, &req)).py_err()?;
     Ok((e.exponent, e.stderr))
 }
+
+/// Runs the scene at its resolution and at dt/2 (with `particles`, also at 2N; with `cells`,
+/// at half and twice the NTC cells), for seeds 1..=`seeds` each, and compares every
+/// steady-state statistic in combined standard errors (docs/model.md 6.1 (i)). Returns a dict:
+/// `converged`, `false_alarm` (the chance that a converged scene fails at least one comparison
+/// by chance), `period`, `seeds`, `statistics` (names), `variants` (one dict per resolution:
+/// `name`, `dt`, `particles`, `cells`, `steady`, `periods`, `values` {statistic: (mean, se) or None},
+/// `seed_means` {statistic: list}) and `comparisons` (dicts: `variant`, `statistic`, `z`,
+/// `agrees`). The GIL is released while it runs; Ctrl-C raises KeyboardInterrupt.
+#[pyfunction]
+#[pyo3(signature = (scene, overrides = None, *, seeds = 2, particles = false, cells = false, **kwargs))]
+pub fn converge<'py>(
+    py: Python<'py>,
+    scene: &Bound<'py, PyAny>,
+    overrides: Option<&Bound<'py, PyAny>>,
+    #[pyo3(from_py_with = convert::count_seeds)] seeds: u64,
+    particles: bool,
+    cells: bool,
+    kwargs: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use sandstir::analysis::converge::{Request as Converge, STATISTICS, converge as measure};
+    use std::ops::ControlFlow;
+    let table = convert::resolve_table(scene, overrides, kwargs)?;
+    let req = Converge { seeds: (1..=seeds).collect(), particles, cells };
+    let mut interrupt: Option<PyErr> = None;
+    let mut last = std::time::Instant::now();
+    let report = py
+        .detach(|| {
+            measure(&table, &req, &mut |_, _, _| {
+                if last.elapsed() < std::time::Duration::from_millis(200) {
+                    return ControlFlow::Continue(());
+                }
+                last = std::time::Instant::now();
+                match Python::attach(|py| py.check_signals()) {
+                    Ok(()) => ControlFlow::Continue(()),
+                    Err(e) => {
+                        interrupt = Some(e);
+                        ControlFlow::Break(())
+                    }
+                }
+            })
+        })
+        .py_err()?;
+    let Some(r) = report else {
+        return Err(
+            interrupt.unwrap_or_else(|| pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted"))
+        );
+    };
+    let out = PyDict::new(py);
+    out.set_item("converged", r.converged())?;
+    out.set_item("false_alarm", r.false_alarm())?;
+    out.set_item("period", r.period)?;
+    out.set_item("seeds", r.seeds.clone())?;
+    out.set_item("statistics", STATISTICS.to_vec())?;
+    let mut variants = Vec::new();
+    for v in &r.variants {
+        let d = PyDict::new(py);
+        d.set_item("name", &v.name)?;
+        d.set_item("dt", v.dt)?;
+        d.set_item("particles", v.particles)?;
+        d.set_item("cells", v.cells)?;
+        d.set_item("steady", v.steady)?;
+        d.set_item("periods", v.periods)?;
+        let values = PyDict::new(py);
+        let means = PyDict::new(py);
+        for (k, name) in STATISTICS.iter().enumerate() {
+            values.set_item(name, v.values[k].map(|e| (e.mean, e.se)))?;
+            means.set_item(name, v.seed_means[k].clone())?;
+        }
+        d.set_item("values", values)?;
+        d.set_item("seed_means", means)?;
+        variants.push(d);
+    }
+    out.set_item("variants", variants)?;
+    let mut comparisons = Vec::new();
+    for c in &r.comparisons {
+        let d = PyDict::new(py);
+        d.set_item("variant", &r.variants[c.variant].name)?;
+        d.set_item("statistic", STATISTICS[c.statistic])?;
+        d.set_item("z", c.z)?;
+        d.set_item("agrees", c.pass)?;
+        comparisons.push(d);
+    }
+    out.set_item("comparisons", comparisons)?;
+    Ok(out)
+}

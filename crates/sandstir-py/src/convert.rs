@@ -28,6 +28,20 @@ pub fn resolve(
 }
 
 /// [`resolve`], with `edit` applied to the table after the overrides and before validation.
+/// The scene table of [`resolve`] (overrides applied), after checking that it validates.
+pub fn resolve_table(
+    scene: &Bound<'_, PyAny>,
+    overrides: Option<&Bound<'_, PyAny>>,
+    kwargs: Option<&Bound<'_, PyDict>>,
+) -> PyResult<toml::Table> {
+    let (mut table, _) = base_table(scene)?;
+    for (key, literal) in override_list(overrides, kwargs)? {
+        scene::apply_override(&mut table, &key, &literal).py_err()?;
+    }
+    Scene::from_table(table.clone()).py_err()?;
+    Ok(table)
+}
+
 pub fn resolve_with(
     scene: &Bound<'_, PyAny>,
     overrides: Option<&Bound<'_, PyAny>>,
@@ -234,6 +248,15 @@ pub fn count_periods(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
 /// `discard` of `lyapunov` (see [`count`]).
 pub fn count_discard(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
     count(obj, "discard").map(|v| usize::try_from(v).unwrap_or(usize::MAX))
+}
+
+/// `seeds` of `converge`: a count of at least 1 (see [`count`]).
+pub fn count_seeds(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
+    let v = count(obj, "seeds")?;
+    if v == 0 {
+        return Err(ParameterError::new_err("seeds = 0 is invalid: must be at least 1"));
+    }
+    Ok(v)
 }
 
 /// `seed` of `lyapunov`: None or a count (see [`count`]).

@@ -51,6 +51,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenes, m)?)?;
     m.add_function(wrap_pyfunction!(scene_text, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::lyapunov, m)?)?;
+    m.add_function(wrap_pyfunction!(analysis::converge, m)?)?;
     m.add_function(wrap_pyfunction!(stats::block_average, m)?)?;
     m.add_function(wrap_pyfunction!(stats::steady_start, m)?)?;
     m.add_function(wrap_pyfunction!(stats::summarize, m)?)?;

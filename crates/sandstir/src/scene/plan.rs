@@ -454,12 +454,28 @@ fn ntc_cells(
         && rho > REPEAT_INDEX_WARN
     {
         let fewer = ((REPEAT_INDEX_WARN * n * m / l).floor() as usize).max(1);
-        let why = if given.is_some() { "collisions.cells" } else { "the flow needs L/50" };
+        // rho = L c/(N l): at the same tau_c (so the same l), N particles lower it.
+        let more = (l * cells as f64 / (REPEAT_INDEX_WARN * m)).ceil();
+        let (why, advice) = if given.is_some() && (!sheared || fewer >= SHEARED_CELLS) {
+            ("collisions.cells", format!("at most {fewer} cells per side keep it below {REPEAT_INDEX_WARN}"))
+        } else if given.is_some() {
+            (
+                "collisions.cells",
+                format!(
+                    "below {SHEARED_CELLS} per side the flow's velocity differences across a cell are \
+                     dissipated, so only more particles at the same tau_c lower it: N >= {more}"
+                ),
+            )
+        } else {
+            (
+                "the flow needs at least 50 per side",
+                format!("only more particles at the same tau_c lower it: N >= {more}"),
+            )
+        };
         warnings.push(format!(
             "NTC cells: {cells} per side ({why}) give a repeat index of {rho:.3} (> {REPEAT_INDEX_WARN}): \
              pairs that just collided meet again in their cell, and the gas cools too slowly \
-             (about 2 % at 0.08, 10 % at 1; docs/model.md 3.5); at most {fewer} cells per side \
-             keep it below {REPEAT_INDEX_WARN}"
+             (about 1 % at 0.05, 4 % at 0.25, 10 % at 1; docs/model.md 3.5); {advice}"
         ));
     }
     (cells, rho)

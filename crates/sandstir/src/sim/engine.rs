@@ -14,8 +14,9 @@ use crate::scene::{CollisionPlan, FlowSpec, Plan, Scene};
 pub(crate) trait Stepper: Send + Sync + std::fmt::Debug {
     /// Free flight over [t0, t0 + dt], then the collision step.
     fn step(&mut self, p: &mut Particles, t0: f64, dt: f64, step: u64, seed: u64) -> CollisionStats;
-    /// Fluid velocity at (x, y) and time t.
-    fn fluid_velocity(&self, x: f64, y: f64, t: f64) -> [f64; 2];
+    /// Fluid velocity at (x, y) and time t, in the phase of a switching flow that holds at
+    /// `phase_time` (t itself, or a time just before t for the phase that ends at t).
+    fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2];
     /// Whether the collision model resolves neighbourhoods finer than the box (for the
     /// crowding diagnostic).
     fn resolves_neighbourhoods(&self) -> bool;
@@ -72,8 +73,8 @@ impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
             Collider::Ntc(c) => c.step(p, dt, t1, step, seed),
         }
     }
-    fn fluid_velocity(&self, x: f64, y: f64, t: f64) -> [f64; 2] {
-        self.flow.field(t, t).velocity(x, y)
+    fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2] {
+        self.flow.field(t, phase_time).velocity(x, y)
     }
     fn resolves_neighbourhoods(&self) -> bool {
         match &self.collider {

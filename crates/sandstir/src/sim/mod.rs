@@ -183,12 +183,32 @@ impl Simulation {
             let n = self.particles.len().max(1) as f64;
             (0..self.particles.len())
                 .map(|i| {
-                    let u = self.stepper.fluid_velocity(self.particles.x[i], self.particles.y[i], t);
+                    let u = self.stepper.fluid_velocity(self.particles.x[i], self.particles.y[i], t, t);
                     u[0] * u[0] + u[1] * u[1]
                 })
                 .sum::<f64>()
                 / n
         }
+    }
+    /// The slip temperature <|v - u(x, t)|^2>/2 (docs/model.md 6.1): how far the grains are from
+    /// following the fluid, with the fluid velocity of the step that ended at the current time
+    /// (at a switch of the sine flow, the phase that just ended; at t = 0, the first step's).
+    /// 0 for tracers, which move with the fluid.
+    pub fn slip_temperature(&self) -> f64 {
+        let p = &self.particles;
+        if p.vx.is_empty() {
+            return 0.0;
+        }
+        let t = self.time();
+        let half = 0.5 * self.plan.dt;
+        let phase_time = if self.step > 0 { t - half } else { t + half };
+        let s: f64 = (0..p.len())
+            .map(|i| {
+                let u = self.stepper.fluid_velocity(p.x[i], p.y[i], t, phase_time);
+                (p.vx[i] - u[0]).powi(2) + (p.vy[i] - u[1]).powi(2)
+            })
+            .sum();
+        0.5 * s / p.len() as f64
     }
     /// The index of dispersion of the current positions (docs/model.md 7).
     pub fn dispersion(&self) -> Result<Dispersion> {
