@@ -23,7 +23,7 @@ fn run(scene: &str, overrides: &[&str]) -> Simulation {
 fn profile(sim: &Simulation, period: f64) -> PhaseProfile {
     let s = sim.series();
     let rule = SteadyRule { period: Some(period), ..SteadyRule::default() };
-    let i0 = steady_start(&s.t, &s.energy, &rule).expect("rule").expect("steady");
+    let i0 = steady_start(&s.t, &s.energy, Some(&s.dispersion), &rule).expect("rule").expect("steady");
     phase_profile(&s.t, &s.dispersion, period, s.t[i0], record_bins(&s.t, period), 0.0, BLOCKS)
         .expect("profile")
 }

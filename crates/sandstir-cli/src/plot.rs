@@ -139,13 +139,14 @@ fn positions(rf: &RunFile, chosen: &[SnapMeta], title: &str, path: &Path) -> Cli
     Ok(())
 }
 
-/// Where the steady state of the file's series starts (the core's rule, `analysis::stats`, on
-/// period means of E under periodic forcing), and a label for it; the second half of the run
-/// when the rule finds none.
+/// Where the steady state of the file's series starts (the core's rule, `analysis::stats`: E's
+/// rule and D's drift test, on period means under periodic forcing), and a label for it; the
+/// second half of the run when the rule finds none.
 fn steady_window(rf: &RunFile, series: Option<&Series>, last_t: f64) -> (f64, String) {
     let period = rf.forcing_period();
     let rule = SteadyRule { period, ..SteadyRule::default() };
-    match series.and_then(|s| stats::steady_start(&s.t, &s.energy, &rule).ok().flatten()) {
+    match series.and_then(|s| stats::steady_start(&s.t, &s.energy, Some(&s.dispersion), &rule).ok().flatten())
+    {
         Some(i) => {
             let t0 = series.map_or(0.0, |s| s.t[i]);
             (t0, format!("steady state from t = {}", num(t0)))

@@ -37,30 +37,35 @@ pub fn block_average(x: PyReadonlyArray1<'_, f64>, blocks: usize) -> PyResult<Es
     stats::block_average(x.as_slice()?, blocks).map(estimate).py_err()
 }
 
-/// Index of the first steady record of E, or None.
+/// Index of the first steady record (E's rule, and D's drift test when `dispersion` is given),
+/// or None.
 #[pyfunction]
-#[pyo3(name = "_steady_start", signature = (t, energy, rel, window, period = None))]
+#[pyo3(name = "_steady_start", signature = (t, energy, dispersion, rel, window, period = None))]
 pub fn steady_start(
     t: PyReadonlyArray1<'_, f64>,
     energy: PyReadonlyArray1<'_, f64>,
+    dispersion: Option<PyReadonlyArray1<'_, f64>>,
     rel: f64,
     window: usize,
     period: Option<f64>,
 ) -> PyResult<Option<usize>> {
-    stats::steady_start(t.as_slice()?, energy.as_slice()?, &SteadyRule { rel, window, period }).py_err()
+    let d = dispersion.as_ref().map(|d| d.as_slice()).transpose()?;
+    stats::steady_start(t.as_slice()?, energy.as_slice()?, d, &SteadyRule { rel, window, period }).py_err()
 }
 
 /// (first record of the averaging window, whether it starts the steady state).
 #[pyfunction]
-#[pyo3(name = "_window_start", signature = (t, energy, rel, window, period = None))]
+#[pyo3(name = "_window_start", signature = (t, energy, dispersion, rel, window, period = None))]
 pub fn window_start(
     t: PyReadonlyArray1<'_, f64>,
     energy: PyReadonlyArray1<'_, f64>,
+    dispersion: Option<PyReadonlyArray1<'_, f64>>,
     rel: f64,
     window: usize,
     period: Option<f64>,
 ) -> PyResult<(usize, bool)> {
-    stats::window_start(t.as_slice()?, energy.as_slice()?, &SteadyRule { rel, window, period }).py_err()
+    let d = dispersion.as_ref().map(|d| d.as_slice()).transpose()?;
+    stats::window_start(t.as_slice()?, energy.as_slice()?, d, &SteadyRule { rel, window, period }).py_err()
 }
 
 /// The summary as a [`SummaryTuple`].

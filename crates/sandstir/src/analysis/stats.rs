@@ -13,15 +13,136 @@
 //! never a made-up number).
 //!
 //! **The steady-state rule** (the paper's "energy fluctuations are a small percentage of E",
-//! made precise): the run is steady from the first record i0 such that, over every window of
-//! `window` records from i0 on, the energy's relative fluctuation (standard deviation / mean of
-//! the window) is at most `rel` and the window mean lies within `rel` of the mean over
-//! [i0, end], and the means of the two halves of [i0, end] agree within `rel` as well (a slow
-//! drift whose every window looks steady is not a steady state). At least `2 window` records
-//! must remain, so the last few records alone never make a steady state. The first such i0 is
-//! found exactly, in O(n), from running sums and suffix extremes of the window means. Under periodic forcing E oscillates within each period (by about 9 % in
-//! the paper's series 1), so with a `period` the rule runs on the means of E over whole periods
-//! [k T, (k + 1) T) and `window` counts periods.
+//! made precise, plus a drift test on D): the run is steady from the first record i0 that
+//! passes both of these tests.
+//!
+//! *E's rule.* Over every window of `window` records from i0 on, the energy's relative
+//! fluctuation (standard deviation / mean of the window) is at most `rel` and the window mean
+//! lies within `rel` of the mean over [i0, end], and the means of the two halves of [i0, end]
+//! agree within `rel` as well (a slow drift whose every window looks steady is not a steady
+//! state).
+//!
+//! *Length.* At least `2 window` records must remain, and i0 lies in the first half of the
+//! series (i0 <= n/2), so the steady part is at least as long as the transient. A short tail
+//! cannot tell a plateau from the end of a slow climb: on a noisy ramp of D (1 to 4 over the
+//! run, 14 % noise per record) the drift test below alone passes at about 70 % of the run,
+//! because the last 30 % hold too little of the ramp to show it against the noise (measured
+//! with the halves part alone on 20 seeds: starts at 66-82 % of the run). Requiring
+//! half the run is the usual remedy of truncation rules (White's MSER rejects a truncation
+//! point in the second half); such a run is reported as not steady and averaged over its
+//! second half, the window it would have had anyway.
+//!
+//! *D's drift test.* E can settle long before the grains' arrangement does (fig. 1c: E is flat
+//! from t = 0 while D climbs for hundreds of time units). A single D record fluctuates by about
+//! 14 % at N = 500 (docs/model.md 7: sd 0.142 of the null D), so a relative-fluctuation test
+//! like E's would either never pass or pass a drift. Instead [i0, end] is cut into 2b blocks,
+//! b = [`DRIFT_BLOCKS`] per half (fewer if a half is shorter, at least 3), and three
+//! comparisons of the block means must all pass, each aimed at one way a series can fail to be
+//! stationary:
+//! - *halves* (a ramp): the means of the two halves agree within [`drift_threshold`] combined
+//!   standard errors, each half's error coming from the scatter of its b block means about a
+//!   straight line fitted through them (residual sum of squares over (b - 2) b). The line
+//!   keeps a drift from inflating its own error bar: with the plain scatter a noiseless ramp
+//!   scores only 5 (b = 5), too close to any threshold to be caught reliably when every i0 is
+//!   tried.
+//! - *onset* (a relaxation that lingers at the start of [i0, end]): the first block agrees with
+//!   the mean of the other 2b - 1 within [`onset_threshold`] standard errors, estimated from
+//!   the scatter of those 2b - 1 about a line. Such a relaxation is diluted in the first half's
+//!   mean and inflates that half's scatter, so the halves alone pass it too early (at i0 = 0
+//!   for D = 4 - 3 exp(-t/40) over 400 records); the idea is Geweke's diagnostic, the start of
+//!   a chain against a reference it does not contaminate.
+//! - *change point* (a switch between two levels, wherever it falls): no split of the 2b block
+//!   means into an earlier and a later group separates them by more than
+//!   [`change_threshold`] standard errors of the pooled within-group scatter.
+//!
+//! For a stationary series whose block means are independent and Gaussian, the halves and
+//! onset statistics are exactly Student's t (each difference of means is independent of the
+//! residuals about the lines), with 2 (b - 2) and 2b - 3 degrees of freedom, and the largest
+//! split statistic has a fixed law, tabulated by Monte Carlo. Each threshold is its law's
+//! 99.5 % point (two-sided for the t), so the test fails at a given i0 with probability at most
+//! [`DRIFT_FALSE_ALARM`] = 1.5 % (measured: 1.55 % over 4000 white-noise series of 200 records,
+//! in the unit test; the three parts overlap little). A false alarm only delays the steady
+//! start, to the next i0 that passes (by 2.5 records on average in those series). Records
+//! correlated over more than a block make the block errors too small and false alarms more
+//! frequent (measured: 1.6 % and 2.15 % for AR(1) noise of lag-one correlation 0.5 and 0.8).
+//! A series whose D is nowhere finite (no box counts) is not watched.
+//!
+//! *Length.* At least `2 window` records must remain, and i0 lies in the first half of the
+//! series (i0 <= n/2), so the steady part is at least as long as the transient. A short tail
+//! cannot tell a plateau from the end of a slow climb: on a noisy ramp of D (1 to 4 over the
+//! run, 14 % noise per record) the drift test below alone passes at about 70 % of the run,
+//! because the last 30 % hold too little of the ramp to show it against the noise (measured
+//! with the halves part alone on 20 seeds: starts at 66-82 % of the run). Requiring
+//! half the run is the usual remedy of truncation rules (White's MSER rejects a truncation
+//! point in the second half); such a run is reported as not steady and averaged over its
+//! second half, the window it would have had anyway.
+//!
+//! *D's drift test.* E can settle long before the grains' arrangement does (fig. 1c: E is flat
+//! from t = 0 while D climbs for hundreds of time units). A single D record fluctuates by about
+//! 14 % at N = 500 (docs/model.md 7: sd 0.142 of the null D), so a relative-fluctuation test
+//! like E's would either never pass or pass a drift. Instead [i0, end] is cut into 2b blocks,
+//! b = [`DRIFT_BLOCKS`] per half (fewer if a half is shorter, at least 3), and two comparisons
+//! of block means must both pass:
+//! - *halves*: the means of the two halves agree within [`drift_threshold`] combined standard
+//!   errors, each half's error coming from the scatter of its b block means about a straight
+//!   line fitted through them (residual sum of squares over (b - 2) b). The line keeps a drift
+//!   from inflating its own error bar: with the plain scatter a noiseless ramp scores only 5 (b
+//!   = 5), too close to any threshold to be caught reliably when every i0 is tried. This part
+//!   catches ramps and a switch between two levels.
+//! - *change point*: no split of the 2b block means into an earlier and a later group
+//!   separates the groups by more than [`change_threshold`] standard errors (pooled
+//!   within-group scatter). This catches a switch between two levels wherever it falls, and a
+//!   relaxation that lingers at the start of [i0, end]: such a relaxation is diluted in the
+//!   first half's mean and inflates that half's scatter, so the halves alone pass it too early
+//!   (at i0 = 0 for D = 4 - 3 exp(-t/40) over 400 records), while the split after its first
+//!   block or two compares it with a flat reference.
+//!
+//! For a stationary series whose block means are independent and Gaussian, the halves
+//! statistic is exactly Student's t with 2 (b - 2) degrees of freedom (the difference of the
+//! half means is independent of the residuals about the lines), and the largest split
+//! statistic has a fixed law, tabulated by Monte Carlo. Each threshold is that law's 99.5 %
+//! point (two-sided for the t), so the test fails at a given i0 with probability at most
+//! [`DRIFT_FALSE_ALARM`] = 1 % (measured: 1.08 % over 4000 white-noise series, in the unit test). A
+//! false alarm only delays the steady start, to the next i0 that passes (by 3 records on average in
+//! those series). Records correlated over more than a block make the block errors too small and
+//! false alarms more frequent (measured: 1.2 % and 1.55 % for AR(1) noise of lag-one
+//! correlation 0.5 and 0.8). A series whose D is nowhere finite (no box counts) is not watched.
+//!
+//! *Length.* At least `2 window` records must remain, and i0 lies in the first half of the
+//! series (i0 <= n/2), so the steady part is at least as long as the transient. A short tail
+//! cannot tell a plateau from the end of a slow climb: on a noisy ramp of D (1 to 4 over the
+//! run, 14 % noise per record) the drift test below alone passes at about 70 % of the run,
+//! because the last 30 % hold too little of the ramp to show it against the noise (measured
+//! with the halves part alone on 20 seeds: starts at 66-82 % of the run). Requiring
+//! half the run is the usual remedy of truncation rules (White's MSER rejects a truncation
+//! point in the second half); such a run is reported as not steady and averaged over its
+//! second half, the window it would have had anyway.
+//!
+//! *D's drift test.* E can settle long before the grains' arrangement does (fig. 1c: E is flat
+//! from t = 0 while D climbs for hundreds of time units). A single D record fluctuates by about
+//! 14 % at N = 500 (docs/model.md 7: sd 0.142 of the null D), so a relative-fluctuation test
+//! like E's would either never pass or pass a drift; instead the means of D over the two halves
+//! of [i0, end] must agree within [`drift_threshold`] combined standard errors. Each half is cut
+//! into b = [`DRIFT_BLOCKS`] blocks (fewer if the half is shorter, at least 3); the half's mean
+//! is the mean of its block means, and its error comes from the scatter of the block means
+//! about a straight line fitted through them (residual sum of squares over (b - 2) b), so that
+//! a drift does not inflate its own error bar: with the plain scatter a noiseless linear ramp
+//! gives a statistic of only 5 (with b = 5), too close to the threshold to be reliably caught
+//! when every i0 is tried. For a stationary series whose block means are independent and
+//! Gaussian, the difference of the half means is independent of the residuals, so
+//! (mean2 - mean1) / sqrt(se1^2 + se2^2) is exactly Student's t with 2 (b - 2) degrees of
+//! freedom; the threshold, its two-sided 99.5 % quantile, makes a false alarm at any one i0
+//! happen with probability exactly [`DRIFT_FALSE_ALARM`] = 1 %. A false alarm only delays the
+//! steady start (to the next i0 that passes). Records correlated over more than a block make
+//! the block errors too small and the false alarms more frequent, never fewer. A series whose D
+//! is nowhere finite (no box counts) is not watched.
+//!
+//! The first i0 passing both is found in O(n): E's rule from running sums and suffix extremes
+//! of the window means, D's test from running sums of D (taken relative to its first value, so
+//! a constant D has no round-off) at O(blocks) per candidate. Under periodic forcing E
+//! oscillates within each period (by about 9 % in the paper's series 1), so with a `period` both
+//! tests run on the means of E and of D over whole periods [k T, (k + 1) T) and `window` counts
+//! periods.
 
 use crate::error::{Error, Result};
 use crate::sim::Series;
@@ -35,6 +156,51 @@ pub const STEADY_WINDOW: usize = 10;
 
 /// Blocks of a block average by default.
 pub const BLOCKS: usize = 10;
+
+/// Blocks per half of [i0, end] in D's drift test (module doc): 2 x 5 = [`BLOCKS`] blocks over
+/// the steady part.
+pub const DRIFT_BLOCKS: usize = 5;
+
+/// Probability that D's drift test fails at one i0 for a stationary series with independent
+/// Gaussian block means, at most (module doc): each of its three parts fails with probability
+/// 0.5 %.
+pub const DRIFT_FALSE_ALARM: f64 = 0.015;
+
+/// The threshold of the halves part of D's drift test, in combined standard errors, for `b`
+/// blocks per half (3 to [`DRIFT_BLOCKS`]): the two-sided 0.5 % quantile of Student's t with
+/// 2 (b - 2) degrees of freedom, t_0.9975 = 14.089, 5.598 and 4.317 for 2, 4 and 6.
+pub fn drift_threshold(b: usize) -> f64 {
+    match b {
+        0..=3 => 14.089_047,
+        4 => 5.597_568,
+        _ => 4.316_827,
+    }
+}
+
+/// The threshold of the onset part of D's drift test (the first of the 2b blocks against the
+/// others), in standard errors: the two-sided 0.5 % quantile of Student's t with 2b - 3
+/// degrees of freedom, t_0.9975 = 7.453, 4.773 and 4.029 for 3, 5 and 7.
+pub fn onset_threshold(b: usize) -> f64 {
+    match b {
+        0..=3 => 7.453_319,
+        4 => 4.773_341,
+        _ => 4.029_337,
+    }
+}
+
+/// The threshold of the change-point part of D's drift test (the best split of the 2b block
+/// means into an earlier and a later group), in standard errors, for `b` blocks per half (3 to
+/// [`DRIFT_BLOCKS`]): the 99.5 % quantile of the largest of the 2b - 1 split statistics for
+/// independent Gaussian block means, 8.61, 6.35 and 5.51 for 6, 8 and 10 blocks (Monte Carlo,
+/// 4 x 10^6 sets each, quantile uncertain by 0.01). Each split statistic alone is Student's t
+/// with 2b - 2 degrees of freedom; the maximum over splits needs the larger threshold.
+pub fn change_threshold(b: usize) -> f64 {
+    match b {
+        0..=3 => 8.61,
+        4 => 6.35,
+        _ => 5.51,
+    }
+}
 
 /// A mean with its standard error from `blocks` block means (`se` is NaN for one block).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -104,24 +270,38 @@ impl SteadyRule {
     }
 }
 
-/// Index of the first record of the steady state of the energy series `e` at times `t`, or
-/// `None` if the series never settles (module doc). A series of zero energies (tracers at rest)
-/// is steady from 0.
-pub fn steady_start(t: &[f64], e: &[f64], rule: &SteadyRule) -> Result<Option<usize>> {
+/// Index of the first record of the steady state of the energy series `e` and the dispersion
+/// series `d` at times `t`, or `None` if the series never settles (module doc). Without `d`
+/// only E's rule applies. A series of zero energies (tracers at rest) passes E's rule from 0.
+pub fn steady_start(t: &[f64], e: &[f64], d: Option<&[f64]>, rule: &SteadyRule) -> Result<Option<usize>> {
     if t.len() != e.len() {
         return Err(Error::Inconsistent(format!("t has {} records but energy has {}", t.len(), e.len())));
     }
+    if let Some(d) = d
+        && d.len() != t.len()
+    {
+        return Err(Error::Inconsistent(format!("t has {} records but dispersion has {}", t.len(), d.len())));
+    }
     rule.validate()?;
+    // D is watched unless it was never measured.
+    let d = d.filter(|d| d.iter().any(|v| v.is_finite()));
     match rule.period {
-        None => Ok(steady_start_records(e, rule.rel, rule.window)),
-        Some(period) => steady_start_periods(t, e, rule.rel, rule.window, period),
+        None => Ok(steady_start_records(e, d, rule.rel, rule.window)),
+        Some(period) => steady_start_periods(t, e, d, rule.rel, rule.window, period),
     }
 }
 
 /// The rule on period means: the first record of the first steady whole period. The period
 /// holding the last record may be cut short and is left out; periods without records are
 /// skipped.
-fn steady_start_periods(t: &[f64], e: &[f64], rel: f64, window: usize, period: f64) -> Result<Option<usize>> {
+fn steady_start_periods(
+    t: &[f64],
+    e: &[f64],
+    d: Option<&[f64]>,
+    rel: f64,
+    window: usize,
+    period: f64,
+) -> Result<Option<usize>> {
     if t.is_empty() || t.iter().any(|v| !v.is_finite()) {
         return Ok(None);
     }
@@ -131,25 +311,37 @@ fn steady_start_periods(t: &[f64], e: &[f64], rel: f64, window: usize, period: f
     let k: Vec<i64> = t.iter().map(|v| (v / period).floor() as i64).collect();
     let last_whole = (t[t.len() - 1] / period).floor() as i64 - 1;
     let mut first_rec = Vec::new();
-    let mut means = Vec::new();
+    let mut e_means = Vec::new();
+    let mut d_means = Vec::new();
     let mut i = 0;
     while i < k.len() && k[i] <= last_whole {
         let j = i + k[i..].iter().take_while(|&&p| p == k[i]).count();
         first_rec.push(i);
-        means.push(mean(&e[i..j]));
+        e_means.push(mean(&e[i..j]));
+        if let Some(d) = d {
+            d_means.push(mean(&d[i..j]));
+        }
         i = j;
     }
-    Ok(steady_start_records(&means, rel, window).map(|j| first_rec[j]))
+    let d_means = d.map(|_| d_means.as_slice());
+    Ok(steady_start_records(&e_means, d_means, rel, window).map(|j| first_rec[j]))
 }
 
 /// The rule on the records themselves.
-fn steady_start_records(e: &[f64], rel: f64, window: usize) -> Option<usize> {
+fn steady_start_records(e: &[f64], d: Option<&[f64]>, rel: f64, window: usize) -> Option<usize> {
     let n = e.len();
     if n < 2 * window || e.iter().any(|v| !v.is_finite()) {
         return None;
     }
+    let drift = match d {
+        Some(d) => Some(DriftTest::new(d)?),
+        None => None,
+    };
+    let d_ok = |i0: usize| drift.as_ref().is_none_or(|t| t.passes(i0));
+    // The last candidate: 2 windows remain and the steady part is at least half the series.
+    let last = (n - 2 * window).min(n / 2);
     if e.iter().all(|&v| v == 0.0) {
-        return Some(0);
+        return (0..=last).find(|&i0| d_ok(i0));
     }
     // Rolling mean and variance of the windows starting at each record, from running sums.
     let (mut c1, mut c2) = (vec![0.0; n + 1], vec![0.0; n + 1]);
@@ -173,14 +365,99 @@ fn steady_start_records(e: &[f64], rel: f64, window: usize) -> Option<usize> {
         hi[i] = hi[i + 1].max(m[i]);
         lo[i] = lo[i + 1].min(m[i]);
     }
-    (first..=n - 2 * window).find(|&i0| {
+    (first..=last).find(|&i0| {
         let tail = (c1[n] - c1[i0]) / (n - i0) as f64;
         let tol = rel * tail.abs();
         let mid = i0 + (n - i0) / 2;
         let first_half = (c1[mid] - c1[i0]) / (mid - i0) as f64;
         let second_half = (c1[n] - c1[mid]) / (n - mid) as f64;
-        hi[i0] - tail <= tol && tail - lo[i0] <= tol && (second_half - first_half).abs() <= tol
+        hi[i0] - tail <= tol && tail - lo[i0] <= tol && (second_half - first_half).abs() <= tol && d_ok(i0)
     })
+}
+
+/// D's drift test (module doc) for every i0 of one series, each in O([`DRIFT_BLOCKS`]).
+struct DriftTest {
+    /// Running sums of d - d[0].
+    c: Vec<f64>,
+}
+
+/// Mean of `y` and the residual sum of squares of `y` about its least-squares line against
+/// the index (`y.len()` >= 3).
+fn line_rss(y: &[f64]) -> (f64, f64) {
+    let m = mean(y);
+    let x = |j: usize| j as f64 - 0.5 * (y.len() - 1) as f64;
+    let sxx: f64 = (0..y.len()).map(|j| x(j) * x(j)).sum();
+    let slope = y.iter().enumerate().map(|(j, v)| x(j) * (v - m)).sum::<f64>() / sxx;
+    (m, y.iter().enumerate().map(|(j, v)| (v - m - slope * x(j)).powi(2)).sum())
+}
+
+/// Whether no split of the block means `y` into an earlier group y[..k] and a later one
+/// y[k..] separates them by more than `threshold` standard errors: |mean_a - mean_b| <=
+/// threshold s_p sqrt(1/k + 1/(m - k)) for every k, s_p^2 being the pooled within-group
+/// variance (m - 2 degrees of freedom). Written without a division, so identical blocks pass.
+fn no_change_point(y: &[f64], threshold: f64) -> bool {
+    let m = y.len();
+    let (mut s, mut q) = (0.0, 0.0);
+    let (total, total_q): (f64, f64) = (y.iter().sum(), y.iter().map(|v| v * v).sum());
+    (1..m).all(|k| {
+        s += y[k - 1];
+        q += y[k - 1] * y[k - 1];
+        let (na, nb) = (k as f64, (m - k) as f64);
+        let (ma, mb) = (s / na, (total - s) / nb);
+        let ss = ((q - na * ma * ma) + (total_q - q - nb * mb * mb)).max(0.0);
+        (ma - mb).powi(2) <= threshold * threshold * ss / (m - 2) as f64 * (1.0 / na + 1.0 / nb)
+    })
+}
+
+impl DriftTest {
+    /// `None` when a record of `d` is not finite (such a series never passes).
+    fn new(d: &[f64]) -> Option<DriftTest> {
+        if d.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let d0 = d.first().copied().unwrap_or(0.0);
+        let mut c = vec![0.0; d.len() + 1];
+        for (i, v) in d.iter().enumerate() {
+            c[i + 1] = c[i] + (v - d0);
+        }
+        Some(DriftTest { c })
+    }
+
+    /// The means of `blocks` equal blocks of the records [a, b), written to `out` (the records
+    /// past the last whole block left out, as in [`block_average`]).
+    fn blocks(&self, a: usize, b: usize, out: &mut [f64]) {
+        let per = (b - a) / out.len();
+        for (j, m) in out.iter_mut().enumerate() {
+            let s = a + j * per;
+            *m = (self.c[s + per] - self.c[s]) / per as f64;
+        }
+    }
+
+    /// Whether [i0, end] passes both parts of the test (module doc); a half of fewer than three
+    /// records cannot be tested and fails.
+    fn passes(&self, i0: usize) -> bool {
+        let n = self.c.len() - 1;
+        let mid = i0 + (n - i0) / 2;
+        let b = DRIFT_BLOCKS.min(mid - i0);
+        if b < 3 {
+            return false;
+        }
+        let mut means = [0.0; 2 * DRIFT_BLOCKS];
+        let means = &mut means[..2 * b];
+        self.blocks(i0, mid, &mut means[..b]);
+        self.blocks(mid, n, &mut means[b..]);
+        // Halves: se1^2 + se2^2, each half's se^2 being its RSS over (b - 2) b.
+        let (m1, rss1) = line_rss(&means[..b]);
+        let (m2, rss2) = line_rss(&means[b..]);
+        let halves = (m2 - m1).abs() <= drift_threshold(b) * ((rss1 + rss2) / ((b - 2) * b) as f64).sqrt();
+        // Onset: the first block against the other 2b - 1, whose scatter about a line gives
+        // s^2 = RSS/(2b - 3), and Var(first - mean of the rest) = s^2 (1 + 1/(2b - 1)).
+        let k = (2 * b - 1) as f64;
+        let (rest, rss) = line_rss(&means[1..]);
+        let onset =
+            (means[0] - rest).abs() <= onset_threshold(b) * (rss / (k - 2.0) * (1.0 + 1.0 / k)).sqrt();
+        halves && onset && no_change_point(means, change_threshold(b))
+    }
 }
 
 /// Steady-state numbers of one run.
@@ -245,7 +522,7 @@ pub fn summarize_columns(
             collisions.len()
         )));
     }
-    let (i0, steady) = window_start(t, energy, rule)?;
+    let (i0, steady) = window_start(t, energy, Some(dispersion), rule)?;
     let last = t.len() - 1;
     let span = t[last] - t[i0];
     let rate = if span > 0.0 { (collisions[last] - collisions[i0]) / (n as f64 * span) } else { f64::NAN };
@@ -273,16 +550,22 @@ pub fn summarize_columns(
 }
 
 /// The first record of the averaging window of a series of at least two records, and whether
-/// it is the steady state's start: the rule's first steady record, else the middle record (the
-/// second half), and never one of the last two.
-pub fn window_start(t: &[f64], energy: &[f64], rule: &SteadyRule) -> Result<(usize, bool)> {
+/// it is the steady state's start: the rule's first steady record (E's rule and, with
+/// `dispersion`, D's drift test), else the middle record (the second half), and never one of
+/// the last two.
+pub fn window_start(
+    t: &[f64],
+    energy: &[f64],
+    dispersion: Option<&[f64]>,
+    rule: &SteadyRule,
+) -> Result<(usize, bool)> {
     if t.len() < 2 {
         return Err(Error::Inconsistent(format!(
             "the series has {} records: at least 2 are needed",
             t.len()
         )));
     }
-    let found = steady_start(t, energy, rule)?;
+    let found = steady_start(t, energy, dispersion, rule)?;
     Ok((found.unwrap_or(t.len() / 2).min(t.len() - 2), found.is_some()))
 }
 
@@ -350,11 +633,12 @@ mod tests {
     fn steady_start_after_a_relaxation_and_never_for_a_drift() {
         let (t, e) = relaxation();
         let rule = SteadyRule::default();
-        let i = steady_start(&t, &e, &rule).unwrap().expect("settles");
+        let i = steady_start(&t, &e, None, &rule).unwrap().expect("settles");
         // Brute force: the first i0 where every later window is quiet and close to the mean.
         let ok = |i0: usize| {
             let tail = mean(&e[i0..]);
             e.len() - i0 >= 20
+                && i0 <= e.len() / 2
                 && (i0..=e.len() - 10).all(|a| {
                     let w = &e[a..a + 10];
                     let m = mean(w);
@@ -369,15 +653,15 @@ mod tests {
         assert!(ok(i) && (0..i).all(|j| !ok(j)), "rule {i} against brute force");
         // Growth by e^(1/4) per time unit: the last 20 records (2 time units) alone span 65 %.
         let drift: Vec<f64> = t.iter().map(|t| (t / 4.0).exp()).collect();
-        assert_eq!(steady_start(&t, &drift, &rule).unwrap(), None);
+        assert_eq!(steady_start(&t, &drift, None, &rule).unwrap(), None);
         // A linear drift of 5 % of E per 10 records at the end: each window is quiet and within
         // 5 % of the mean of the last 20 records, but their two halves differ by 9 %.
         let slow: Vec<f64> = (0..100).map(|i| 1.0 + 0.05 * i as f64).collect();
-        assert_eq!(steady_start(&t[..100], &slow, &rule).unwrap(), None);
-        assert_eq!(steady_start(&t, &vec![0.0; t.len()], &rule).unwrap(), Some(0));
-        assert_eq!(steady_start(&t[..19], &e[..19], &rule).unwrap(), None);
-        assert!(steady_start(&t, &e[..3], &rule).is_err());
-        assert!(steady_start(&t, &e, &SteadyRule { rel: 1.5, ..rule }).is_err());
+        assert_eq!(steady_start(&t[..100], &slow, None, &rule).unwrap(), None);
+        assert_eq!(steady_start(&t, &vec![0.0; t.len()], None, &rule).unwrap(), Some(0));
+        assert_eq!(steady_start(&t[..19], &e[..19], None, &rule).unwrap(), None);
+        assert!(steady_start(&t, &e[..3], None, &rule).is_err());
+        assert!(steady_start(&t, &e, None, &SteadyRule { rel: 1.5, ..rule }).is_err());
     }
 
     #[test]
@@ -387,9 +671,9 @@ mod tests {
         let t: Vec<f64> = (0..1000).map(|i| 0.05 * i as f64).collect();
         let e: Vec<f64> = t.iter().map(|t| 1.0 + 0.2 * (std::f64::consts::TAU * t).sin()).collect();
         let raw = SteadyRule { window: 10, ..SteadyRule::default() };
-        assert_eq!(steady_start(&t, &e, &raw).unwrap(), None);
+        assert_eq!(steady_start(&t, &e, None, &raw).unwrap(), None);
         let per = SteadyRule { period: Some(1.0), ..raw };
-        assert_eq!(steady_start(&t, &e, &per).unwrap(), Some(0));
+        assert_eq!(steady_start(&t, &e, None, &per).unwrap(), Some(0));
     }
 
     #[test]
@@ -420,5 +704,138 @@ mod tests {
         assert_eq!(verdict(1.29, 0.1), "homogeneous");
         assert_eq!(verdict(0.69, 0.1), "sub-Poisson");
         assert_eq!(verdict(f64::NAN, 0.1), "undetermined");
+    }
+
+    /// `n` standard normal deviates of the analysis stream `seed` (AR(1) with lag-one
+    /// correlation `phi`, unit variance; `phi` = 0 is white noise).
+    fn noise(seed: u64, n: usize, phi: f64) -> Vec<f64> {
+        let mut s = crate::rng::stream(seed, crate::rng::Purpose::Analysis, 17, 0);
+        let mut x = 0.0;
+        (0..n)
+            .map(|_| {
+                x = phi * x + (1.0 - phi * phi).sqrt() * s.normal();
+                x
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_drift_of_d_at_constant_e_is_not_steady() {
+        let n = 400;
+        let t: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let e = vec![1.0; n];
+        let rule = SteadyRule::default();
+        assert_eq!(steady_start(&t, &e, None, &rule).unwrap(), Some(0), "E alone is steady at once");
+        // A noiseless ramp: the block means lie on a line, the residuals are round-off, and
+        // every i0 fails.
+        let ramp: Vec<f64> = t.iter().map(|t| 1.0 + 3.0 * t / n as f64).collect();
+        assert_eq!(steady_start(&t, &e, Some(&ramp), &rule).unwrap(), None);
+        // The ramp with 14 % noise per record (the null sd at N = 500), 50 seeds. At the last
+        // candidate, i0 = n/2, each half holds 100 records and the half means differ by
+        // 0.0075 x 100 = 0.75; the noise of a block of 20 records is about 0.42/sqrt(20) =
+        // 0.094, so the combined se is 0.094 sqrt(2/5) = 0.059 and the drift 12.7 se. Passing
+        // the 4.32 threshold would need the residual scatter (6 degrees of freedom) to come out
+        // 2.9 times too large: chi2_6/6 > 8.6, probability below 1e-8 per i0.
+        for seed in 0..50 {
+            let x = noise(seed, n, 0.0);
+            let d: Vec<f64> = ramp.iter().zip(&x).map(|(m, z)| m * (1.0 + 0.14 * z)).collect();
+            assert_eq!(steady_start(&t, &e, Some(&d), &rule).unwrap(), None, "seed {seed}");
+        }
+        // A switch between two levels, 2 then 4 (fig. 3c's two states), at t = 250: every
+        // candidate i0 <= 200 keeps at least 50 records of the first level, and the split at
+        // the switch separates groups 2 apart whose block noise is 0.3/sqrt(20) = 0.07, about 30
+        // standard errors against the threshold 5.5.
+        let switch: Vec<f64> = t
+            .iter()
+            .zip(noise(99, n, 0.0))
+            .map(|(t, z)| (if *t < 250.0 { 2.0 } else { 4.0 }) + 0.3 * z)
+            .collect();
+        assert_eq!(steady_start(&t, &e, Some(&switch), &rule).unwrap(), None);
+    }
+
+    #[test]
+    fn a_relaxation_of_d_is_steady_only_once_it_has_faded() {
+        // D = 4 - 3 exp(-t/40) with 14 % noise, 400 records, 20 seeds. The deficit left at the
+        // start, 3 exp(-i0/40), is 2.7 at i0 = 4, and its mean over the first block of 40
+        // records 2.7 (1 - 1/e) = 1.7: more than 10 se of the onset part (block noise under
+        // 0.1). Over 2000 seeds of this
+        // series the earliest start was 23 (1 % quantile 32, median 58, latest 136). The
+        // bounds: later than 10 records, and found by n/2 (once the relaxation has faded the
+        // series is stationary, and failing at every one of the ~100 later i0 at 1.5 % each
+        // does not happen).
+        let n = 400;
+        let t: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let e = vec![1.0; n];
+        for seed in 0..20 {
+            let d: Vec<f64> = t
+                .iter()
+                .zip(noise(100 + seed, n, 0.0))
+                .map(|(t, z)| (4.0 - 3.0 * (-t / 40.0).exp()) * (1.0 + 0.14 * z))
+                .collect();
+            let i = steady_start(&t, &e, Some(&d), &SteadyRule::default()).unwrap().expect("settles");
+            assert!((11..=200).contains(&i), "seed {seed}: start {i}");
+        }
+    }
+
+    #[test]
+    fn a_stationary_noisy_d_is_steady_but_for_the_false_alarm_rate() {
+        // D = 4 + 0.56 z, 200 records at constant E: the start is record 0 unless D's test
+        // fails there, which for white noise happens with probability at most 1.5 % (three
+        // parts at 0.5 % each, module doc), and 1 - 0.995^3 = 1.49 % if the parts were
+        // independent. 4000 series: the count of failures is binomial, sd sqrt(4000 x 0.015 x
+        // 0.985) = 7.7 around 60; the bounds are 4 sd (31) either side (measured 62).
+        let n = 200;
+        let t: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let e = vec![1.0; n];
+        let count = |phi: f64| {
+            let (mut late, mut never) = (0, 0);
+            for seed in 0..4000 {
+                let d: Vec<f64> = noise(seed, n, phi).iter().map(|z| 4.0 + 0.56 * z).collect();
+                match steady_start(&t, &e, Some(&d), &SteadyRule::default()).unwrap() {
+                    Some(0) => {}
+                    Some(_) => late += 1,
+                    None => never += 1,
+                }
+            }
+            (late, never)
+        };
+        let (late, never) = count(0.0);
+        assert!((29..=91).contains(&late), "false alarms {late} of 4000 (measured 62)");
+        // Never steady would take a failure at every one of the 101 candidates.
+        assert_eq!(never, 0);
+        // Correlated records (AR(1), lag-one correlation 0.8, about 9 records per correlation
+        // time, blocks of 20): more false alarms, still rare (measured 86 of 4000). The bound
+        // is 3 % (120): 4 binomial sd (9.2) above the measured rate.
+        let (late, never) = count(0.8);
+        assert!(late <= 122 && never == 0, "correlated: {late} late, {never} never");
+        // A constant D (no spread at all) passes: the running sums are taken relative to the
+        // first record, so its block means are exactly equal.
+        let flat = vec![0.1 + 0.2; n];
+        assert_eq!(steady_start(&t, &e, Some(&flat), &SteadyRule::default()).unwrap(), Some(0));
+        // A D never measured (all NaN) is not watched; a D measured in part is never steady.
+        assert_eq!(steady_start(&t, &e, Some(&vec![f64::NAN; n]), &SteadyRule::default()).unwrap(), Some(0));
+        let mut holes = flat.clone();
+        holes[7] = f64::NAN;
+        assert_eq!(steady_start(&t, &e, Some(&holes), &SteadyRule::default()).unwrap(), None);
+        assert!(steady_start(&t, &e, Some(&flat[..3]), &SteadyRule::default()).is_err());
+    }
+
+    #[test]
+    fn d_drift_runs_on_period_means_with_a_period() {
+        // D oscillates by 50 % within each period of 1 (the sine flow's spikes after a switch)
+        // around a constant, records every 0.05: period means are constant and the start is 0.
+        // Add a climb of D by 2 over the first 150 of the 399 whole periods: steady from the
+        // climb's end (the start may be at most 199 periods, n/2).
+        let t: Vec<f64> = (0..8000).map(|i| 0.05 * i as f64).collect();
+        let e = vec![1.0; t.len()];
+        let osc: Vec<f64> = t.iter().map(|t| 2.0 + (std::f64::consts::TAU * t).sin()).collect();
+        let per = SteadyRule { period: Some(1.0), ..SteadyRule::default() };
+        assert_eq!(steady_start(&t, &e, Some(&osc), &per).unwrap(), Some(0));
+        let climb: Vec<f64> = t.iter().zip(&osc).map(|(t, o)| o + 2.0 * (t / 150.0).min(1.0)).collect();
+        // Without noise any deficit fails, so the start is not before the climb's end at t =
+        // 150 (record 3000); the flat part's period means differ by round-off only, which the
+        // test sees as noise, so it may pass a few periods later.
+        let i = steady_start(&t, &e, Some(&climb), &per).unwrap().expect("settles");
+        assert!((3000..=3200).contains(&i), "start {i}: the climb ends at record 3000");
     }
 }
