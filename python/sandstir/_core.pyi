@@ -20,6 +20,7 @@ __all__ = [
     "__version__",
     "_block_average",
     "_cli_main",
+    "_combine_seeds",
     "_phase_profile",
     "_steady_start",
     "_summarize",
@@ -115,7 +116,12 @@ def _block_average(x: NDArray[np.float64], blocks: int) -> tuple[float, float, i
     """(mean, se, blocks) of ``x`` (internal: :func:`sandstir.stats.block_average`)."""
 
 def _steady_start(
-    t: NDArray[np.float64], energy: NDArray[np.float64], rel: float, window: int, period: float | None = None
+    t: NDArray[np.float64],
+    energy: NDArray[np.float64],
+    dispersion: NDArray[np.float64] | None,
+    rel: float,
+    window: int,
+    period: float | None = None,
 ) -> int | None:
     """First steady record (internal: :func:`sandstir.stats.steady_start`)."""
 
@@ -143,7 +149,12 @@ def _summarize(
     """The steady-state summary as a tuple (internal: :func:`sandstir.stats.summarize`)."""
 
 def _window_start(
-    t: NDArray[np.float64], energy: NDArray[np.float64], rel: float, window: int, period: float | None = None
+    t: NDArray[np.float64],
+    energy: NDArray[np.float64],
+    dispersion: NDArray[np.float64] | None,
+    rel: float,
+    window: int,
+    period: float | None = None,
 ) -> tuple[int, bool]:
     """First record of the averaging window and whether the run is steady there (internal)."""
 
@@ -157,6 +168,21 @@ def _phase_profile(
     blocks: int,
 ) -> tuple[list[float], list[float], list[float], int, float, tuple[float, float, int], tuple[float, float, int]]:
     """The phase profile as a tuple (internal: :func:`sandstir.stats.phase_profile`)."""
+
+def _combine_seeds(
+    means: NDArray[np.float64], ses: NDArray[np.float64]
+) -> tuple[
+    int,
+    float,
+    float,
+    str,
+    float,
+    float,
+    float,
+    bool,
+    tuple[list[int], list[int], float, float, float, float] | None,
+]:
+    """Per-seed estimates combined (internal: :func:`sandstir.stats.combine_seeds`)."""
 
 def _verdict(d: float, se: float) -> str:
     """The clustering verdict (internal: :func:`sandstir.stats.regime`)."""

@@ -23,6 +23,23 @@ flow period, by about 9 % in the paper's series 1 and panels 1d and 3d, so the r
 records never declares those runs steady. With ``period`` given, the rule runs on the means of
 E over whole periods [k T, (k + 1) T) instead (``window`` then counts periods), and the steady
 state starts at the first record of the first steady period.
+
+The rule also watches D (when the series has a ``dispersion`` column): E can settle long before
+the grains' arrangement does (fig. 1c), and D fluctuates too much record to record (about 14 %
+at N = 500) for E's relative test. The steady part [i0, end] is cut into 10 blocks, and three
+comparisons of the block means must pass: the two halves agree (errors from each half's
+scatter about a straight line, so a ramp does not widen its own error bar), the first block
+agrees with the rest (a lingering relaxation), and no split into an earlier and a later group
+separates them (a switch between two levels). Each comparison's threshold is the 99.5 % point
+of its law for a stationary series with independent Gaussian block means, so a stationary
+series fails at a given start with probability at most 1.5 % (measured 1.55 %); a failure only
+delays the start. The steady part must also be at least half the series: a short tail cannot
+tell a plateau from the end of a slow climb. The derivations are in the core's documentation
+(``sandstir::analysis::stats``) and docs/model.md 7.1.
+
+Over seeds, :func:`combine_seeds` averages per-seed estimates with an error bar that is the
+larger of the propagated block error and the seed-to-seed standard error, and flags seeds that
+fall into two groups (``sandstir::analysis::seeds``).
 """
 
 from __future__ import annotations
@@ -38,8 +55,10 @@ from sandstir import _core
 __all__ = [
     "Estimate",
     "PhaseProfile",
+    "SeedAverage",
     "Summary",
     "block_average",
+    "combine_seeds",
     "flow_period",
     "phase_profile",
     "regime",
@@ -80,24 +99,33 @@ def block_average(x: ArrayLike, blocks: int = 10) -> Estimate:
 
 
 def steady_start(
-    t: ArrayLike, energy: ArrayLike, *, rel: float = STEADY_REL, window: int = STEADY_WINDOW, period: float | None = None
+    t: ArrayLike,
+    energy: ArrayLike,
+    *,
+    dispersion: ArrayLike | None = None,
+    rel: float = STEADY_REL,
+    window: int = STEADY_WINDOW,
+    period: float | None = None,
 ) -> int | None:
     """Index of the first record of the steady state, or None if the series never settles.
 
     The rule is the module docstring's: from this record on, every run of ``window`` records has
     relative energy fluctuation below ``rel`` and a mean within ``rel`` of the steady mean, and
-    the two halves of the steady part have means within ``rel`` of each other. At
-    least ``2 * window`` records must remain, so a steady state is never declared on the last
-    few records alone. A series with zero mean energy (tracers at rest, say) is steady from 0.
+    the two halves of the steady part have means within ``rel`` of each other; with
+    ``dispersion`` (D at the same records), D's drift test passes as well. At least
+    ``2 * window`` records must remain and the steady part must hold at least half of the
+    series, so a steady state is never declared on the last few records alone. A series with
+    zero energy (tracers at rest, say) passes E's rule from 0.
 
-    ``period`` (the flow period T, same units as ``t``): apply the rule to the means of E over
-    the whole periods the records cover (a last, incomplete period is left out), with
+    ``period`` (the flow period T, same units as ``t``): apply the rule to the means of E (and
+    D) over the whole periods the records cover (a last, incomplete period is left out), with
     ``window`` in periods.
     """
     if window < 2:
         raise ValueError(f"window = {window}: must be at least 2")
     p = None if period is None else float(period)
-    return _core._steady_start(_column(t), _column(energy), float(rel), int(window), p)
+    d = None if dispersion is None else _column(dispersion)
+    return _core._steady_start(_column(t), _column(energy), d, float(rel), int(window), p)
 
 
 @dataclass(frozen=True)
@@ -150,6 +178,7 @@ def summarize(
     """Steady-state summary of a run's series (``Simulation.series`` or ``RunFile.series``)
     for ``n`` particles.
 
+    The steady part is where E's rule and D's drift test both pass (:func:`steady_start`).
     Without ``period``, D and E are block averages of the records over the steady part. With the
     flow ``period`` T (``Simulation.timescales["period"]``), the steady state is detected on
     period means of E (see :func:`steady_start`), D and E are phase-uniform averages over the
@@ -215,8 +244,8 @@ def phase_profile(
     """The profile of ``series[key]`` over the phase of a flow of period ``period``.
 
     ``start``: the time from which whole periods count (default: where :func:`summarize`
-    starts averaging, the steady state's start on period means of E or the second half of the
-    run if it never settles). ``bins``: phase bins (default: the record phases, T over the record spacing;
+    starts averaging, the steady state's start on period means of E and D, or the second half
+    of the run if it never settles). ``bins``: phase bins (default: the record phases, T over the record spacing;
     with records at fixed phases every bin holds one record per period). ``strobe_phase`` in
     [0, 1): where the stroboscopic value is taken. Raises ValueError for bad arguments or when
     no whole period lies between ``start`` and the last record.
@@ -231,7 +260,8 @@ def phase_profile(
     if start is None:
         if "energy" not in series:
             raise ValueError("start: give it, or a series with 'energy' to find the steady state from")
-        i0, _ = _core._window_start(t, _column(series["energy"]), STEADY_REL, STEADY_WINDOW, float(period))
+        d = _column(series["dispersion"]) if "dispersion" in series else None
+        i0, _ = _core._window_start(t, _column(series["energy"]), d, STEADY_REL, STEADY_WINDOW, float(period))
         start = float(t[i0])
     phase, mean, se, periods, first, uniform, strobe = _core._phase_profile(
         t, _column(series[key]), float(period), float(start), bins, float(strobe_phase), int(blocks)
@@ -246,6 +276,61 @@ def phase_profile(
         Estimate(*uniform),
         float(strobe_phase),
         Estimate(*strobe),
+    )
+
+
+@dataclass(frozen=True)
+class SeedAverage:
+    """A number averaged over independent seeds (docs/model.md 7.1; ``sandstir::analysis::seeds``).
+
+    ``mean`` is the mean of the seed means and ``se`` its error bar, the larger of
+    ``block_se`` (the seeds' block errors propagated, sqrt(sum se_i^2) / n) and ``seed_se``
+    (the scatter of the seed means, ``seed_sd`` / sqrt(n)); ``error_from`` says which
+    ("blocks" or "seeds"). With at least 4 seeds, ``low`` and ``high`` are the indices of the
+    best split of the seed means into two groups of at least 2, ``separation`` the gap between
+    the group means over their within-group spread (at least the rms block error), and
+    ``p_bimodal`` the probability that as many Gaussian seeds split at least as well;
+    ``bimodal`` is ``p_bimodal < 0.01``. With fewer seeds the split fields are empty or NaN and
+    ``bimodal`` is False.
+    """
+
+    n: int
+    mean: float
+    se: float
+    error_from: str
+    block_se: float
+    seed_sd: float
+    seed_se: float
+    means: np.ndarray
+    ses: np.ndarray
+    bimodal: bool
+    p_bimodal: float
+    separation: float
+    low: tuple[int, ...]
+    high: tuple[int, ...]
+    low_mean: float
+    high_mean: float
+
+    def __str__(self) -> str:
+        state = ", bimodal" if self.bimodal else ""
+        return f"{self.mean:.4g} ± {self.se:.2g} ({self.n} seeds, error from {self.error_from}{state})"
+
+
+def combine_seeds(means: ArrayLike, ses: ArrayLike) -> SeedAverage:
+    """Averages per-seed estimates, ``means[i]`` with block standard error ``ses[i]`` (NaN
+    where unknown), over the seeds (see :class:`SeedAverage`). Raises ValueError for no seeds,
+    lengths that differ, a non-finite mean or a negative or infinite error, naming the entry.
+
+    The first call for a given number of seeds draws the Monte Carlo law of the best split
+    (20000 Gaussian sets, a fixed seed; milliseconds for tens of seeds), later calls reuse it.
+    """
+    m, s = _column(means), _column(ses)
+    n, mean, se, source, block_se, seed_sd, seed_se, bimodal, split = _core._combine_seeds(m, s)
+    nan = float("nan")
+    low, high, low_mean, high_mean, separation, p = split if split is not None else ([], [], nan, nan, nan, nan)
+    return SeedAverage(
+        int(n), mean, se, source, block_se, seed_sd, seed_se, m.copy(), s.copy(), bool(bimodal), p, separation,
+        tuple(int(i) for i in low), tuple(int(i) for i in high), low_mean, high_mean,
     )
 
 

@@ -57,6 +57,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(stats::phase_profile, m)?)?;
     m.add_function(wrap_pyfunction!(stats::window_start, m)?)?;
     m.add_function(wrap_pyfunction!(stats::verdict, m)?)?;
+    m.add_function(wrap_pyfunction!(stats::combine_seeds, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -147,3 +147,24 @@ pub fn phase_profile(
 pub fn verdict(d: f64, se: f64) -> &'static str {
     stats::verdict(d, se)
 }
+
+/// (low, high, low_mean, high_mean, separation, p_value) of the best split of the seeds.
+type SplitTuple = (Vec<usize>, Vec<usize>, f64, f64, f64, f64);
+
+/// (n, mean, se, error_from, block_se, seed_sd, seed_se, bimodal, split) of a seed average.
+type SeedsTuple = (usize, f64, f64, &'static str, f64, f64, f64, bool, Option<SplitTuple>);
+
+/// Per-seed means and block errors combined (`sandstir::analysis::seeds`) as a [`SeedsTuple`].
+#[pyfunction]
+#[pyo3(name = "_combine_seeds")]
+pub fn combine_seeds(
+    py: Python<'_>,
+    means: PyReadonlyArray1<'_, f64>,
+    ses: PyReadonlyArray1<'_, f64>,
+) -> PyResult<SeedsTuple> {
+    let (means, ses) = (means.as_slice()?.to_vec(), ses.as_slice()?.to_vec());
+    // The first call for a number of seeds draws its Monte Carlo null law: release the GIL.
+    let a = py.detach(|| sandstir::analysis::seeds::combine_seeds(&means, &ses)).py_err()?;
+    let split = a.split.map(|s| (s.low, s.high, s.low_mean, s.high_mean, s.separation, s.p_value));
+    Ok((a.n, a.mean, a.se, a.error_from.as_str(), a.block_se, a.seed_sd, a.seed_se, a.bimodal, split))
+}

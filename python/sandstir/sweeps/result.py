@@ -1,5 +1,6 @@
 """A sweep's outcome read back from its directory: :class:`SweepResult` (the summary table, the
-axes and seeds, the failed runs, an xarray Dataset over the grid) and :func:`load`."""
+axes and seeds, the failed runs, the seed-averaged view, an xarray Dataset over the grid) and
+:func:`load`."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
+from sandstir import stats
 from sandstir.exceptions import SweepError
 from sandstir.sweeps.rows import RESULT_COLUMNS
 from sandstir.sweeps.spec import Axis
@@ -48,6 +50,47 @@ class SweepResult:
     def complete(self) -> bool:
         """Whether every run of the sweep is done (none failed or missing)."""
         return int((self.table["status"] == "done").sum()) == int(self.meta["runs"])
+
+    def seed_average(self, column: str = "dispersion") -> pd.DataFrame:
+        """``column`` averaged over the seeds at each grid point (:func:`sandstir.stats.combine_seeds`).
+
+        One row per point that has a done run with a finite value: the axis values, then
+        ``mean``, ``se`` (the larger of ``block_se`` and ``seed_se``), ``error_from``
+        ("blocks" or "seeds"), ``block_se``, ``seed_sd``, ``seed_se``, ``n_seeds``,
+        ``bimodal`` (the seeds fall into two groups, p < 0.01), ``p_bimodal`` (NaN below 4
+        seeds), ``low_mean`` and ``high_mean`` (the groups' means) and ``seed_means`` (a tuple,
+        by seed order). The block error of a seed is ``column + "_se"``, NaN where the table has
+        none. ``column``: a numeric column with its error, ``dispersion``, ``energy`` or
+        ``dispersion_stroboscopic``; a column of the table without one (``collision_rate``)
+        is averaged with the seeds' scatter alone. Raises ValueError for a column not in the
+        table.
+        """
+        import pandas as pd
+
+        if column not in self.table:
+            raise ValueError(f"column = {column!r}: not in the table (numeric columns: {', '.join(_NUMERIC_COLUMNS)})")
+        keys = [a.key for a in self.axes]
+        done = self.table[self.table["status"] == "done"]
+        se_col = f"{column}_se"
+        rows: list[dict[str, Any]] = []
+        groups = done.groupby(keys, sort=False, dropna=False) if keys else [((), done)]
+        for point, g in groups:
+            g = g.sort_values("seed")
+            means = g[column].to_numpy(dtype=float)
+            ses = g[se_col].to_numpy(dtype=float) if se_col in g else np.full(len(g), np.nan)
+            keep = np.isfinite(means)
+            if not keep.any():
+                continue
+            a = stats.combine_seeds(means[keep], ses[keep])
+            values = point if isinstance(point, tuple) else (point,)
+            row: dict[str, Any] = dict(zip(keys, values))
+            row.update(mean=a.mean, se=a.se, error_from=a.error_from, block_se=a.block_se, seed_sd=a.seed_sd,
+                       seed_se=a.seed_se, n_seeds=a.n, bimodal=a.bimodal, p_bimodal=a.p_bimodal,
+                       low_mean=a.low_mean, high_mean=a.high_mean, seed_means=tuple(float(v) for v in a.means))
+            rows.append(row)
+        columns = keys + ["mean", "se", "error_from", "block_se", "seed_sd", "seed_se", "n_seeds", "bimodal",
+                          "p_bimodal", "low_mean", "high_mean", "seed_means"]
+        return pd.DataFrame(rows, columns=columns)
 
     def to_xarray(self) -> xr.Dataset:
         """The table as an xarray Dataset with one dimension per axis and ``seed``; runs not
@@ -89,6 +132,10 @@ class SweepResult:
         bad = len(self.failed)
         shape = " x ".join(f"{a.key}[{len(a.values)}]" for a in self.axes)
         return f"<SweepResult {self.out}: {shape} x seed[{len(self.seeds)}], {n - bad} done, {bad} failed of {self.meta['runs']}>"
+
+
+#: The table's numeric columns, named when a column is refused.
+_NUMERIC_COLUMNS = ["dispersion", "dispersion_stroboscopic", "energy", "collision_rate", "steady_from"]
 
 
 def _key(v: Any) -> tuple[str, Any]:

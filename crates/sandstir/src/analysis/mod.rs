@@ -1,13 +1,14 @@
 //! Measurements on the state: box counting P(m) and the index of dispersion (docs/model.md 7),
 //! special functions for their reference distributions, Lyapunov exponents (docs/model.md 2), and
 //! the paper's regime a scene falls in (docs/model.md 8), the steady-state statistics of a
-//! run's time series (docs/model.md 6), and their profile over the phase of a periodic flow
-//! (docs/model.md 7.1).
+//! run's time series (docs/model.md 6), their profile over the phase of a periodic flow
+//! (docs/model.md 7.1), and their averages over seeds (docs/model.md 7.1, error bars).
 
 pub mod boxcount;
 pub mod lyapunov;
 pub mod phases;
 pub mod regime;
+pub mod seeds;
 pub mod special;
 pub mod stats;
 
