@@ -1,7 +1,7 @@
 """Figure 3c over many seeds: the seed average of D with an honest error bar, and the two
 states the seeds fall into (docs/REPRODUCTION.md, "Figure 3c: two states, 16 seeds").
 
-    python examples/fig3c_states.py RUNS [--seeds 1-20] [--run] [--window 10]
+    python examples/fig3c_states.py RUNS [--seeds 1-20] [--run] [--window 25] [--levels 2.6,4.5]
 
 RUNS holds one run file per seed, ``seed<K>.h5``, as written by
 ``sandstir run paper/fig3c --seed K --out RUNS/seed<K>.h5``; ``--run`` makes the missing ones
@@ -10,8 +10,8 @@ script prints the steady-state summary (``sandstir.stats.summarize`` with the fl
 phase-uniform D and E over whole periods, the stroboscopic D, the collision rate), then the
 seed average of D (``sandstir.stats.combine_seeds``) with its best two-group split, and for
 each group: its seeds, mean E, collision rate and D over the phase of the flow. Last, the time
-series: D averaged over windows of ``--window`` time units, each window assigned to the
-nearer group mean, and the number of times a run changes state.
+series: D, E and the collision rate over windows of ``--window`` time units, each window in
+the state whose range of D (cut at ``--levels``) holds it, and how often a run changes state.
 """
 
 from __future__ import annotations
@@ -30,8 +30,11 @@ from sandstir import stats
 class Seed:
     seed: int
     summary: stats.Summary
+    n: int
     t: np.ndarray
     d: np.ndarray
+    e: np.ndarray
+    c: np.ndarray
     profile: stats.PhaseProfile | None
 
 
@@ -58,17 +61,23 @@ def load(runs: Path, seeds: list[int], make: bool) -> list[Seed]:
         period = stats.flow_period(f.scene)
         summary = stats.summarize(series, f.n, period=period)
         profile = stats.phase_profile(series, period) if period is not None else None
-        t = np.asarray(series["t"], dtype=float)
-        d = np.asarray(series["dispersion"], dtype=float)
-        out.append(Seed(k, summary, t, d, profile))
+        col = {key: np.asarray(series[key], dtype=float) for key in ("t", "dispersion", "energy", "collisions")}
+        out.append(Seed(k, summary, f.n, col["t"], col["dispersion"], col["energy"], col["collisions"], profile))
     return out
 
 
-def windows(s: Seed, width: float) -> tuple[np.ndarray, np.ndarray]:
-    """Window start times and the mean D in each whole window of ``width`` time units."""
-    edges = np.arange(0.0, s.t[-1] - width + 1e-9, width)
-    means = np.array([s.d[(s.t >= a) & (s.t < a + width)].mean() for a in edges])
-    return edges, means
+def windows(s: Seed, width: float, skip: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Start times of the whole windows of ``width`` time units from ``skip`` on, and in each
+    the mean D, the mean E and the collision rate (collisions per particle per unit time)."""
+    edges = np.arange(skip, s.t[-1] - width + 1e-9, width)
+    d, e, rate = [], [], []
+    for a in edges:
+        m = (s.t >= a) & (s.t < a + width)
+        i, j = np.flatnonzero(m)[[0, -1]]
+        d.append(s.d[m].mean())
+        e.append(s.e[m].mean())
+        rate.append((s.c[j] - s.c[i]) / (s.n * (s.t[j] - s.t[i])))
+    return edges, np.array(d), np.array(e), np.array(rate)
 
 
 def main() -> None:
@@ -76,10 +85,14 @@ def main() -> None:
     ap.add_argument("runs", type=Path, help="directory of seed<K>.h5 run files")
     ap.add_argument("--seeds", default="1-16", help="K-L, inclusive (default 1-16)")
     ap.add_argument("--run", action="store_true", help="make missing run files")
-    ap.add_argument("--window", type=float, default=10.0, help="time units per window of D (default 10)")
+    ap.add_argument("--window", type=float, default=25.0, help="time units per window of D (default 25)")
+    ap.add_argument("--skip", type=float, default=50.0, help="time units left out at the start (default 50)")
+    ap.add_argument("--levels", default="2.6,4.5", help="D values that separate the states (default 2.6,4.5)")
     args = ap.parse_args()
     if not args.window > 0:
         raise SystemExit(f"error: --window = {args.window}: must be > 0")
+    if not args.skip >= 0:
+        raise SystemExit(f"error: --skip = {args.skip}: must be >= 0")
     args.runs.mkdir(parents=True, exist_ok=True)
     seeds = load(args.runs, _seeds(args.seeds), args.run)
 
@@ -109,16 +122,32 @@ def main() -> None:
             if profiles and len({len(p.mean) for p in profiles}) == 1:
                 prof = np.mean([p.mean for p in profiles], axis=0)
                 print("    D(phase) " + " ".join(f"{v:.2f}" for v in prof) + f"  (phases {profiles[0].phase[0]:.1f} ... {profiles[0].phase[-1]:.1f})")
-        # The time series: each window in the nearer state; a change of state between two
-        # windows that each lie nearer a different group mean is a switch.
-        cut = 0.5 * (d.low_mean + d.high_mean)
-        print(f"\nwindows of {args.window:g} time units, state 'H' when the window's D > {cut:.2f} (the midpoint):")
-        for s in seeds:
-            start, w = windows(s, args.window)
-            states = "".join("H" if v > cut else "l" for v in w)
-            switches = sum(a != b for a, b in zip(states, states[1:]))
-            print(f"  seed {s.seed:3d}: {states}  ({switches} switches, {states.count('H') / len(states):.0%} upper)")
+    # The time series: windows of D (after the first --skip time units), each in the state
+    # whose D range holds it (--levels cut D into ranges), with its E and collision rate.
+    cuts = [float(v) for v in args.levels.split(",")] if args.levels else []
+    names = "ABCDEFGH"[: len(cuts) + 1]
+    print(f"\nwindows of {args.window:g} time units from t = {args.skip:g}, states by D: "
+          + ", ".join(f"{n} {r}" for n, r in zip(names, _ranges(cuts))))
+    per_state: dict[str, list[tuple[float, float, float]]] = {n: [] for n in names}
+    for s in seeds:
+        start, w, e, rate = windows(s, args.window, args.skip)
+        states = "".join(names[int(np.searchsorted(cuts, v))] for v in w)
+        for st, dv, ev, rv in zip(states, w, e, rate):
+            per_state[st].append((dv, ev, rv))
+        switches = sum(a != b for a, b in zip(states, states[1:]))
+        print(f"  seed {s.seed:3d}: {states}  ({switches} changes)")
+    total = sum(len(v) for v in per_state.values())
+    for n, v in per_state.items():
+        if v:
+            arr = np.array(v)
+            print(f"  state {n}: {len(v) / total:.0%} of windows, D {arr[:, 0].mean():.2f}, "
+                  f"E {arr[:, 1].mean():.3f} (sd {arr[:, 1].std(ddof=1) if len(v) > 1 else float('nan'):.3f}), "
+                  f"collision rate {arr[:, 2].mean():.3f} (sd {arr[:, 2].std(ddof=1) if len(v) > 1 else float('nan'):.3f})")
 
+
+def _ranges(cuts: list[float]) -> list[str]:
+    edges = ["0"] + [f"{c:g}" for c in cuts] + ["inf"]
+    return [f"[{a}, {b})" for a, b in zip(edges, edges[1:])]
 
 if __name__ == "__main__":
     main()
