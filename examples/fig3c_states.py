@@ -46,14 +46,17 @@ def _seeds(spec: str) -> list[int]:
     return list(range(first, last + 1))
 
 
-def load(runs: Path, seeds: list[int], make: bool) -> list[Seed]:
+def load(runs: Path, seeds: list[int], make: bool, t_end: float | None) -> list[Seed]:
     out = []
     for k in seeds:
         path = runs / f"seed{k}.h5"
         if not path.exists():
             if not make:
                 raise SystemExit(f"error: {path} is missing (make it with --run, or with `sandstir run paper/fig3c --seed {k} --out {path}`)")
-            sim = sandstir.Simulation("paper/fig3c", run__seed=k)
+            over: dict[str, float] = {"run.seed": k}
+            if t_end is not None:
+                over["run.t_end"] = t_end
+            sim = sandstir.Simulation("paper/fig3c", over)
             sim.run()
             sim.save(path)
         f = sandstir.open(path)
@@ -85,6 +88,7 @@ def main() -> None:
     ap.add_argument("runs", type=Path, help="directory of seed<K>.h5 run files")
     ap.add_argument("--seeds", default="1-16", help="K-L, inclusive (default 1-16)")
     ap.add_argument("--run", action="store_true", help="make missing run files")
+    ap.add_argument("--t-end", type=float, default=None, help="with --run: shorter runs (default: the scene's 500)")
     ap.add_argument("--window", type=float, default=25.0, help="time units per window of D (default 25)")
     ap.add_argument("--skip", type=float, default=50.0, help="time units left out at the start (default 50)")
     ap.add_argument("--levels", default="2.6,4.5", help="D values that separate the states (default 2.6,4.5)")
@@ -94,7 +98,7 @@ def main() -> None:
     if not args.skip >= 0:
         raise SystemExit(f"error: --skip = {args.skip}: must be >= 0")
     args.runs.mkdir(parents=True, exist_ok=True)
-    seeds = load(args.runs, _seeds(args.seeds), args.run)
+    seeds = load(args.runs, _seeds(args.seeds), args.run, args.t_end)
 
     print("seed  steady_from  D (phase-uniform)   D (stroboscopic)   E                  collisions/particle/time")
     for s in seeds:
@@ -130,10 +134,10 @@ def main() -> None:
           + ", ".join(f"{n} {r}" for n, r in zip(names, _ranges(cuts))))
     per_state: dict[str, list[tuple[float, float, float]]] = {n: [] for n in names}
     for s in seeds:
-        start, w, e, rate = windows(s, args.window, args.skip)
+        _, w, we, rate = windows(s, args.window, args.skip)
         states = "".join(names[int(np.searchsorted(cuts, v))] for v in w)
-        for st, dv, ev, rv in zip(states, w, e, rate):
-            per_state[st].append((dv, ev, rv))
+        for state, dv, ev, rv in zip(states, w, we, rate):
+            per_state[state].append((dv, ev, rv))
         switches = sum(a != b for a, b in zip(states, states[1:]))
         print(f"  seed {s.seed:3d}: {states}  ({switches} changes)")
     total = sum(len(v) for v in per_state.values())

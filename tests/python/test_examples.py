@@ -34,7 +34,18 @@ def test_examples_folder_is_covered() -> None:
         "quickstart.py",
         "reproduce.py",
         "phase_diagram.py",
+        "fig3c_states.py",
     }
+
+
+def test_fig3c_states(tmp_path: pathlib.Path) -> None:
+    # Four seeds of fig. 3c, shortened to t = 30 (about 1 s each): the seed average and its split
+    # are printed, and the windows of D (10 time units from t = 5) are put in states.
+    args = ["--seeds", "1-4", "--run", "--t-end", "30", "--skip", "5", "--window", "10"]
+    out = run([str(EXAMPLES / "fig3c_states.py"), str(tmp_path / "runs"), *args], tmp_path)
+    assert "D over 4 seeds" in out and "best split" in out
+    assert out.count("changes)") == 4
+    assert (tmp_path / "runs" / "seed4.h5").stat().st_size > 1000
 
 
 def test_phase_diagram_help(tmp_path: pathlib.Path) -> None:
