@@ -37,30 +37,35 @@ pub fn block_average(x: PyReadonlyArray1<'_, f64>, blocks: usize) -> PyResult<Es
     stats::block_average(x.as_slice()?, blocks).map(estimate).py_err()
 }
 
-/// Index of the first steady record of E, or None.
+/// Index of the first steady record (E's rule, and D's drift test when `dispersion` is given),
+/// or None.
 #[pyfunction]
-#[pyo3(name = "_steady_start", signature = (t, energy, rel, window, period = None))]
+#[pyo3(name = "_steady_start", signature = (t, energy, dispersion, rel, window, period = None))]
 pub fn steady_start(
     t: PyReadonlyArray1<'_, f64>,
     energy: PyReadonlyArray1<'_, f64>,
+    dispersion: Option<PyReadonlyArray1<'_, f64>>,
     rel: f64,
     window: usize,
     period: Option<f64>,
 ) -> PyResult<Option<usize>> {
-    stats::steady_start(t.as_slice()?, energy.as_slice()?, &SteadyRule { rel, window, period }).py_err()
+    let d = dispersion.as_ref().map(|d| d.as_slice()).transpose()?;
+    stats::steady_start(t.as_slice()?, energy.as_slice()?, d, &SteadyRule { rel, window, period }).py_err()
 }
 
 /// (first record of the averaging window, whether it starts the steady state).
 #[pyfunction]
-#[pyo3(name = "_window_start", signature = (t, energy, rel, window, period = None))]
+#[pyo3(name = "_window_start", signature = (t, energy, dispersion, rel, window, period = None))]
 pub fn window_start(
     t: PyReadonlyArray1<'_, f64>,
     energy: PyReadonlyArray1<'_, f64>,
+    dispersion: Option<PyReadonlyArray1<'_, f64>>,
     rel: f64,
     window: usize,
     period: Option<f64>,
 ) -> PyResult<(usize, bool)> {
-    stats::window_start(t.as_slice()?, energy.as_slice()?, &SteadyRule { rel, window, period }).py_err()
+    let d = dispersion.as_ref().map(|d| d.as_slice()).transpose()?;
+    stats::window_start(t.as_slice()?, energy.as_slice()?, d, &SteadyRule { rel, window, period }).py_err()
 }
 
 /// The summary as a [`SummaryTuple`].
@@ -141,4 +146,25 @@ pub fn phase_profile(
 #[pyo3(name = "_verdict")]
 pub fn verdict(d: f64, se: f64) -> &'static str {
     stats::verdict(d, se)
+}
+
+/// (low, high, low_mean, high_mean, separation, p_value) of the best split of the seeds.
+type SplitTuple = (Vec<usize>, Vec<usize>, f64, f64, f64, f64);
+
+/// (n, mean, se, error_from, block_se, seed_sd, seed_se, bimodal, split) of a seed average.
+type SeedsTuple = (usize, f64, f64, &'static str, f64, f64, f64, bool, Option<SplitTuple>);
+
+/// Per-seed means and block errors combined (`sandstir::analysis::seeds`) as a [`SeedsTuple`].
+#[pyfunction]
+#[pyo3(name = "_combine_seeds")]
+pub fn combine_seeds(
+    py: Python<'_>,
+    means: PyReadonlyArray1<'_, f64>,
+    ses: PyReadonlyArray1<'_, f64>,
+) -> PyResult<SeedsTuple> {
+    let (means, ses) = (means.as_slice()?.to_vec(), ses.as_slice()?.to_vec());
+    // The first call for a number of seeds draws its Monte Carlo null law: release the GIL.
+    let a = py.detach(|| sandstir::analysis::seeds::combine_seeds(&means, &ses)).py_err()?;
+    let split = a.split.map(|s| (s.low, s.high, s.low_mean, s.high_mean, s.separation, s.p_value));
+    Ok((a.n, a.mean, a.se, a.error_from.as_str(), a.block_se, a.seed_sd, a.seed_se, a.bimodal, split))
 }
