@@ -33,6 +33,7 @@
 //! next to the verdict instead of hiding it.
 
 use super::phases::phase_profile;
+use super::seeds::combine_seeds;
 use super::stats::{
     BLOCKS, Estimate, SteadyRule, Summary, block_average, record_bins, summarize, window_start,
 };
@@ -164,25 +165,12 @@ fn slip_summary(t: &[f64], x: &[f64], from: f64, period: Option<f64>) -> Result<
 }
 
 /// The estimate over seeds: the mean of the seed means, with the larger of the propagated block
-/// error and the seed-to-seed standard error (module docs).
-fn over_seeds(per_seed: &[Estimate]) -> Estimate {
-    let k = per_seed.len() as f64;
-    let mean = per_seed.iter().map(|e| e.mean).sum::<f64>() / k;
-    let block = per_seed.iter().map(|e| e.se * e.se).sum::<f64>().sqrt() / k;
-    let spread = if per_seed.len() >= 2 {
-        (per_seed.iter().map(|e| (e.mean - mean).powi(2)).sum::<f64>() / (k - 1.0) / k).sqrt()
-    } else {
-        f64::NAN
-    };
-    // A NaN on one side (no block error, or a single seed) leaves the other.
-    let se = if block.is_nan() {
-        spread
-    } else if spread.is_nan() {
-        block
-    } else {
-        block.max(spread)
-    };
-    Estimate { mean, se, blocks: per_seed.iter().map(|e| e.blocks).sum() }
+/// error and the seed-to-seed standard error ([`super::seeds::combine_seeds`], module docs).
+fn over_seeds(per_seed: &[Estimate]) -> Result<Estimate> {
+    let means: Vec<f64> = per_seed.iter().map(|e| e.mean).collect();
+    let ses: Vec<f64> = per_seed.iter().map(|e| e.se).collect();
+    let a = combine_seeds(&means, &ses)?;
+    Ok(Estimate { mean: a.mean, se: a.se, blocks: per_seed.iter().map(|e| e.blocks).sum() })
 }
 
 /// The scene with `overrides` applied (dotted keys, as `--set`).
@@ -230,7 +218,7 @@ fn measure(
             return Ok(None);
         }
         let series = sim.series();
-        let (i0, _) = window_start(&series.t, &series.energy, rule)?;
+        let (i0, _) = window_start(&series.t, &series.energy, Some(&series.dispersion), rule)?;
         slips.push(slip_summary(&ts, &slip, series.t[i0], rule.period)?);
         summaries.push(summarize(series, particles as u64, BLOCKS, rule)?);
     }
@@ -238,7 +226,7 @@ fn measure(
     let mut seed_means = Vec::new();
     for k in 0..STATISTICS.len() {
         let per: Option<Vec<Estimate>> = summaries.iter().zip(&slips).map(|(s, sl)| pick(s, sl, k)).collect();
-        values.push(per.as_ref().map(|p| over_seeds(p)));
+        values.push(per.as_ref().map(|p| over_seeds(p)).transpose()?);
         seed_means.push(per.map(|p| p.iter().map(|e| e.mean).collect()).unwrap_or_default());
     }
     Ok(Some(Variant {
@@ -356,13 +344,13 @@ mod tests {
         let e = |mean, se| Estimate { mean, se, blocks: 10 };
         // Block errors 0.01 each: propagated 0.01/sqrt(2) = 0.00707; seed means 1 and 2: sd
         // 0.707, se 0.5, which wins.
-        let s = over_seeds(&[e(1.0, 0.01), e(2.0, 0.01)]);
-        assert!((s.mean - 1.5).abs() < 1e-15 && (s.se - 0.5).abs() < 1e-12);
+        let s = over_seeds(&[e(1.0, 0.01), e(2.0, 0.01)]).unwrap();
+        assert!((s.mean - 1.5).abs() < 1e-15 && (s.se - 0.5).abs() < 1e-12 && s.blocks == 20);
         // Equal seed means: the block error wins.
-        let s = over_seeds(&[e(1.0, 0.01), e(1.0, 0.01)]);
+        let s = over_seeds(&[e(1.0, 0.01), e(1.0, 0.01)]).unwrap();
         assert!((s.se - 0.01 / 2f64.sqrt()).abs() < 1e-15);
         // One seed: its block error; a rate without block error and one seed: NaN.
-        assert_eq!(over_seeds(&[e(1.0, 0.01)]).se, 0.01);
-        assert!(over_seeds(&[e(1.0, f64::NAN)]).se.is_nan());
+        assert_eq!(over_seeds(&[e(1.0, 0.01)]).unwrap().se, 0.01);
+        assert!(over_seeds(&[e(1.0, f64::NAN)]).unwrap().se.is_nan());
     }
 }
