@@ -102,12 +102,6 @@ def _crowd(sim: Any) -> tuple[float, float, float]:
     return float(counts.max() + 1), float(counts.mean()), float(np.median(g))
 
 
-def _flow_period(scene: dict[str, Any]) -> float | None:
-    """The flow's period T when it is time-periodic (the sine flow), else None."""
-    period = scene.get("flow", {}).get("period")
-    return float(period) if period is not None else None
-
-
 def run_job(job: Job) -> dict[str, Any]:
     import sandstir
     from sandstir import stats
@@ -146,10 +140,27 @@ def run_job(job: Job) -> dict[str, Any]:
         status = f"collapse: {e}"
     out["wall"] = time.perf_counter() - t0
     series = sim.series
-    # The sine flow forces E periodically (about 9 % within a period in series 1), so the
-    # steady-state rule is applied to period means of E (stats.steady_start, period=).
-    period = _flow_period(sim.scene)
+    # The sine flow forces E and D periodically, and the records sit at fixed phases of its
+    # period (docs/model.md Decision 9): the steady-state rule runs on period means, and D and
+    # E are phase-uniform averages over whole periods, with their stroboscopic values at the
+    # switch (stats.summarize with period=).
+    period = stats.flow_period(sim.scene)
     summary = stats.summarize(series, sim.n, period=period)
+    # The same numbers over the fixed window [t_end/2, t_end) that examples/peer_check.py uses
+    # for the Numba peer (the same sampling in both implementations).
+    if period is not None and series["t"][-1] >= 2 * period:
+        half = 0.5 * float(series["t"][-1])
+        start = math.ceil(half / period - 1e-9) * period
+        for key, name in (("dispersion", "D"), ("energy", "E")):
+            try:
+                prof = stats.phase_profile(series, period, key=key, start=start)
+            except ValueError:
+                continue
+            out[f"{name}_half"] = (prof.uniform.mean, prof.uniform.se)
+            out[f"{name}_half_strobe"] = (prof.stroboscopic.mean, prof.stroboscopic.se)
+            if key == "dispersion":
+                out["profile_half"] = {"phase": np.asarray(prof.phase).tolist(),
+                                       "mean": np.asarray(prof.mean).tolist(), "se": np.asarray(prof.se).tolist()}
     out.update(
         status=status,
         n=sim.n,
@@ -185,12 +196,21 @@ def run_job(job: Job) -> dict[str, Any]:
 # Pooled estimates.
 
 
-def pooled(runs: list[dict[str, Any]], name: str = "dispersion") -> tuple[float, float]:
-    """Mean over seeds of the steady-state block averages and its standard error
-    sqrt(sum se_i^2) / K (each seed's se from its blocks, stats.block_average)."""
+def seed_average(runs: list[dict[str, Any]], name: str = "dispersion") -> Any:
+    """The seeds' steady-state values of ``name`` combined by ``stats.combine_seeds``: the mean
+    of the seed means with the larger of the propagated block error and the seed-to-seed
+    standard error, and the bimodality flag (docs/model.md 7.1)."""
+    from sandstir import stats
+
     means = np.array([r["summary"][name] for r in runs], dtype=float)
-    ses = np.array([r["summary"][f"{name}_se"] for r in runs], dtype=float)
-    return float(means.mean()), float(np.sqrt(np.sum(ses**2)) / len(runs))
+    ses = np.array([r["summary"].get(f"{name}_se", float("nan")) for r in runs], dtype=float)
+    return stats.combine_seeds(means, ses)
+
+
+def pooled(runs: list[dict[str, Any]], name: str = "dispersion") -> tuple[float, float]:
+    """(mean, error) of :func:`seed_average`."""
+    a = seed_average(runs, name)
+    return float(a.mean), float(a.se)
 
 
 def truncated(run: dict[str, Any], t_end: float) -> dict[str, Any]:
@@ -201,6 +221,83 @@ def truncated(run: dict[str, Any], t_end: float) -> dict[str, Any]:
     keep = s["t"] <= t_end + 1e-9
     s = {k: v[keep] for k, v in s.items()}
     return dict(run, summary=stats.summarize(s, run["n"], period=run.get("period")).as_row())
+
+
+#: Where examples/peer_check.py writes the Numba peer's numbers.
+PEER_DIR = Path(__file__).resolve().parent.parent / "docs" / "images" / "repro"
+
+
+def read_peer(path: Path) -> dict[str, dict[str, float]]:
+    """The peer's rows by case ({} when the file is missing: the comparison is then left out)."""
+    if not path.exists():
+        return {}
+    lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    head = lines[0].split("\t")
+    rows: dict[str, dict[str, float]] = {}
+    for ln in lines[1:]:
+        cells = dict(zip(head, ln.split("\t")))
+        rows[cells["case"]] = {k: float(v) for k, v in cells.items() if k != "case"}
+    return rows
+
+
+def peer_profiles(path: Path) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The peer's D(phase) by case: (phase, mean, error); {} when the file is missing."""
+    if not path.exists():
+        return {}
+    lines = [ln.split("\t") for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    head, body = lines[0], lines[1:]
+    col = {k: i for i, k in enumerate(head)}
+    out: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    for case in sorted({r[col["case"]] for r in body}):
+        rows = [r for r in body if r[col["case"]] == case]
+        keys = [k for k in head if k not in ("case",)]
+        ph, mean, err = (np.array([float(r[col[k]]) for r in rows]) for k in keys[:3])
+        out[case] = (ph, mean, err)
+    return out
+
+
+def half_average(runs: list[dict[str, Any]], key: str) -> tuple[float, float]:
+    """A fixed-window statistic of run_job (``D_half``, ...) averaged over the seeds with
+    ``stats.combine_seeds``; NaN when a run has none."""
+    from sandstir import stats
+
+    vals = [r.get(key) for r in runs]
+    if any(v is None for v in vals):
+        return float("nan"), float("nan")
+    a = stats.combine_seeds([v[0] for v in vals], [v[1] for v in vals])
+    return float(a.mean), float(a.se)
+
+
+def phase_figure(out: Path, main: list[dict[str, Any]],
+                 peer: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
+    """D over the phase of the flow period for series 1 and 3 (the second half of each run,
+    averaged over the seeds; error bars: the seeds' scatter and block errors), with the peer's
+    profile where it exists."""
+    fig = figure(figsize=(10, 4.2))
+    axes = fig.subplots(1, 2, sharey=False)
+    for ax, panels, title in [(axes[0], PANELS[:4], "series 1 (figure 1)"), (axes[1], PANELS[4:], "series 3 (figure 3)")]:
+        for k, p in enumerate(panels):
+            runs = [r for r in main if r["key"] == p and "profile_half" in r]
+            if not runs:
+                continue
+            ph = np.asarray(runs[0]["profile_half"]["phase"])
+            means = np.array([r["profile_half"]["mean"] for r in runs])
+            ses = np.array([r["profile_half"]["se"] for r in runs])
+            m = means.mean(axis=0)
+            block = np.sqrt(np.nansum(ses**2, axis=0)) / len(runs)
+            seed = means.std(axis=0, ddof=1) / math.sqrt(len(runs)) if len(runs) > 1 else block
+            err = np.fmax(block, seed)
+            ax.errorbar(ph, m, yerr=err, fmt="o-", ms=2.5, lw=0.8, capsize=1.5, color=f"C{k}", label=f"{p} sandstir")
+            if p in peer:
+                pph, pm, pe = peer[p]
+                ax.errorbar(pph, pm, yerr=pe, fmt="s", ms=2.5, lw=0, elinewidth=0.6, color=f"C{k}", alpha=0.5,
+                            label=f"{p} Numba peer")
+        ax.axhline(1.0, color="0.5", lw=0.8)
+        ax.set_xlabel("phase t/T mod 1 (0: the switch at the start of a period)")
+        ax.set_title(title, fontsize=10)
+        ax.legend(fontsize=7, ncol=2)
+    axes[0].set_ylabel("D, second half of the run, seeds averaged")
+    save(fig, out / "phase_profile.png")
 
 
 def fmt(d: float, se: float) -> str:
@@ -215,7 +312,7 @@ def fmt(d: float, se: float) -> str:
 class Plan:
     seeds: int
     t_end: float
-    every: float
+    fig3c_seeds: int
     sens_seeds: int
     sens_t_end: float
     elastic_ratios: list[float]
@@ -236,7 +333,7 @@ def make_plan(args: argparse.Namespace) -> Plan:
         return Plan(
             seeds=args.seeds or 1,
             t_end=50.0,
-            every=0.2,
+            fig3c_seeds=4,
             sens_seeds=1,
             sens_t_end=20.0,
             elastic_ratios=[1.0, 10.0],
@@ -254,7 +351,7 @@ def make_plan(args: argparse.Namespace) -> Plan:
     return Plan(
         seeds=args.seeds or 4,
         t_end=500.0,
-        every=1.0,
+        fig3c_seeds=16,
         sens_seeds=2,
         sens_t_end=200.0,
         elastic_ratios=[0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0],
@@ -312,14 +409,19 @@ STUDY_TITLES = {
 
 
 def base_overrides(plan: Plan, t_end: float) -> dict[str, Any]:
-    return {"run.t_end": t_end, "output.every": plan.every}
+    # Records at the scene's default: fixed phases of the flow period, at least ten per period
+    # and one per Stokes time (docs/scenes.md, [output]). The first wave recorded every 1 time
+    # unit, which drifted against the period and biased D (issue 17).
+    return {"run.t_end": t_end}
 
 
 def jobs_for(plan: Plan) -> list[Job]:
     jobs: list[Job] = []
     # Main runs: the eight panels, several seeds, with P(m) accumulated.
     for p in PANELS:
-        for s in range(1, plan.seeds + 1):
+        # Figure 3c's seeds fall into distinct states (REPRODUCTION.md): 16 seeds there.
+        seeds = max(plan.seeds, plan.fig3c_seeds) if p == "3c" else plan.seeds
+        for s in range(1, seeds + 1):
             jobs.append(Job("main", p, SCENES[p], base_overrides(plan, plan.t_end), s, pm=True, positions=(s == 1)))
     # Lyapunov exponents: tracers in both amplitude conventions, and the inertial particles.
     for p in PANELS:
@@ -413,12 +515,19 @@ def main_outputs(out: Path, plan: Plan, res: dict[str, list[dict[str, Any]]]) ->
 
     main = res["main"]
     lyap = {r["key"]: r for r in res["lyap"]}
+    peer = read_peer(PEER_DIR / "peer_summary.tsv")
     rows: list[dict[str, Any]] = []
     for p in PANELS:
         runs = sorted([r for r in main if r["key"] == p], key=lambda r: r["seed"])
         sc = sandstir.Simulation(SCENES[p], run__t_end=1.0).scene
-        d, se = pooled(runs)
+        avg = seed_average(runs)
+        d, se = float(avg.mean), float(avg.se)
         e, ese = pooled(runs, "energy")
+        strobe = (seed_average(runs, "dispersion_stroboscopic")
+                  if all(math.isfinite(r["summary"].get("dispersion_stroboscopic", math.nan)) for r in runs) else None)
+        half = half_average(runs, "D_half")
+        half_strobe = half_average(runs, "D_half_strobe")
+        peer_row = peer.get(p)
         seed_means = [r["summary"]["dispersion"] for r in runs]
         coll = sc["collisions"]
         tau_c = coll.get("tau_c")
@@ -439,6 +548,22 @@ def main_outputs(out: Path, plan: Plan, res: dict[str, list[dict[str, Any]]]) ->
             "seeds": len(runs),
             "D": round(d, 4),
             "D_se": round(se, 4),
+            "D_error_from": avg.error_from,
+            "D_bimodal": bool(avg.bimodal),
+            "D_strobe": round(float(strobe.mean), 4) if strobe is not None else "-",
+            "D_strobe_se": round(float(strobe.se), 4) if strobe is not None else "-",
+            "D_half": round(half[0], 4),
+            "D_half_se": round(half[1], 4),
+            "D_half_strobe": round(half_strobe[0], 4),
+            "D_half_strobe_se": round(half_strobe[1], 4),
+            "peer_D_half": peer_row["D_uniform"] if peer_row else "-",
+            "peer_D_half_err": peer_row["D_uniform_err"] if peer_row else "-",
+            "peer_z": round(abs(half[0] - peer_row["D_uniform"]) / math.hypot(half[1], peer_row["D_uniform_err"]), 2)
+            if peer_row else "-",
+            "peer_D_half_strobe": peer_row["D_strobe"] if peer_row else "-",
+            "peer_D_half_strobe_err": peer_row["D_strobe_err"] if peer_row else "-",
+            "peer_z_strobe": round(abs(half_strobe[0] - peer_row["D_strobe"])
+                                   / math.hypot(half_strobe[1], peer_row["D_strobe_err"]), 2) if peer_row else "-",
             "D_seed_sd": round(float(np.std(seed_means, ddof=1)) if len(runs) > 1 else float("nan"), 4),
             "D_final_seed1": round(runs[0]["series"]["dispersion"][-1], 3),
             "regime": regime(d, se),
@@ -459,18 +584,35 @@ def main_outputs(out: Path, plan: Plan, res: dict[str, list[dict[str, Any]]]) ->
             "diagnostics": ";".join(sorted({d["kind"] for r in runs for d in r["diagnostics"]})) or "none",
         })
     write_csv(out / "table.csv", rows)
-    cols = ["panel", "N", "alpha", "T", "tau", "tau_c", "r", "D", "D_se", "regime", "paper", "E",
-            "coll_rate", "inv_lambda_paper", "inv_lambda_fit", "inv_lambda_displ", "steady_from", "wall_s"]
+    cols = ["panel", "N", "alpha", "T", "tau", "tau_c", "r", "seeds", "D", "D_se", "D_strobe", "regime",
+            "paper", "E", "coll_rate", "inv_lambda_paper", "inv_lambda_fit", "inv_lambda_displ", "steady_from",
+            "wall_s"]
     disp = []
     for r in rows:
-        disp.append(dict(r, D=f"{r['D']:.3f}", D_se=f"{r['D_se']:.3f}", E=f"{r['E']:.3g} ± {r['E_se']:.2g}"))
+        flag = " (bimodal)" if r["D_bimodal"] else ""
+        strobe = f"{r['D_strobe']:.3f} ± {r['D_strobe_se']:.3f}" if r["D_strobe"] != "-" else "-"
+        disp.append(dict(r, D=f"{r['D']:.3f}{flag}", D_se=f"{r['D_se']:.3f} ({r['D_error_from']})",
+                         D_strobe=strobe, E=f"{r['E']:.3g} ± {r['E_se']:.2g}"))
     (out / "table.md").write_text(
-        f"Steady-state averages over {plan.seeds} seed(s), t_end = {plan.t_end:g}; D ± se from 10 blocks "
-        "per seed, pooled; coll_rate = collisions per particle per unit time (participation); "
-        "1/lambda: tracers, measured in the paper and displacement amplitudes, and the paper's fit "
-        "1.96 ln(3.35 alpha)/T; steady_from per seed; wall_s summed over seeds (one thread each).\n\n"
+        f"Steady-state averages over the seeds ({plan.seeds} per panel, {max(plan.seeds, plan.fig3c_seeds)} "
+        f"for 3c), t_end = {plan.t_end:g}; D: "
+        "phase-uniform over whole periods of each seed's steady part (docs/model.md 7.1), D_strobe: at "
+        "the switch (phase 0); errors: the larger of the block error (10 blocks of periods) and the "
+        "seed-to-seed standard error, which one in brackets; coll_rate = collisions per particle per "
+        "unit time (participation); 1/lambda: tracers, measured in the paper and displacement "
+        "amplitudes, and the paper's fit 1.96 ln(3.35 alpha)/T; steady_from per seed ('-': not "
+        "steady, second half); wall_s summed over seeds (one thread each).\n\n"
         + md_table(disp, cols))
     log(f"wrote {out / 'table.md'}")
+    peer_cols = ["panel", "seeds", "D_half", "D_half_se", "peer_D_half", "peer_D_half_err", "peer_z",
+                 "D_half_strobe", "D_half_strobe_se", "peer_D_half_strobe", "peer_D_half_strobe_err", "peer_z_strobe"]
+    (out / "peer.md").write_text(
+        "sandstir against the Numba peer (/work/shared/peers/numba_paper.py via examples/peer_check.py), "
+        "the same sampling in both: records every T/10 (every 0.1 for T = 10), phase-uniform and "
+        "stroboscopic D over the whole periods of [t_end/2, t_end), errors the larger of block and "
+        "seed errors; z = |difference| / combined error.\n\n" + md_table(rows, peer_cols))
+    log(f"wrote {out / 'peer.md'}")
+    phase_figure(out, main, peer_profiles(PEER_DIR / "peer_profiles.tsv"))
 
     # Snapshots like the paper's figures: dots in the unit box.
     for p in PANELS:
