@@ -261,9 +261,9 @@ def half_average(runs: list[dict[str, Any]], key: str) -> tuple[float, float]:
     ``stats.combine_seeds``; NaN when a run has none."""
     from sandstir import stats
 
-    vals = [r.get(key) for r in runs]
-    if any(v is None for v in vals):
+    if any(key not in r for r in runs):
         return float("nan"), float("nan")
+    vals: list[tuple[float, float]] = [r[key] for r in runs]
     a = stats.combine_seeds([v[0] for v in vals], [v[1] for v in vals])
     return float(a.mean), float(a.se)
 
