@@ -22,18 +22,8 @@
 //! agree within `rel` as well (a slow drift whose every window looks steady is not a steady
 //! state).
 //!
-//! *Length.* At least `2 window` records must remain, and i0 lies in the first half of the
-//! series (i0 <= n/2), so the steady part is at least as long as the transient. A short tail
-//! cannot tell a plateau from the end of a slow climb: on a noisy ramp of D (1 to 4 over the
-//! run, 14 % noise per record) the drift test below alone passes at about 70 % of the run,
-//! because the last 30 % hold too little of the ramp to show it against the noise (measured
-//! with the halves part alone on 20 seeds: starts at 66-82 % of the run). Requiring
-//! half the run is the usual remedy of truncation rules (White's MSER rejects a truncation
-//! point in the second half); such a run is reported as not steady and averaged over its
-//! second half, the window it would have had anyway.
-//!
-//! *D's drift test.* E can settle long before the grains' arrangement does (fig. 1c: E is flat
-//! from t = 0 while D climbs for hundreds of time units). A single D record fluctuates by about
+//! *D's drift test.* E can settle long before the grains' arrangement does (fig. 3a: E stays
+//! within 8 % from t = 80 on while D climbs from 1.4 to 2.7 until t = 350). A single D record fluctuates by about
 //! 14 % at N = 500 (docs/model.md 7: sd 0.142 of the null D), so a relative-fluctuation test
 //! like E's would either never pass or pass a drift. Instead [i0, end] is cut into 2b blocks,
 //! b = [`DRIFT_BLOCKS`] per half (fewer if a half is shorter, at least 3), and three
@@ -70,72 +60,12 @@
 //! *Length.* At least `2 window` records must remain, and i0 lies in the first half of the
 //! series (i0 <= n/2), so the steady part is at least as long as the transient. A short tail
 //! cannot tell a plateau from the end of a slow climb: on a noisy ramp of D (1 to 4 over the
-//! run, 14 % noise per record) the drift test below alone passes at about 70 % of the run,
+//! run, 14 % noise per record) the drift test above alone passes at about 70 % of the run,
 //! because the last 30 % hold too little of the ramp to show it against the noise (measured
 //! with the halves part alone on 20 seeds: starts at 66-82 % of the run). Requiring
 //! half the run is the usual remedy of truncation rules (White's MSER rejects a truncation
 //! point in the second half); such a run is reported as not steady and averaged over its
 //! second half, the window it would have had anyway.
-//!
-//! *D's drift test.* E can settle long before the grains' arrangement does (fig. 1c: E is flat
-//! from t = 0 while D climbs for hundreds of time units). A single D record fluctuates by about
-//! 14 % at N = 500 (docs/model.md 7: sd 0.142 of the null D), so a relative-fluctuation test
-//! like E's would either never pass or pass a drift. Instead [i0, end] is cut into 2b blocks,
-//! b = [`DRIFT_BLOCKS`] per half (fewer if a half is shorter, at least 3), and two comparisons
-//! of block means must both pass:
-//! - *halves*: the means of the two halves agree within [`drift_threshold`] combined standard
-//!   errors, each half's error coming from the scatter of its b block means about a straight
-//!   line fitted through them (residual sum of squares over (b - 2) b). The line keeps a drift
-//!   from inflating its own error bar: with the plain scatter a noiseless ramp scores only 5 (b
-//!   = 5), too close to any threshold to be caught reliably when every i0 is tried. This part
-//!   catches ramps and a switch between two levels.
-//! - *change point*: no split of the 2b block means into an earlier and a later group
-//!   separates the groups by more than [`change_threshold`] standard errors (pooled
-//!   within-group scatter). This catches a switch between two levels wherever it falls, and a
-//!   relaxation that lingers at the start of [i0, end]: such a relaxation is diluted in the
-//!   first half's mean and inflates that half's scatter, so the halves alone pass it too early
-//!   (at i0 = 0 for D = 4 - 3 exp(-t/40) over 400 records), while the split after its first
-//!   block or two compares it with a flat reference.
-//!
-//! For a stationary series whose block means are independent and Gaussian, the halves
-//! statistic is exactly Student's t with 2 (b - 2) degrees of freedom (the difference of the
-//! half means is independent of the residuals about the lines), and the largest split
-//! statistic has a fixed law, tabulated by Monte Carlo. Each threshold is that law's 99.5 %
-//! point (two-sided for the t), so the test fails at a given i0 with probability at most
-//! [`DRIFT_FALSE_ALARM`] = 1 % (measured: 1.08 % over 4000 white-noise series, in the unit test). A
-//! false alarm only delays the steady start, to the next i0 that passes (by 3 records on average in
-//! those series). Records correlated over more than a block make the block errors too small and
-//! false alarms more frequent (measured: 1.2 % and 1.55 % for AR(1) noise of lag-one
-//! correlation 0.5 and 0.8). A series whose D is nowhere finite (no box counts) is not watched.
-//!
-//! *Length.* At least `2 window` records must remain, and i0 lies in the first half of the
-//! series (i0 <= n/2), so the steady part is at least as long as the transient. A short tail
-//! cannot tell a plateau from the end of a slow climb: on a noisy ramp of D (1 to 4 over the
-//! run, 14 % noise per record) the drift test below alone passes at about 70 % of the run,
-//! because the last 30 % hold too little of the ramp to show it against the noise (measured
-//! with the halves part alone on 20 seeds: starts at 66-82 % of the run). Requiring
-//! half the run is the usual remedy of truncation rules (White's MSER rejects a truncation
-//! point in the second half); such a run is reported as not steady and averaged over its
-//! second half, the window it would have had anyway.
-//!
-//! *D's drift test.* E can settle long before the grains' arrangement does (fig. 1c: E is flat
-//! from t = 0 while D climbs for hundreds of time units). A single D record fluctuates by about
-//! 14 % at N = 500 (docs/model.md 7: sd 0.142 of the null D), so a relative-fluctuation test
-//! like E's would either never pass or pass a drift; instead the means of D over the two halves
-//! of [i0, end] must agree within [`drift_threshold`] combined standard errors. Each half is cut
-//! into b = [`DRIFT_BLOCKS`] blocks (fewer if the half is shorter, at least 3); the half's mean
-//! is the mean of its block means, and its error comes from the scatter of the block means
-//! about a straight line fitted through them (residual sum of squares over (b - 2) b), so that
-//! a drift does not inflate its own error bar: with the plain scatter a noiseless linear ramp
-//! gives a statistic of only 5 (with b = 5), too close to the threshold to be reliably caught
-//! when every i0 is tried. For a stationary series whose block means are independent and
-//! Gaussian, the difference of the half means is independent of the residuals, so
-//! (mean2 - mean1) / sqrt(se1^2 + se2^2) is exactly Student's t with 2 (b - 2) degrees of
-//! freedom; the threshold, its two-sided 99.5 % quantile, makes a false alarm at any one i0
-//! happen with probability exactly [`DRIFT_FALSE_ALARM`] = 1 %. A false alarm only delays the
-//! steady start (to the next i0 that passes). Records correlated over more than a block make
-//! the block errors too small and the false alarms more frequent, never fewer. A series whose D
-//! is nowhere finite (no box counts) is not watched.
 //!
 //! The first i0 passing both is found in O(n): E's rule from running sums and suffix extremes
 //! of the window means, D's test from running sums of D (taken relative to its first value, so
