@@ -56,8 +56,13 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 
 PEER = Path("/work/shared/peers/numba_paper.py")
-RAW_DIR = Path("/tmp/peers")
+#: Raw peer output, per time-step rule (see --dt).
+RAW_DIRS = {"sandstir": Path("/tmp/peers_dt"), "preset": Path("/tmp/peers")}
+#: Prefix of the tables written, per time-step rule: the comparison with sandstir reads
+#: peer_*.tsv, the runs at the same dt as sandstir's.
+PREFIXES = {"sandstir": "peer", "preset": "peer_preset"}
 OUT_DIR = Path(__file__).resolve().parent.parent / "docs" / "images" / "repro"
+RULE = "sandstir"
 
 T_START = 250.0
 T_END = 500.0
@@ -70,17 +75,20 @@ class Case:
     period: float
     delta: float
     seeds: tuple[int, ...]
+    #: sandstir's automatic dt for the bundled scene (`sandstir check paper/figXX`): the
+    #: period over a whole number of steps, at most tau_c/20 with collisions.
+    sandstir_dt: float
 
 
 CASES: tuple[Case, ...] = (
-    Case("1a", 10.0, 0.1, (1, 2, 3, 4)),
-    Case("1b", 10.0, 0.1, (1, 2, 3, 4)),
-    Case("1c", 10.0, 0.1, (1, 2, 3, 4)),
-    Case("1d", 0.2, 0.02, (1, 2, 3, 4)),
-    Case("3a", 1.0, 0.1, (1, 2, 3, 4)),
-    Case("3b", 1.0, 0.1, (1, 2, 3, 4)),
-    Case("3c", 1.0, 0.1, tuple(range(1, 17))),
-    Case("3d", 0.2, 0.02, (1, 2, 3, 4)),
+    Case("1a", 10.0, 0.1, (1, 2, 3, 4), 10.0 / 7900),
+    Case("1b", 10.0, 0.1, (1, 2, 3, 4), 10.0 / 20000),
+    Case("1c", 10.0, 0.1, (1, 2, 3, 4), 10.0 / 20000),
+    Case("1d", 0.2, 0.02, (1, 2, 3, 4), 0.2 / 790),
+    Case("3a", 1.0, 0.1, (1, 2, 3, 4), 1.0 / 400),
+    Case("3b", 1.0, 0.1, (1, 2, 3, 4), 1.0 / 400),
+    Case("3c", 1.0, 0.1, tuple(range(1, 17)), 1.0 / 400),
+    Case("3d", 0.2, 0.02, (1, 2, 3, 4), 0.2 / 790),
 )
 
 
@@ -109,7 +117,7 @@ class Combined:
 
 
 def raw_path(case: Case, seed: int) -> Path:
-    return RAW_DIR / f"{case.name}_seed{seed}.txt"
+    return RAW_DIRS[RULE] / f"{case.name}_seed{seed}.txt"
 
 
 def is_complete(path: Path) -> bool:
@@ -124,6 +132,8 @@ def run_peer(case: Case, seed: int, python: str) -> float:
     path = raw_path(case, seed)
     cmd = [python, str(PEER), "--case", case.name, "--seed", str(seed), "--init", "fluid",
            "--threads", "1", "--print-every", repr(case.delta)]
+    if RULE == "sandstir":
+        cmd += ["--dt", repr(case.sandstir_dt)]
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
     t0 = time.perf_counter()
     res = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
@@ -257,9 +267,10 @@ def analyse() -> None:
               f"  D_strobe = {ds.mean:.4f} +- {ds.err:.4f}"
               f"  E_uniform = {eu.mean:.5g} +- {eu.err:.2g}  E_strobe = {es.mean:.5g}"
               f" +- {es.err:.2g}")
-    (OUT_DIR / "peer_summary.tsv").write_text("\n".join(summary) + "\n")
-    (OUT_DIR / "peer_seeds.tsv").write_text("\n".join(seeds_rows) + "\n")
-    (OUT_DIR / "peer_profiles.tsv").write_text("\n".join(prof_rows) + "\n")
+    prefix = PREFIXES[RULE]
+    (OUT_DIR / f"{prefix}_summary.tsv").write_text("\n".join(summary) + "\n")
+    (OUT_DIR / f"{prefix}_seeds.tsv").write_text("\n".join(seeds_rows) + "\n")
+    (OUT_DIR / f"{prefix}_profiles.tsv").write_text("\n".join(prof_rows) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -268,11 +279,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="do not run the peer; re-analyse the files in /tmp/peers")
     ap.add_argument("--rerun", action="store_true",
                     help="run the peer even where a complete raw file exists")
+    ap.add_argument("--dt", choices=("sandstir", "preset"), default="sandstir",
+                    help="time step: sandstir's automatic dt of each scene (default; writes "
+                         "peer_*.tsv, raw files in /tmp/peers_dt) or the peer's own preset "
+                         "(writes peer_preset_*.tsv, raw files in /tmp/peers)")
     ap.add_argument("--python", default=sys.executable,
                     help="python with numpy and numba for the peer (default: this one)")
     a = ap.parse_args(argv)
+    global RULE
+    RULE = a.dt
     if not a.analyse_only:
-        RAW_DIR.mkdir(parents=True, exist_ok=True)
+        RAW_DIRS[RULE].mkdir(parents=True, exist_ok=True)
         total = 0.0
         for case in CASES:
             for seed in case.seeds:

@@ -268,7 +268,35 @@ def half_average(runs: list[dict[str, Any]], key: str) -> tuple[float, float]:
     return float(a.mean), float(a.se)
 
 
-def phase_figure(out: Path, main: list[dict[str, Any]],
+def peer_outputs(out: Path, rows: list[dict[str, Any]], profiles: dict[str, Any]) -> None:
+    """peer.md (sandstir's fixed-window D of every panel against the Numba peer's, run at the
+    same dt by examples/peer_check.py) and phase_profile.png. ``rows`` are the main table's,
+    ``profiles`` each main run's D(phase) by "panel:seed"; both are in summary.json, so
+    ``--peer-only`` redraws these two from it."""
+    peer = read_peer(PEER_DIR / "peer_summary.tsv")
+    table = []
+    for r in rows:
+        q = peer.get(r["panel"])
+        row = {k: r[k] for k in ("panel", "seeds", "D_half", "D_half_se", "D_half_strobe", "D_half_strobe_se")}
+        for name, mine, err, theirs, their_err in (
+                ("", r["D_half"], r["D_half_se"], "D_uniform", "D_uniform_err"),
+                ("_strobe", r["D_half_strobe"], r["D_half_strobe_se"], "D_strobe", "D_strobe_err")):
+            row[f"peer_D_half{name}"] = q[theirs] if q else "-"
+            row[f"peer_D_half{name}_err"] = q[their_err] if q else "-"
+            row[f"peer_z{name}"] = round(abs(mine - q[theirs]) / math.hypot(err, q[their_err]), 2) if q else "-"
+        table.append(row)
+    cols = ["panel", "seeds", "D_half", "D_half_se", "peer_D_half", "peer_D_half_err", "peer_z",
+            "D_half_strobe", "D_half_strobe_se", "peer_D_half_strobe", "peer_D_half_strobe_err", "peer_z_strobe"]
+    (out / "peer.md").write_text(
+        "sandstir against the Numba peer (../shared/peers/numba_paper.py via examples/peer_check.py, "
+        "at sandstir's dt), the same sampling in both: records every T/10 (every 0.1 for T = 10), "
+        "phase-uniform and stroboscopic D over the whole periods of [t_end/2, t_end), errors the "
+        "larger of block and seed errors; z = |difference| / combined error.\n\n" + md_table(table, cols))
+    log(f"wrote {out / 'peer.md'}")
+    phase_figure(out, profiles, peer_profiles(PEER_DIR / "peer_profiles.tsv"))
+
+
+def phase_figure(out: Path, profiles: dict[str, Any],
                  peer: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
     """D over the phase of the flow period for series 1 and 3 (the second half of each run,
     averaged over the seeds; error bars: the seeds' scatter and block errors), with the peer's
@@ -277,12 +305,12 @@ def phase_figure(out: Path, main: list[dict[str, Any]],
     axes = fig.subplots(1, 2, sharey=False)
     for ax, panels, title in [(axes[0], PANELS[:4], "series 1 (figure 1)"), (axes[1], PANELS[4:], "series 3 (figure 3)")]:
         for k, p in enumerate(panels):
-            runs = [r for r in main if r["key"] == p and "profile_half" in r]
+            runs = [v for k, v in profiles.items() if k.split(":")[0] == p and v is not None]
             if not runs:
                 continue
-            ph = np.asarray(runs[0]["profile_half"]["phase"])
-            means = np.array([r["profile_half"]["mean"] for r in runs])
-            ses = np.array([r["profile_half"]["se"] for r in runs])
+            ph = np.asarray(runs[0]["phase"])
+            means = np.array([r["mean"] for r in runs])
+            ses = np.array([r["se"] for r in runs])
             m = means.mean(axis=0)
             block = np.sqrt(np.nansum(ses**2, axis=0)) / len(runs)
             seed = means.std(axis=0, ddof=1) / math.sqrt(len(runs)) if len(runs) > 1 else block
@@ -515,7 +543,6 @@ def main_outputs(out: Path, plan: Plan, res: dict[str, list[dict[str, Any]]]) ->
 
     main = res["main"]
     lyap = {r["key"]: r for r in res["lyap"]}
-    peer = read_peer(PEER_DIR / "peer_summary.tsv")
     rows: list[dict[str, Any]] = []
     for p in PANELS:
         runs = sorted([r for r in main if r["key"] == p], key=lambda r: r["seed"])
@@ -527,7 +554,6 @@ def main_outputs(out: Path, plan: Plan, res: dict[str, list[dict[str, Any]]]) ->
                   if all(math.isfinite(r["summary"].get("dispersion_stroboscopic", math.nan)) for r in runs) else None)
         half = half_average(runs, "D_half")
         half_strobe = half_average(runs, "D_half_strobe")
-        peer_row = peer.get(p)
         seed_means = [r["summary"]["dispersion"] for r in runs]
         coll = sc["collisions"]
         tau_c = coll.get("tau_c")
@@ -556,14 +582,6 @@ def main_outputs(out: Path, plan: Plan, res: dict[str, list[dict[str, Any]]]) ->
             "D_half_se": round(half[1], 4),
             "D_half_strobe": round(half_strobe[0], 4),
             "D_half_strobe_se": round(half_strobe[1], 4),
-            "peer_D_half": peer_row["D_uniform"] if peer_row else "-",
-            "peer_D_half_err": peer_row["D_uniform_err"] if peer_row else "-",
-            "peer_z": round(abs(half[0] - peer_row["D_uniform"]) / math.hypot(half[1], peer_row["D_uniform_err"]), 2)
-            if peer_row else "-",
-            "peer_D_half_strobe": peer_row["D_strobe"] if peer_row else "-",
-            "peer_D_half_strobe_err": peer_row["D_strobe_err"] if peer_row else "-",
-            "peer_z_strobe": round(abs(half_strobe[0] - peer_row["D_strobe"])
-                                   / math.hypot(half_strobe[1], peer_row["D_strobe_err"]), 2) if peer_row else "-",
             "D_seed_sd": round(float(np.std(seed_means, ddof=1)) if len(runs) > 1 else float("nan"), 4),
             "D_final_seed1": round(runs[0]["series"]["dispersion"][-1], 3),
             "regime": regime(d, se),
@@ -604,15 +622,8 @@ def main_outputs(out: Path, plan: Plan, res: dict[str, list[dict[str, Any]]]) ->
         "steady, second half); wall_s summed over seeds (one thread each).\n\n"
         + md_table(disp, cols))
     log(f"wrote {out / 'table.md'}")
-    peer_cols = ["panel", "seeds", "D_half", "D_half_se", "peer_D_half", "peer_D_half_err", "peer_z",
-                 "D_half_strobe", "D_half_strobe_se", "peer_D_half_strobe", "peer_D_half_strobe_err", "peer_z_strobe"]
-    (out / "peer.md").write_text(
-        "sandstir against the Numba peer (/work/shared/peers/numba_paper.py via examples/peer_check.py), "
-        "the same sampling in both: records every T/10 (every 0.1 for T = 10), phase-uniform and "
-        "stroboscopic D over the whole periods of [t_end/2, t_end), errors the larger of block and "
-        "seed errors; z = |difference| / combined error.\n\n" + md_table(rows, peer_cols))
-    log(f"wrote {out / 'peer.md'}")
-    phase_figure(out, main, peer_profiles(PEER_DIR / "peer_profiles.tsv"))
+    profiles = {f"{r['key']}:{r['seed']}": r.get("profile_half") for r in main}
+    peer_outputs(out, rows, profiles)
 
     # Snapshots like the paper's figures: dots in the unit box.
     for p in PANELS:
@@ -867,8 +878,15 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=None, help="seeds per paper panel (default 4, quick 1)")
     ap.add_argument("--quick", action="store_true", help="short smoke run (t_end = 50, small studies)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes, one engine thread each")
+    ap.add_argument("--peer-only", action="store_true",
+                    help="run nothing: redraw peer.md and phase_profile.png from OUT/summary.json "
+                         "(after examples/peer_check.py has rewritten the peer's tables)")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.peer_only:
+        saved = json.loads((args.out / "summary.json").read_text())
+        peer_outputs(args.out, saved["main"], saved.get("profiles", {}))
+        return
     plan = make_plan(args)
     os.environ["RAYON_NUM_THREADS"] = "1"  # inherited by the workers, read when rayon starts
 
@@ -906,6 +924,9 @@ def main() -> None:
 
     summary: dict[str, Any] = {"plan": plan.__dict__, "jobs": args.jobs, "tau_f_phase": tau_f}
     summary["main"] = main_outputs(args.out, plan, res)
+    # Each main run's D(phase) over the fixed window, so that the comparison with the peer can be
+    # redrawn from summary.json alone.
+    summary["profiles"] = {f"{r['key']}:{r['seed']}": r.get("profile_half") for r in res["main"]}
     summary["sensitivity"] = sensitivity_outputs(args.out, plan, res)
     summary["elastic"] = elastic_outputs(args.out, plan, res)
     summary["fig3c"] = fig3c_outputs(args.out, plan, res)

@@ -134,6 +134,20 @@ def test_sweep_on_a_local_cluster(tmp_path: pathlib.Path, client: Any) -> None:
     picked = ds["dispersion"].sel({"collisions.restitution": 0.9, "drag.tau": 0.2, "seed": 2}).item()
     row = done[(done["collisions.restitution"] == 0.9) & (done["drag.tau"] == 0.2) & (done["seed"] == 2)]
     assert picked == row["dispersion"].item()
+    # Seed averages per grid point (stats.combine_seeds): the four points with done runs, two
+    # seeds each; the mean is the mean of the seed values, the error the larger of the
+    # propagated block error and the seed-to-seed standard error.
+    avg = r.seed_average()
+    assert len(avg) == 4 and set(avg["n_seeds"]) == {2}
+    for _, a in avg.iterrows():
+        runs = done[(done["collisions.restitution"] == a["collisions.restitution"]) & (done["drag.tau"] == a["drag.tau"])]
+        d, se = runs["dispersion"].to_numpy(), runs["dispersion_se"].to_numpy()
+        block, seed = np.sqrt(np.sum(se**2)) / 2, np.std(d, ddof=1) / np.sqrt(2)
+        assert a["mean"] == pytest.approx(d.mean(), rel=1e-12)
+        assert a["se"] == pytest.approx(max(block, seed), rel=1e-12)
+        assert a["error_from"] == ("blocks" if block >= seed else "seeds") and not a["bimodal"]
+    with pytest.raises(ValueError, match="no_such_column"):
+        r.seed_average("no_such_column")
 
 
 @pytest.mark.slow
