@@ -168,7 +168,9 @@ def parse(path: Path, case: Case) -> tuple[FloatArray, FloatArray, FloatArray]:
             ds.append(float(m.group(4)))
     every = round(case.delta / dt)
     per_steps = round(case.period / dt)
-    if abs(every * dt - case.delta) > 1e-9 * case.delta or per_steps % every != 0:
+    # The header prints dt to 6 significant digits (5e-6 relative), far below the 1/every that a
+    # grid off by one step would show; the printed times are checked exactly below.
+    if abs(every * dt - case.delta) > 1e-5 * case.delta or per_steps % every != 0:
         raise ValueError(f"{path}: dt = {dt} does not give records at fixed phases "
                          f"(every = {case.delta / dt} steps, period = {case.period / dt})")
     t = np.array(ts, dtype=np.float64)
@@ -261,7 +263,8 @@ def analyse() -> None:
         ses = np.stack([r.profile_se for r in res])
         for j in range(means.shape[1]):
             c = combine(means[:, j], ses[:, j])
-            prof_rows.append("\t".join([case.name, f"{j * case.delta:.6g}", fmt(c.mean),
+            # The phase as a fraction of the period (0: t = kT), as sandstir.stats reports it.
+            prof_rows.append("\t".join([case.name, f"{j / means.shape[1]:.6g}", fmt(c.mean),
                                         fmt(c.err)]))
         print(f"{case.name}: D_uniform = {du.mean:.4f} +- {du.err:.4f} (seed sd {du.seed_sd:.4f})"
               f"  D_strobe = {ds.mean:.4f} +- {ds.err:.4f}"

@@ -323,7 +323,11 @@ def phase_figure(out: Path, profiles: dict[str, Any],
         ax.axhline(1.0, color="0.5", lw=0.8)
         ax.set_xlabel("phase t/T mod 1 (0: the switch at the start of a period)")
         ax.set_title(title, fontsize=10)
-        ax.legend(fontsize=7, ncol=2)
+        # Series 1 leaves the top middle free; series 3 the band between 1.1 and 2.2.
+        if panels == PANELS[:4]:
+            ax.legend(fontsize=7, ncol=2, loc="upper center")
+        else:
+            ax.legend(fontsize=7, ncol=2, loc="center", bbox_to_anchor=(0.5, 0.33))
     axes[0].set_ylabel("D, second half of the run, seeds averaged")
     save(fig, out / "phase_profile.png")
 
