@@ -28,14 +28,51 @@ def run(args: list[str], cwd: pathlib.Path) -> str:
 
 def test_examples_folder_is_covered() -> None:
     # reproduce.py has its own test (test_reproduce.py); phase_diagram.py needs sandstir.sweep
-    # and is exercised by its --help only.
+    # and is exercised by its --help only; peer_check.py needs the Numba peer, so its analysis
+    # is tested on a synthetic file.
     assert {p.name for p in EXAMPLES.glob("*.py")} == {
         "paper_panel.py",
         "quickstart.py",
         "reproduce.py",
         "phase_diagram.py",
         "fig3c_states.py",
+        "plot_haff_cells.py",
+        "peer_check.py",
     }
+
+
+def test_plot_haff_cells(tmp_path: pathlib.Path) -> None:
+    # Draws docs/images/haff_cells.png from the committed tables (docs/model.md 3.5).
+    out = run([str(EXAMPLES / "plot_haff_cells.py"), "--out", str(tmp_path / "haff.png")], tmp_path)
+    assert "wrote" in out and (tmp_path / "haff.png").stat().st_size > 1000
+
+
+def test_peer_check_analysis(tmp_path: pathlib.Path) -> None:
+    # The Numba peer itself is not installed here; its analysis is checked on a synthetic
+    # record file of case 3a (T = 1, a record every 0.1, t = 0.1 ... 500): D = 2 everywhere but
+    # at phase 0, where it is 3, so the phase-uniform D is 2.1 and the stroboscopic 3, exactly,
+    # with zero block errors; E = 1 + phase.
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("peer_check", EXAMPLES / "peer_check.py")
+    assert spec is not None and spec.loader is not None
+    pc = importlib.util.module_from_spec(spec)
+    sys.modules["peer_check"] = pc
+    spec.loader.exec_module(pc)
+    pc.RULE = "preset"
+    pc.RAW_DIRS["preset"] = tmp_path
+    case = next(c for c in pc.CASES if c.name == "3a")
+    lines = ["# numba_paper N=500 case=3a T=1.0 dt=0.01 steps=50000"]
+    for k in range(1, 5001):
+        phase = k % 10
+        d = 3.0 if phase == 0 else 2.0
+        lines.append(f"# series t={k / 10:g} E={1 + phase / 10:.6e} T=1.0 D={d:.4f} ncoll=0 dncoll=0")
+    lines.append("particle_steps_per_s=1")
+    pc.raw_path(case, 1).write_text("\n".join(lines) + "\n")
+    r = pc.analyse_run(case, 1)
+    assert abs(r.d_uniform.value - 2.1) < 1e-12 and abs(r.d_strobe.value - 3.0) < 1e-12
+    assert r.d_uniform.se < 1e-12 and abs(r.e_uniform.value - 1.45) < 1e-12
+    assert list(r.profile_mean[:2]) == [3.0, 2.0]
 
 
 def test_fig3c_states(tmp_path: pathlib.Path) -> None:
