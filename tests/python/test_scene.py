@@ -82,9 +82,12 @@ def test_override_values_keep_their_python_types(scene: dict[str, Any]) -> None:
 
 
 def test_sections_can_be_swapped_by_override() -> None:
-    sim = sandstir.Simulation(small_scene(), collisions={"model": "maxwell", "tau_c": 0.1})
+    # 200 Maxwell molecules in the sine flow: its 50 cells per side hold 0.08 particles each, so
+    # the plan warns that pairs meet again in their cell (repeat index 0.63, docs/model.md 3.5).
+    with pytest.warns(sandstir.SandstirWarning, match="repeat index"):
+        sim = sandstir.Simulation(small_scene(), collisions={"model": "maxwell", "tau_c": 0.1})
     assert sim.scene["collisions"]["model"] == "maxwell"
-    assert sim.plan["cells"] is not None
+    assert sim.plan["cells"] == 50 and sim.plan["repeat_index"] == pytest.approx(0.63, abs=0.01)
 
 
 def test_plan_and_timescales(scene: dict[str, Any]) -> None:
