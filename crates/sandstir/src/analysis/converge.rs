@@ -253,9 +253,8 @@ pub fn converge(
         return Err(Error::param("seeds", 0, "at least one seed is needed"));
     }
     let scene = Scene::from_table(base.clone())?;
-    let probe = Simulation::new(scene.clone())?;
-    let plan = probe.plan().clone();
-    drop(probe);
+    // The reference's plan without building its particles (the same t0 as the run's).
+    let plan = crate::sim::plan_of(&scene)?;
     // The reference's own dt pinned for every variant but dt/2; the records follow the
     // scene's rule at each dt (module docs); snapshots off (an interval past the end).
     let pinned = vec![
