@@ -153,15 +153,6 @@ impl BoxGrid {
         Ok(hist)
     }
 
-    /// [`BoxGrid::counts`] on the calling thread for positions already checked (the scale
-    /// sweep counts one snapshot on many grids and spreads the grids over threads instead).
-    pub(crate) fn counts_checked_serial(&self, x: &[f64], y: &[f64], length: f64) -> Vec<u32> {
-        let scale = (self.kx as f64 / length, self.ky as f64 / length);
-        let mut hist = vec![0u32; self.boxes()];
-        self.count_into(&mut hist, x, y, scale);
-        hist
-    }
-
     /// [`Dispersion`] of the counts of these positions.
     pub fn dispersion(&self, x: &[f64], y: &[f64], length: f64) -> Result<Dispersion> {
         Dispersion::from_counts(&self.counts(x, y, length)?)
