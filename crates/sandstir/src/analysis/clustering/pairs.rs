@@ -281,54 +281,56 @@ trait Visit: Sync {
 /// Per-thread buffers, as long as the fullest cell, and the scratch counters.
 struct Scratch {
     d2: Vec<f64>,
-    slot: Vec<u32>,
+    /// [`FineSlots`]' queue of bins.
+    bin: Vec<u8>,
     /// [`FineSlots`]' counters: `COPIES` copies of one per bin (byte-indexed).
     local: Box<[[u32; 256]; COPIES]>,
-    /// Slots queued in `slot` for [`FineSlots`] to count.
+    /// Bins queued in `bin` for [`FineSlots`] to count.
     queued: usize,
 }
 
 impl Scratch {
-    /// Buffers for runs of up to `len` points; the slot queue holds at least [`QUEUE`].
+    /// Buffers for runs of up to `len` points; the bin queue holds at least [`QUEUE`].
     fn new(len: usize) -> Self {
         Scratch {
             d2: vec![0.0; len],
-            slot: vec![0; len.max(QUEUE)],
+            bin: vec![0; len.max(QUEUE) + SLACK],
             local: Box::new([[0; 256]; COPIES]),
             queued: 0,
         }
     }
 }
 
-/// Slots queued before they are counted (32 KiB of u32).
+/// Bins queued before they are counted (8 KiB).
 const QUEUE: usize = 8192;
 
 /// Linear bins through slots of equal width w = (r_max / bins)^2 in d2: the squared edges
 /// (k r_max / bins)^2 = k^2 w fall on slot boundaries, so slot t = floor(d2 / w) lies wholly in
-/// bin floor(sqrt(t)) (a byte table), and no square root or comparison is needed per pair.
-/// Every candidate is counted, those at or past r_max in an extra bin, so the loops have no
-/// branch: the slots of a whole run are computed first (vectorised), then counted.
+/// bin floor(sqrt(t)), and no comparison with an edge is needed per pair. The slot (an integer
+/// below 2^16) is exact in f32 and so is the floor of its correctly rounded square root (the
+/// root of k^2 - 1 lies 1/(2k) below k, far more than an f32 ulp), so the bin is one f32
+/// square root, done eight pairs at a time. Every candidate is counted, those at or past r_max
+/// in an extra bin, so the loops have no branch: the bins of a whole run are computed first
+/// (vectorised) as bytes, then counted.
 struct FineSlots {
     inv_step: f64,
     slots: usize,
     bins: usize,
-    /// Bin of every slot; `bins` (past r_max) from slot bins^2 on.
-    lut: Box<[u8; 1 << 16]>,
+    /// The CPU has AVX-512F and VL: [`bins_avx512`] computes the bins, the run's tail
+    /// included, with masked vector loads instead of a scalar remainder loop.
+    avx512: bool,
 }
 
 impl FineSlots {
     fn new(bins: usize, r2max: f64) -> Self {
         debug_assert!(bins <= FINE_MAX_BINS);
         let slots = bins * bins;
-        let mut lut = Box::new([bins as u8; 1 << 16]);
-        let mut k = 0usize;
-        for (t, entry) in lut.iter_mut().enumerate().take(slots) {
-            while (k + 1) * (k + 1) <= t {
-                k += 1;
-            }
-            *entry = k as u8;
-        }
-        FineSlots { inv_step: slots as f64 / r2max, slots, bins, lut }
+        #[cfg(target_arch = "x86_64")]
+        let avx512 =
+            std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx512 = false;
+        FineSlots { inv_step: slots as f64 / r2max, slots, bins, avx512 }
     }
 }
 
@@ -338,39 +340,49 @@ impl Visit for FineSlots {
     }
     #[inline(always)]
     fn visit(&self, xi: f64, yi: f64, xs: &[f64], ys: &[f64], h: &mut [u64], buf: &mut Scratch) {
-        // Slots are queued and counted in batches: counting right after computing would load
-        // each slot from a vector store still in flight, which stalls.
-        if buf.queued + xs.len() > buf.slot.len() {
+        // Bins are queued and counted in batches: counting right after computing would load
+        // each bin from a vector store still in flight, which stalls.
+        if buf.queued + xs.len() + SLACK > buf.bin.len() {
             self.flush(h, buf);
         }
         let cap = self.slots as f64;
-        let slot = &mut buf.slot[buf.queued..buf.queued + xs.len()];
-        for ((&xj, &yj), s) in xs.iter().zip(ys).zip(slot.iter_mut()) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            let out = &mut buf.bin[buf.queued..buf.queued + xs.len() + SLACK];
+            // SAFETY: the CPU has AVX-512F and VL (checked when `avx512` was set), and `out`
+            // has room for the run plus the SLACK bytes a full store may write past it.
+            unsafe { bins_avx512(xi, yi, xs, ys, self.inv_step, cap, out) };
+            buf.queued += xs.len();
+            return;
+        }
+        let bin = &mut buf.bin[buf.queued..buf.queued + xs.len()];
+        for ((&xj, &yj), b) in xs.iter().zip(ys).zip(bin.iter_mut()) {
             let (dx, dy) = (xj - xi, yj - yi);
             let t = ((dx * dx + dy * dy) * self.inv_step).min(cap);
             // SAFETY: t lies in [0, cap] with cap = bins^2 < 2^16 (positions are checked to be
-            // finite), so it fits an i32 and the truncation is a floor. The checked `as` cast
-            // would saturate lane by lane and keep the loop from vectorising (and AVX2 converts
-            // to i32 only).
-            *s = unsafe { t.to_int_unchecked::<i32>() } as u32;
+            // finite), so it fits an i32 and the truncation is a floor; the slot is exact in
+            // f32, its square root lies in [0, bins] (exactly bins past r_max) and its floor
+            // fits a byte. The checked `as` casts would saturate lane by lane and keep the loop
+            // from vectorising (and AVX2 converts to i32 only).
+            let slot = unsafe { t.to_int_unchecked::<i32>() };
+            *b = unsafe { (slot as f32).sqrt().to_int_unchecked::<i32>() } as u8;
         }
         buf.queued += xs.len();
     }
     fn flush(&self, h: &mut [u64], buf: &mut Scratch) {
-        // Four counter copies in turn, unrolled. The slot (< 2^16) indexes a 2^16 table and
-        // the bin (a byte) a 256-counter copy, so no index needs a bounds check. A batch is
-        // at most the scratch length (< 2^32), so the u32 counters cannot overflow.
-        let lut: &[u8; 1 << 16] = &self.lut;
+        // Four counter copies in turn, unrolled. The bin (a byte) indexes a 256-counter copy,
+        // so no index needs a bounds check. A batch is at most the scratch length (< 2^32), so
+        // the u32 counters cannot overflow.
         let [c0, c1, c2, c3] = &mut *buf.local;
-        let mut quads = buf.slot[..buf.queued].chunks_exact(COPIES);
+        let mut quads = buf.bin[..buf.queued].chunks_exact(COPIES);
         for q in &mut quads {
-            c0[lut[q[0] as u16 as usize] as usize] += 1;
-            c1[lut[q[1] as u16 as usize] as usize] += 1;
-            c2[lut[q[2] as u16 as usize] as usize] += 1;
-            c3[lut[q[3] as u16 as usize] as usize] += 1;
+            c0[q[0] as usize] += 1;
+            c1[q[1] as usize] += 1;
+            c2[q[2] as usize] += 1;
+            c3[q[3] as usize] += 1;
         }
-        for &t in quads.remainder() {
-            c0[lut[t as u16 as usize] as usize] += 1;
+        for &b in quads.remainder() {
+            c0[b as usize] += 1;
         }
         buf.queued = 0;
         for copy in buf.local.iter_mut() {
@@ -379,6 +391,46 @@ impl Visit for FineSlots {
                 *l = 0;
             }
         }
+    }
+}
+
+/// Bytes past a run's bins that a full store of [`bins_avx512`] may write (and the next run
+/// overwrites or nothing reads).
+const SLACK: usize = 8;
+
+/// The bins of [`FineSlots::visit`] for the candidates (xs, ys) seen from (xi, yi), eight at a
+/// time, the last group with masked loads: the same IEEE operations as the portable loop, so
+/// the same bins.
+///
+/// # Safety
+/// The CPU must have AVX-512F and AVX-512VL, `xs` and `ys` must have equal lengths, and `out`
+/// must hold at least `xs.len() + SLACK` bytes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+unsafe fn bins_avx512(xi: f64, yi: f64, xs: &[f64], ys: &[f64], inv_step: f64, cap: f64, out: &mut [u8]) {
+    use std::arch::x86_64::*;
+    debug_assert!(ys.len() == xs.len() && out.len() >= xs.len() + SLACK);
+    let n = xs.len();
+    let (vx, vy) = (_mm512_set1_pd(xi), _mm512_set1_pd(yi));
+    let (vinv, vcap) = (_mm512_set1_pd(inv_step), _mm512_set1_pd(cap));
+    let mut j = 0usize;
+    while j < n {
+        let rest = n - j;
+        let lanes: __mmask8 = if rest >= 8 { 0xff } else { (1u8 << rest) - 1 };
+        // SAFETY: lanes past the end of xs and ys are masked off (neither read nor able to
+        // fault); the store writes out[j..j + 8], within `out` as j < n. Masked-off lanes give
+        // bins that the next run overwrites or that lie past the queue.
+        unsafe {
+            let dx = _mm512_sub_pd(_mm512_maskz_loadu_pd(lanes, xs.as_ptr().add(j)), vx);
+            let dy = _mm512_sub_pd(_mm512_maskz_loadu_pd(lanes, ys.as_ptr().add(j)), vy);
+            let d2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+            // The operands are never NaN, so vminpd is f64::min here.
+            let t = _mm512_min_pd(_mm512_mul_pd(d2, vinv), vcap);
+            let slot = _mm512_cvttpd_epi32(t);
+            let bin = _mm256_cvttps_epi32(_mm256_sqrt_ps(_mm256_cvtepi32_ps(slot)));
+            _mm_storel_epi64(out.as_mut_ptr().add(j).cast(), _mm256_cvtepi32_epi8(bin));
+        }
+        j += 8;
     }
 }
 
@@ -801,4 +853,55 @@ fn fit_power_law(c: &PairCorrelation, first: usize) -> std::result::Result<Power
         &c.leave_one_out(|g| if g[first..].iter().all(|v| *v > 0.0) { slope_of(g).0 } else { f64::NAN }),
     );
     Ok(PowerLawFit { d2: 2.0 + slope, error, r_lo, r_hi, bins: used, chi2, dof, p_value })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_f32_root_of_every_slot_is_its_bin() {
+        // The fine-slot bin is floor(sqrt(t)) of the slot t computed in f32: exact for every
+        // slot a byte bin can have (t < 255^2 + 1), checked against the integer root.
+        for t in 0..=(FINE_MAX_BINS * FINE_MAX_BINS) as i32 {
+            let k = (t as f32).sqrt() as i32;
+            assert!(k * k <= t && (k + 1) * (k + 1) > t, "slot {t}: {k}");
+        }
+    }
+
+    #[test]
+    fn every_build_bins_a_run_the_same() {
+        // The AVX-512 kernel (masked tails) against the portable loop, on runs of every length
+        // from 0 to 40 (every tail) with candidates inside, at and past r_max.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
+        let r_max: f64 = 0.1;
+        let (xi, yi) = (0.5, 0.5);
+        for bins in [1, 7, 100, FINE_MAX_BINS] {
+            let fast = FineSlots::new(bins, r_max * r_max);
+            if !fast.avx512 {
+                // Nothing to compare on this CPU: the portable loop is the only build.
+                continue;
+            }
+            let mut portable = FineSlots::new(bins, r_max * r_max);
+            portable.avx512 = false;
+            for len in 0..=40 {
+                let mut xs: Vec<f64> =
+                    (0..len).map(|_| xi + (rng.random::<f64>() - 0.5) * 3.0 * r_max).collect();
+                let ys: Vec<f64> = (0..len).map(|_| yi + (rng.random::<f64>() - 0.5) * 3.0 * r_max).collect();
+                if len > 0 {
+                    xs[0] = xi + r_max; // exactly at r_max (dy below may add to it)
+                }
+                let run = |v: &FineSlots| {
+                    let mut h = vec![0u64; bins + 1];
+                    let mut buf = Scratch::new(64);
+                    v.visit(xi, yi, &xs, &ys, &mut h, &mut buf);
+                    let queued = buf.bin[..buf.queued].to_vec();
+                    v.flush(&mut h, &mut buf);
+                    (queued, h)
+                };
+                assert_eq!(run(&fast), run(&portable), "bins {bins}, run of {len}");
+            }
+        }
+    }
 }
