@@ -44,7 +44,13 @@ pub fn info(path: &Path) -> CliResult<String> {
         num(rf.f64_attr("dt")?),
         num(t),
         num(t_end),
-        if complete { "complete" } else { "stopped early; `sandstir run --resume` continues it" }
+        if complete {
+            "complete"
+        } else if rf.being_written() {
+            "running: a sandstir run is writing it; this is its last checkpoint"
+        } else {
+            "stopped early; `sandstir run --resume` continues it"
+        }
     );
     let s = rf.series()?;
     let last = |v: &[f64]| v.last().copied().map(num).unwrap_or_else(|| "-".into());
@@ -88,7 +94,13 @@ pub fn info(path: &Path) -> CliResult<String> {
             fin.step,
             num(fin.t),
             fin.totals.collisions,
-            if fin.complete { "" } else { " so far (a checkpoint to resume from)" }
+            if fin.complete {
+                ""
+            } else if rf.being_written() {
+                " so far"
+            } else {
+                " so far (a checkpoint to resume from)"
+            }
         );
     }
     let diag = rf.str_attr("diagnostics").unwrap_or_default();

@@ -135,6 +135,8 @@ fn check_file(path: &Path, final_is_snapshot: bool) -> Result<usize, String> {
     let f = hdf5::File::open(path).map_err(|e| format!("HDF5 cannot open it: {e}"))?;
     let snaps = f.group("snapshots").map_err(|e| format!("/snapshots: {e}"))?;
     let mut names = snaps.member_names().map_err(|e| format!("listing /snapshots: {e}"))?;
+    // The snapshot groups; beside them, the index (layout 2, checked below).
+    names.retain(|n| n.bytes().all(|b| b.is_ascii_digit()));
     names.sort();
     let mut last = (0u64, Vec::new());
     for name in &names {
@@ -159,6 +161,22 @@ fn check_file(path: &Path, final_is_snapshot: bool) -> Result<usize, String> {
     }
     if final_is_snapshot && (step != last.0 || by_id != last.1) {
         return Err(format!("/final (step {step}) is not the last snapshot (step {})", last.0));
+    }
+    // The index is the groups': one time per snapshot, and the stacked positions' last row is
+    // the last group's positions.
+    let times =
+        snaps.dataset("t").and_then(|d| d.read_raw::<f64>()).map_err(|e| format!("/snapshots/t: {e}"))?;
+    if times.len() != names.len() {
+        return Err(format!("/snapshots/t has {} entries for {} snapshots", times.len(), names.len()));
+    }
+    if !names.is_empty() {
+        let all = snaps
+            .dataset("positions")
+            .and_then(|d| d.read_raw::<f64>())
+            .map_err(|e| format!("/snapshots/positions: {e}"))?;
+        if all[all.len() - last.1.len()..] != last.1[..] {
+            return Err("the last row of /snapshots/positions is not the last snapshot".into());
+        }
     }
     Ok(names.len())
 }

@@ -8,6 +8,7 @@
 //! which `--resume` continues.
 
 pub mod clustering;
+pub mod dims;
 pub mod error;
 pub mod read;
 pub mod resume;
@@ -21,7 +22,7 @@ use hdf5::Location;
 use hdf5::types::VarLenUnicode;
 
 /// Version of the file layout, stored as the root attribute `sandstir_format`.
-pub const FORMAT: u32 = 1;
+pub const FORMAT: u32 = 2;
 
 /// Names of the series datasets, in the order `info` lists them.
 pub const SERIES: [&str; 6] = ["t", "energy", "temperature", "dispersion", "collisions", "dissipated"];

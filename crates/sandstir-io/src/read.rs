@@ -76,6 +76,17 @@ pub struct Pm {
 pub struct RunFile {
     file: File,
     path: PathBuf,
+    format: u32,
+}
+
+/// The oldest file layout this sandstir reads (layout 1 lacks the dimension scales, units and
+/// snapshot index of layout 2, docs/output.md; everything else reads the same).
+pub const OLDEST_FORMAT: u32 = 1;
+
+/// Whether `name`, a member of `/snapshots`, is a snapshot's group (`0000`, `0001`, ...) and
+/// not one of the index datasets beside them (layout 2).
+pub fn is_snapshot_group(name: &str) -> bool {
+    !name.is_empty() && name.bytes().all(|b| b.is_ascii_digit())
 }
 
 impl RunFile {
@@ -87,17 +98,21 @@ impl RunFile {
         if path.is_dir() {
             return Err(input(format!("`{}` is a directory, not an HDF5 file", path.display())));
         }
-        // Without file locking, so that a file still being written by a run (which holds the
-        // lock) can be looked at; the writer flushes after every snapshot.
-        let file = File::with_options()
-            .with_fapl(|p| p.file_locking(false))
-            .open(path)
+        // With HDF5's shared lock, so that a run writing the file knows not to reuse the copy
+        // we read (`swap::SafeWriter::claim`); without it if another program holds the file
+        // locked for writing (we then read what it last flushed).
+        let file = File::open(path)
+            .or_else(|_| File::with_options().with_fapl(|p| p.file_locking(false)).open(path))
             .map_err(|_| input(format!("`{}` is not a readable HDF5 file", path.display())))?;
-        let rf = RunFile { file, path: path.to_owned() };
+        let mut rf = RunFile { file, path: path.to_owned(), format: 0 };
         match rf.u64_attr_opt("sandstir_format") {
-            Some(v) if v == u64::from(FORMAT) => Ok(rf),
+            Some(v) if (u64::from(OLDEST_FORMAT)..=u64::from(FORMAT)).contains(&v) => {
+                rf.format = v as u32;
+                Ok(rf)
+            }
             Some(v) => Err(input(format!(
-                "`{}` has file layout {v}, but this sandstir reads layout {FORMAT}",
+                "`{}` has file layout {v}, but this sandstir reads layouts {OLDEST_FORMAT} to {FORMAT} \
+                 (a newer sandstir wrote it)",
                 path.display()
             ))),
             None => {
@@ -109,6 +124,17 @@ impl RunFile {
     /// The path.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The file's layout version (`sandstir_format`).
+    pub fn format(&self) -> u32 {
+        self.format
+    }
+
+    /// Whether a live `sandstir run` is writing this file now (it holds the file's lock,
+    /// `swap`); the file then holds the run's last checkpoint.
+    pub fn being_written(&self) -> bool {
+        crate::swap::being_written(&self.path)
     }
 
     /// The underlying file.
@@ -192,7 +218,7 @@ impl RunFile {
     pub fn snapshots(&self) -> Result<Vec<SnapMeta>> {
         let Ok(g) = self.file.group("snapshots") else { return Ok(Vec::new()) };
         let mut out = Vec::new();
-        for name in g.member_names()? {
+        for name in g.member_names()?.into_iter().filter(|n| is_snapshot_group(n)) {
             let s = g.group(&name)?;
             let (Some(t), Some(step)) =
                 (num_attr(&s, "t"), s.attr("step").and_then(|a| a.read_scalar::<u64>()).ok())

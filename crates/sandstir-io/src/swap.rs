@@ -59,6 +59,8 @@ pub struct SafeWriter {
     /// Whether `target` exists and may be replaced (set by the first commit, or by --force,
     /// or because it is the file being resumed).
     replace: bool,
+    /// Whether the copy `next` was checked for readers since the last commit ([`Self::claim`]).
+    claimed: bool,
     /// The temporary paths, removed when the writer is dropped (after `files` are closed).
     _guards: [RemoveOnDrop; 2],
     /// The lock that makes this run the only writer of `target`; the last field, so that it
@@ -130,7 +132,7 @@ impl RunLock {
                 .truncate(false)
                 .open(&path)
                 .map_err(cannot)?;
-            match file.try_lock() {
+            match try_lock_patiently(&file) {
                 Ok(()) => {}
                 Err(std::fs::TryLockError::WouldBlock) => return Err(busy(target, &path)),
                 // A file system without locks: the exclusive creation of the copies (and
@@ -151,11 +153,32 @@ impl RunLock {
     }
 }
 
+/// An exclusive lock on `file`, tried for up to about 0.2 s: a live run holds its lock for
+/// its whole life, so a refusal after that wait is certain, while [`being_written`] (`sandstir
+/// info`, `sandstir.open`) holds a shared lock only for an instant.
+fn try_lock_patiently(file: &std::fs::File) -> std::result::Result<(), std::fs::TryLockError> {
+    for _ in 0..40 {
+        match file.try_lock() {
+            Err(std::fs::TryLockError::WouldBlock) => std::thread::sleep(std::time::Duration::from_millis(5)),
+            other => return other,
+        }
+    }
+    file.try_lock()
+}
+
 impl Drop for RunLock {
     fn drop(&mut self) {
         // Still locked here: the lock is released when `_file` is closed, right after.
         let _ = std::fs::remove_file(&self.path);
     }
+}
+
+/// Whether a live `sandstir run` holds the lock of `target` (`.NAME.lock`), that is, is
+/// writing it now. Asked with a shared lock, taken and at once released; a run that starts
+/// in that instant and finds its exclusive lock refused tries again ([`RunLock::take`]).
+pub fn being_written(target: &Path) -> bool {
+    let Ok(f) = std::fs::File::open(beside_with(target, "lock")) else { return false };
+    matches!(f.try_lock_shared(), Err(std::fs::TryLockError::WouldBlock))
 }
 
 /// Whether two metadata describe the same file (device and inode).
@@ -173,11 +196,20 @@ fn same_inode(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
 }
 
 /// Whether a live process is writing the existing file `tmp`: HDF5 holds an exclusive lock on
-/// every file it writes (unless `HDF5_USE_FILE_LOCKING=FALSE`). Only a run that does not use
-/// the lock file can be such a process, since the caller holds it.
+/// every file it writes unless told not to (sandstir's own writer does not lock, `write`).
+/// Only a writer that does not use the lock file can be such a process, since the caller holds
+/// it. Readers hold shared locks (h5py and the others, by default), which this does not count:
+/// a reader of a killed run's file must not stop the run that replaces it.
 fn locked_by_hdf5(tmp: &Path) -> bool {
     let Ok(f) = std::fs::OpenOptions::new().read(true).open(tmp) else { return false };
     // A file system without locks (`Error`) tells nothing: the file counts as a leftover.
+    matches!(f.try_lock_shared(), Err(std::fs::TryLockError::WouldBlock))
+}
+
+/// Whether any process holds a lock on the file at `path`: a reader that opened it with
+/// HDF5's default locking and has not closed it yet.
+fn held_by_a_reader(path: &Path) -> bool {
+    let Ok(f) = std::fs::OpenOptions::new().read(true).open(path) else { return false };
     matches!(f.try_lock(), Err(std::fs::TryLockError::WouldBlock))
 }
 
@@ -326,6 +358,7 @@ impl SafeWriter {
             next: 0,
             lacking: [Vec::new(), Vec::new()],
             replace,
+            claimed: false,
             _guards: guards,
             _lock: lock,
         }
@@ -366,10 +399,42 @@ impl SafeWriter {
         Ok(())
     }
 
+    /// Makes sure that the copy the next checkpoint goes to is read by nobody, before the
+    /// first write into it since it stopped being the target. A reader that opened the target
+    /// two checkpoints ago and still has it open (with HDF5's default lock, which h5py, netCDF
+    /// and ParaView take) holds that copy; writing into it would change the file under the
+    /// reader. The copy is then replaced by a byte copy of the current target (which is
+    /// complete and flushed), under the same name, and the reader keeps the file it opened.
+    fn claim(&mut self, i: usize) -> Result<()> {
+        if self.claimed {
+            return Ok(());
+        }
+        self.claimed = true;
+        let path = self.files[i].path().to_owned();
+        if !held_by_a_reader(&path) {
+            return Ok(());
+        }
+        let from = self.files[1 - i].path().to_owned();
+        let fresh = beside(&self.target, "new");
+        let _ = std::fs::remove_file(&fresh);
+        let cannot = |e: std::io::Error| {
+            let _ = std::fs::remove_file(&fresh);
+            Error::Runtime(format!("cannot renew `{}` (a reader holds it): {e}", path.display()))
+        };
+        std::fs::copy(&from, &fresh).map_err(cannot)?;
+        std::fs::rename(&fresh, &path).map_err(cannot)?;
+        let renewed = Writer::open_copy(&path, &self.files[1 - i])?;
+        let old = std::mem::replace(&mut self.files[i], renewed);
+        old.close()?;
+        // The new copy holds everything the target holds.
+        self.lacking[i].clear();
+        Ok(())
+    }
+
     /// A snapshot of the current state, into the copy of the next checkpoint.
     pub fn snapshot(&mut self, sim: &Simulation) -> Result<()> {
         let i = self.next;
-        let r = self.catch_up(i).and_then(|()| {
+        let r = self.claim(i).and_then(|()| self.catch_up(i)).and_then(|()| {
             let before = self.files[i].snapshots();
             self.files[i].snapshot(sim)?;
             if self.files[i].snapshots() > before
@@ -385,11 +450,13 @@ impl SafeWriter {
     /// A checkpoint into the next copy, which then atomically becomes the target file.
     pub fn checkpoint(&mut self, sim: &Simulation, complete: bool) -> Result<()> {
         let i = self.next;
-        self.catch_up(i)
+        self.claim(i)
+            .and_then(|()| self.catch_up(i))
             .and_then(|()| self.files[i].checkpoint(sim, complete))
             .and_then(|()| self.commit(i))
             .map_err(|e| describe(&self.target, e))?;
         self.next = 1 - i;
+        self.claimed = false;
         let f = &self.files[i];
         xdmf::write(&self.target, &f.snaps, f.particles).map_err(|e| {
             describe(&self.target, Error::Runtime(format!("cannot write the XDMF sidecar: {e}")))

@@ -1,8 +1,10 @@
 //! Writing a run file: header, snapshots, and checkpoints (series, final state, P(m)).
 
+use crate::dims::{attach, attach_all, describe_named, dimension_only, growing_scale, make_scale};
 use crate::error::{Error, Result, input};
 use crate::{FORMAT, SERIES, set_attr, set_str, set_vec, snapshot_name, xdmf};
-use hdf5::{Extent, File, Group, Location};
+use hdf5::types::VarLenUnicode;
+use hdf5::{Dataset, Extent, File, Group, Location};
 use sandstir::particles::Particles;
 use sandstir::scene::Scene;
 use sandstir::sim::{Series, Simulation};
@@ -44,12 +46,17 @@ pub struct Writer {
 /// process (HDF5 2.2, seen on a full tmpfs). Snapshot chunks are written once and in full, so
 /// the cache saved nothing.
 ///
+/// Without HDF5's file lock: HDF5 would hold an exclusive lock on the copy that is also the
+/// run file, and every reader that locks (h5py, netCDF, ParaView, all by default) would then
+/// fail with "unable to lock file" for the whole run. One writer per file is ensured by
+/// sandstir's own lock file instead (`swap`), and readers see a file nothing writes to.
+///
 /// No object records modification times (datasets already do not, by default; the root
 /// group and the groups below are created with time tracking off), so the same run gives the
 /// same bytes: two files of one scene and seed compare equal with `cmp`.
 fn uncached() -> hdf5::FileBuilder {
     let mut b = File::with_options();
-    b.with_fapl(|p| p.chunk_cache(521, 0, 1.0));
+    b.with_fapl(|p| p.chunk_cache(521, 0, 1.0).file_locking(false));
     b.with_fcpl(|p| p.obj_track_times(false));
     b
 }
@@ -86,15 +93,19 @@ impl Writer {
     pub fn create(path: &Path, force: bool) -> Result<Writer> {
         claim(path, force)?;
         let file = uncached().create(path).map_err(|e| Error::from(e).context(path.display()))?;
-        new_group(&file, "series")?;
+        let series = new_group(&file, "series")?;
         new_group(&file, "snapshots")?;
-        for name in SERIES {
-            let b = file.group("series")?;
-            if name == "collisions" {
-                b.new_dataset::<u64>().chunk(1024).shape(Extent::resizable(0)).create(name)?;
+        // `t` is the dimension scale of every series column (docs/output.md, xarray).
+        let t = growing_scale::<f64>(&series, "t")?;
+        describe_named(&t, "t")?;
+        for name in SERIES.iter().skip(1) {
+            let ds = if *name == "collisions" {
+                series.new_dataset::<u64>().chunk(1024).shape(Extent::resizable(0)).create(*name)?
             } else {
-                b.new_dataset::<f64>().chunk(1024).shape(Extent::resizable(0)).create(name)?;
-            }
+                series.new_dataset::<f64>().chunk(1024).shape(Extent::resizable(0)).create(*name)?
+            };
+            attach(&ds, &t, 0)?;
+            describe_named(&ds, name)?;
         }
         Ok(Writer {
             file,
@@ -115,12 +126,13 @@ impl Writer {
         let file = uncached().open_rw(path).map_err(|e| Error::from(e).context(path.display()))?;
         let snaps_group = file.group("snapshots")?;
         for name in snaps_group.member_names()? {
-            if !keep.iter().any(|k| k.name == name) {
+            // Only the snapshot groups (numbered); the index datasets beside them are rebuilt.
+            if crate::read::is_snapshot_group(&name) && !keep.iter().any(|k| k.name == name) {
                 snaps_group.unlink(&name)?;
             }
         }
         let next = keep.iter().filter_map(|k| k.name.parse::<usize>().ok()).max().map_or(0, |m| m + 1);
-        Ok(Writer {
+        let w = Writer {
             file,
             path: path.to_owned(),
             next_snapshot: next,
@@ -130,7 +142,71 @@ impl Writer {
             compress: hdf5::filters::deflate_available(),
             sidecar: true,
             particles: 0,
+        };
+        // A file of layout 1 becomes layout 2 here (a copy of it: the file being resumed is
+        // never written); for layout 2 this drops the index rows of the snapshots removed.
+        w.migrate()?;
+        w.write_index()?;
+        Ok(w)
+    }
+
+    /// Opens `path`, a byte copy of the file `like` writes (made while `like` was flushed and
+    /// idle), to go on writing it in `like`'s place (see `swap::SafeWriter`).
+    pub(super) fn open_copy(path: &Path, like: &Writer) -> Result<Writer> {
+        let file = uncached().open_rw(path).map_err(|e| Error::from(e).context(path.display()))?;
+        Ok(Writer {
+            file,
+            path: path.to_owned(),
+            next_snapshot: like.next_snapshot,
+            snaps: like.snaps.clone(),
+            last_snapshot_step: like.last_snapshot_step,
+            prefix: like.prefix.clone(),
+            compress: like.compress,
+            sidecar: like.sidecar,
+            particles: like.particles,
         })
+    }
+
+    /// Brings a file of layout 1 to layout 2: dimension scales on the series, units on every
+    /// dataset, the scene's booleans as u8 (the index of the snapshots is [`Self::write_index`]).
+    fn migrate(&self) -> Result<()> {
+        let root: &Location = &self.file;
+        let format = root.attr("sandstir_format").and_then(|a| a.read_scalar::<u32>()).unwrap_or(FORMAT);
+        if format >= FORMAT {
+            return Ok(());
+        }
+        let series = self.file.group("series")?;
+        let t = series.dataset("t")?;
+        make_scale(&t, "t")?;
+        describe_named(&t, "t")?;
+        for name in series.member_names()? {
+            if name != "t" {
+                let ds = series.dataset(&name)?;
+                attach(&ds, &t, 0)?;
+                describe_named(&ds, &name)?;
+            }
+        }
+        let snaps = self.file.group("snapshots")?;
+        for name in snaps.member_names()?.into_iter().filter(|n| crate::read::is_snapshot_group(n)) {
+            let g = snaps.group(&name)?;
+            for what in ["positions", "velocities"] {
+                if let Ok(ds) = g.dataset(what) {
+                    describe_named(&ds, what)?;
+                }
+            }
+        }
+        if let Ok(scene) = self.file.group("scene") {
+            for key in scene.attr_names()? {
+                let a = scene.attr(&key)?;
+                if let Ok(hdf5::types::TypeDescriptor::Boolean) = a.dtype().and_then(|d| d.to_descriptor()) {
+                    let b: bool = a.read_scalar()?;
+                    drop(a);
+                    set_attr(&scene, &key, &u8::from(b))?;
+                }
+            }
+        }
+        set_attr(root, "sandstir_format", &FORMAT)?;
+        Ok(())
     }
 
     /// The file's path.
@@ -217,7 +293,8 @@ impl Writer {
                 toml::Value::String(s) => set_str(&g, &key, s)?,
                 toml::Value::Integer(i) => set_attr(&g, &key, i)?,
                 toml::Value::Float(f) => set_attr(&g, &key, f)?,
-                toml::Value::Boolean(b) => set_attr(&g, &key, b)?,
+                // As u8 (0 or 1): netCDF drops HDF5's enum type, in which h5py stores bool.
+                toml::Value::Boolean(b) => set_attr(&g, &key, &u8::from(*b))?,
                 toml::Value::Array(a) => {
                     let nums: Vec<f64> =
                         a.iter().filter_map(|x| x.as_float().or(x.as_integer().map(|i| i as f64))).collect();
@@ -252,6 +329,7 @@ impl Writer {
         }
         if with_vel {
             self.pairs(&g, "velocities", &by_id(p, &p.vx, &p.vy)?, n)?;
+            velocity_xyz(&g, &name, n)?;
         }
         let asked = &sim.scene().analysis.snapshots;
         if !asked.is_empty() {
@@ -263,13 +341,108 @@ impl Writer {
         Ok(())
     }
 
+    /// The index of the snapshots beside their groups, rebuilt from them at every checkpoint
+    /// (docs/output.md, "Layout"): `t` and `step` (one entry per snapshot, `t` the dimension
+    /// scale), `particle` (the ids 0..N-1, a scale, and the XDMF connectivity), `component`
+    /// ("x", "y"), and `positions` and `velocities` as (snapshot, particle, component) virtual
+    /// datasets over the snapshot groups: one array to xarray and netCDF, stored once.
+    fn write_index(&self) -> Result<()> {
+        let g = self.file.group("snapshots")?;
+        let t = match g.dataset("t") {
+            Ok(d) => d,
+            Err(_) => {
+                let d = growing_scale::<f64>(&g, "t")?;
+                describe_named(&d, "t")?;
+                d
+            }
+        };
+        let step = match g.dataset("step") {
+            Ok(d) => d,
+            Err(_) => {
+                let d = g.new_dataset::<u64>().chunk(1024).shape(Extent::resizable(0)).create("step")?;
+                attach(&d, &t, 0)?;
+                describe_named(&d, "step")?;
+                d
+            }
+        };
+        let mut times = Vec::with_capacity(self.snaps.len());
+        let mut steps = Vec::with_capacity(self.snaps.len());
+        for snap in &self.snaps {
+            let sg = g.group(&snap.name)?;
+            times.push(sg.attr("t")?.read_scalar::<f64>()?);
+            steps.push(sg.attr("step")?.read_scalar::<u64>()?);
+        }
+        t.resize(times.len())?;
+        t.write_raw(times.as_slice())?;
+        step.resize(steps.len())?;
+        step.write_raw(steps.as_slice())?;
+        for what in ["positions", "velocities"] {
+            if let Ok(old) = g.dataset(what) {
+                crate::dims::detach_all(&old)?;
+                drop(old);
+                g.unlink(what)?;
+            }
+        }
+        // N from the first stored array (every snapshot of a run has the same N).
+        let n = self.snaps.iter().find_map(|s| {
+            ["positions", "velocities"]
+                .iter()
+                .find_map(|w| g.dataset(&format!("{}/{w}", s.name)).ok())
+                .and_then(|d| d.shape().first().copied())
+        });
+        let Some(n) = n else { return Ok(()) };
+        let particle = match g.dataset("particle") {
+            Ok(d) => d,
+            Err(_) => {
+                let ids: Vec<u32> = (0..n as u32).collect();
+                let d = g.new_dataset::<u32>().chunk(n.clamp(1, 1 << 16)).shuffle().deflate(4).shape(n);
+                let d = d.create("particle")?;
+                d.write_raw(ids.as_slice())?;
+                make_scale(&d, "particle")?;
+                describe_named(&d, "particle")?;
+                d
+            }
+        };
+        let component = component_scale(&g)?;
+        let rows = self.snaps.len();
+        for what in ["positions", "velocities"] {
+            let mapped: Vec<(usize, &xdmf::Snap)> = self
+                .snaps
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| if what == "positions" { s.positions } else { s.velocities })
+                .collect();
+            if mapped.is_empty() {
+                continue;
+            }
+            let mut b = g.new_dataset_builder().obj_track_times(false).fill_value(f64::NAN);
+            for (row, snap) in mapped {
+                let to = hdf5::Selection::try_from(ndarray::s![row..row + 1, .., ..])?;
+                b = b.virtual_map(
+                    ".",
+                    format!("/snapshots/{}/{what}", snap.name),
+                    (n, 2),
+                    ..,
+                    (rows, n, 2),
+                    to,
+                );
+            }
+            let ds = b.empty::<f64>().shape((rows, n, 2)).create(what)?;
+            attach_all(&ds, &[&t, &particle, &component])?;
+            describe_named(&ds, what)?;
+        }
+        Ok(())
+    }
+
     fn pairs(&self, g: &Group, name: &str, data: &[f64], n: usize) -> Result<()> {
         let chunk = n.clamp(1, 32_768);
         let mut b = g.new_dataset::<f64>().chunk((chunk, 2));
         if self.compress {
             b = b.shuffle().deflate(4);
         }
-        b.shape((n, 2)).create(name)?.write_raw(data)?;
+        let ds = b.shape((n, 2)).create(name)?;
+        ds.write_raw(data)?;
+        describe_named(&ds, name)?;
         Ok(())
     }
 
@@ -294,6 +467,9 @@ impl Writer {
                 let ds = src.dataset(what)?;
                 let n = ds.shape().first().copied().unwrap_or(0);
                 self.pairs(&g, what, &ds.read_raw::<f64>()?, n)?;
+                if what == "velocities" {
+                    velocity_xyz(&g, &name, n)?;
+                }
             }
         }
         crate::clustering::write(&g, &crate::clustering::read(&src)?)?;
@@ -320,6 +496,7 @@ impl Writer {
             .map(|d| format!("t = {} (step {}): {:?}: {}", d.t, d.step, d.kind, d.detail))
             .collect();
         set_str(root, "diagnostics", &diag.join("\n"))?;
+        self.write_index()?;
         self.file.flush()?;
         self.particles = sim.particles().len();
         if self.sidecar {
@@ -354,7 +531,14 @@ impl Writer {
             let ds = match g.dataset(name) {
                 Ok(ds) => ds,
                 Err(_) => {
-                    g.new_dataset::<f64>().chunk(1024).shape(Extent::resizable(0)).create(name.as_str())?
+                    let ds = g
+                        .new_dataset::<f64>()
+                        .chunk(1024)
+                        .shape(Extent::resizable(0))
+                        .create(name.as_str())?;
+                    attach(&ds, &g.dataset("t")?, 0)?;
+                    describe_named(&ds, name)?;
+                    ds
                 }
             };
             ds.resize(data.len())?;
@@ -369,7 +553,20 @@ impl Writer {
         let g = if self.file.link_exists("final") {
             self.file.group("final")?
         } else {
-            new_group(&self.file, "final")?
+            let g = new_group(&self.file, "final")?;
+            dimension_only(&g, "slot", n)?;
+            component_scale(&g)?;
+            g
+        };
+        let dims = |ds: &Dataset, name: &str| -> Result<()> {
+            if ds.attr_names()?.iter().any(|a| a == "DIMENSION_LIST") {
+                return Ok(());
+            }
+            describe_named(ds, name)?;
+            if let (Ok(slot), Ok(comp)) = (g.dataset("slot"), g.dataset("component")) {
+                if ds.ndim() == 2 { attach_all(ds, &[&slot, &comp])? } else { attach(ds, &slot, 0)? }
+            }
+            Ok(())
         };
         let put_pairs = |name: &str, a: &[f64], b: &[f64]| -> Result<()> {
             let data: Vec<f64> = a.iter().zip(b).flat_map(|(x, y)| [*x, *y]).collect();
@@ -379,7 +576,7 @@ impl Writer {
                 g.new_dataset::<f64>().shape((n, 2)).create(name)?
             };
             ds.write_raw(data.as_slice())?;
-            Ok(())
+            dims(&ds, name)
         };
         put_pairs("positions", &p.x, &p.y)?;
         if !p.vx.is_empty() {
@@ -391,6 +588,7 @@ impl Writer {
             g.new_dataset::<u32>().shape(n).create("ids")?
         };
         ids.write_raw(p.id.as_slice())?;
+        dims(&ids, "ids")?;
         if !p.last_collision.is_empty() {
             let lc = if g.link_exists("last_collision") {
                 g.dataset("last_collision")?
@@ -398,6 +596,7 @@ impl Writer {
                 g.new_dataset::<f64>().shape(n).create("last_collision")?
             };
             lc.write_raw(p.last_collision.as_slice())?;
+            dims(&lc, "last_collision")?;
         }
         let tot = sim.totals();
         set_attr(&g, "step", &sim.step_index())?;
@@ -423,10 +622,19 @@ impl Writer {
         }
         let g = new_group(&self.file, "pm")?;
         let m: Vec<u64> = (0..h.boxes_with.len() as u64).collect();
-        g.new_dataset::<u64>().shape(m.len()).create("m")?.write_raw(m.as_slice())?;
-        g.new_dataset::<u64>().shape(m.len()).create("boxes_with")?.write_raw(h.boxes_with.as_slice())?;
+        let m_ds = g.new_dataset::<u64>().shape(m.len()).create("m")?;
+        m_ds.write_raw(m.as_slice())?;
+        make_scale(&m_ds, "m")?;
+        describe_named(&m_ds, "m")?;
+        let with = g.new_dataset::<u64>().shape(m.len()).create("boxes_with")?;
+        with.write_raw(h.boxes_with.as_slice())?;
+        attach(&with, &m_ds, 0)?;
+        describe_named(&with, "boxes_with")?;
         for (name, col) in [("fraction", &h.fraction), ("poisson", &h.poisson), ("binomial", &h.binomial)] {
-            g.new_dataset::<f64>().shape(m.len()).create(name)?.write_raw(col.as_slice())?;
+            let ds = g.new_dataset::<f64>().shape(m.len()).create(name)?;
+            ds.write_raw(col.as_slice())?;
+            attach(&ds, &m_ds, 0)?;
+            describe_named(&ds, name)?;
         }
         set_attr(&g, "t", &sim.time())?;
         set_attr(&g, "step", &sim.step_index())?;
@@ -527,6 +735,45 @@ impl Staged {
 
 fn exists(path: &Path) -> Error {
     input(format!("output file `{}` already exists; it was not overwritten", path.display()))
+}
+
+/// `component` in `g`: the dimension scale ("x", "y") of the last axis of every (.., 2) array.
+fn component_scale(g: &Group) -> Result<Dataset> {
+    if let Ok(d) = g.dataset("component") {
+        return Ok(d);
+    }
+    let names: Vec<VarLenUnicode> = ["x", "y"]
+        .iter()
+        .map(|c| c.parse().map_err(|e| Error::Runtime(format!("{e}"))))
+        .collect::<Result<_>>()?;
+    let d = g.new_dataset::<VarLenUnicode>().shape(2).create("component")?;
+    d.write_raw(names.as_slice())?;
+    make_scale(&d, "component")?;
+    describe_named(&d, "component")?;
+    Ok(d)
+}
+
+/// `velocity_xyz` in the snapshot group `g` (named `name`): its (N, 2) velocities as an (N, 3)
+/// virtual dataset with z = 0, stored nowhere twice, because ParaView offers only
+/// 3-component arrays as vectors (to Glyph, say); the XDMF sidecar points to it.
+fn velocity_xyz(g: &Group, name: &str, n: usize) -> Result<()> {
+    let ds = g
+        .new_dataset_builder()
+        .obj_track_times(false)
+        .fill_value(0.0f64)
+        .virtual_map(
+            ".",
+            format!("/snapshots/{name}/velocities"),
+            (n, 2),
+            ..,
+            (n, 3),
+            hdf5::Selection::try_from(ndarray::s![.., 0..2])?,
+        )
+        .empty::<f64>()
+        .shape((n, 3))
+        .create("velocity_xyz")?;
+    crate::dims::describe(&ds, "L/T", "particle velocity (vx, vy, 0), for ParaView")?;
+    Ok(())
 }
 
 /// Pairs (a[s], b[s]) reordered so that row i belongs to particle id i.

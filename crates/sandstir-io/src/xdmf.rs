@@ -1,5 +1,15 @@
 //! The XDMF sidecar (`FILE.xmf` beside `FILE.h5`): a temporal collection of point clouds that
 //! points into the HDF5 file, so that ParaView (and VisIt) open the snapshots directly.
+//!
+//! What ParaView 5.11's readers need, found by trying them (tests/paraview/check_run.py):
+//! - a `Polyvertex` topology with its connectivity (the ids `/snapshots/particle`), else the
+//!   Xdmf3 readers that ParaView picks by default load the points and no cells, and nothing is
+//!   drawn;
+//! - plain datasets only: the Xdmf3 readers ignore `Function` items and crash on `HyperSlab`
+//!   items, so each snapshot's own (N, 2) arrays are referenced, not rows of the stacked
+//!   (snapshot, particle, component) array;
+//! - 3-component vectors for Glyph: the velocity is `velocity_xyz`, an (N, 3) virtual dataset
+//!   over the stored (N, 2) velocities with z = 0.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -27,9 +37,9 @@ pub fn text(h5_name: &str, snaps: &[Snap], n: usize) -> String {
     let mut s = String::new();
     s.push_str("<?xml version=\"1.0\" ?>\n<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n<Xdmf Version=\"3.0\">\n <Domain>\n");
     s.push_str("  <Grid Name=\"snapshots\" GridType=\"Collection\" CollectionType=\"Temporal\">\n");
-    let item = |path: &str| {
+    let item = |path: &str, components: usize| {
         format!(
-            "<DataItem Dimensions=\"{n} 2\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{}:{path}</DataItem>",
+            "<DataItem Dimensions=\"{n} {components}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{}:{path}</DataItem>",
             xml_escape(h5_name)
         )
     };
@@ -39,18 +49,21 @@ pub fn text(h5_name: &str, snaps: &[Snap], n: usize) -> String {
         let _ = writeln!(s, "    <Time Value=\"{:e}\"/>", snap.t);
         let _ = writeln!(
             s,
-            "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\"/>"
+            "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\">\n     \
+             <DataItem Dimensions=\"{n}\" NumberType=\"UInt\" Precision=\"4\" Format=\"HDF\">{}:/snapshots/particle</DataItem>\n    \
+             </Topology>",
+            xml_escape(h5_name)
         );
         let _ = writeln!(
             s,
             "    <Geometry GeometryType=\"XY\">\n     {}\n    </Geometry>",
-            item(&format!("{base}/positions"))
+            item(&format!("{base}/positions"), 2)
         );
         if snap.velocities {
             let _ = writeln!(
                 s,
                 "    <Attribute Name=\"velocity\" AttributeType=\"Vector\" Center=\"Node\">\n     {}\n    </Attribute>",
-                item(&format!("{base}/velocities"))
+                item(&format!("{base}/velocity_xyz"), 3)
             );
         }
         s.push_str("   </Grid>\n");
@@ -82,7 +95,8 @@ mod tests {
             Snap { name: "0001".into(), t: 0.5, positions: true, velocities: true },
         ];
         let t = text("run.h5", &snaps, 3);
-        assert!(t.contains("run.h5:/snapshots/0001/velocities"));
+        assert!(t.contains("run.h5:/snapshots/0001/velocity_xyz"));
+        assert_eq!(t.matches("run.h5:/snapshots/particle</DataItem>").count(), 2, "{t}");
         assert!(t.contains("<Time Value=\"5e-1\"/>"));
         assert_eq!(t.matches("<Grid Name=\"00").count(), 2);
         assert_eq!(sidecar(Path::new("a/b.h5")), Path::new("a/b.xmf"));
