@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Python stage: installs the package into a fresh virtual environment (.venv-ci) with the
-# README's command, `pip install .`, plus the test, plot, h5 and sweep extras, then runs pytest on
-# tests/python (settings in pyproject.toml: warnings are errors, strict markers and xfail).
+# Python stage: builds the wheel once (`maturin build --release`, as a user who makes wheels
+# would), installs that wheel into a fresh virtual environment (.venv-ci) with the test, plot,
+# h5, sweep and xarray extras, without building anything (`--only-binary=:all:`) and without
+# cargo or cmake on the PATH, then runs pytest on tests/python against that install (settings
+# in pyproject.toml: warnings are errors, strict markers and xfail).
 #
 # PYTHON picks the interpreter (default python3). Extra arguments go to pytest.
 set -euo pipefail
@@ -9,13 +11,37 @@ cd "$(dirname "$0")/.."
 
 PY=${PYTHON:-python3}
 VENV=.venv-ci
+BUILD_VENV=.venv-build
+WHEELS=${SANDSTIR_WHEEL_DIR:-target/wheels-ci}
 
-echo "== Python: fresh venv, pip install .[test,plot,h5,sweep]"
+echo "== Python: build the wheel (maturin build --release)"
+start=$(date +%s)
+if [ ! -x "$BUILD_VENV/bin/maturin" ]; then
+  rm -rf "$BUILD_VENV"
+  "$PY" -m venv "$BUILD_VENV"
+  "$BUILD_VENV/bin/python" -m pip install --quiet --disable-pip-version-check "maturin>=1.9.4,<2"
+fi
+rm -rf "$WHEELS"
+"$BUILD_VENV/bin/maturin" build --release --quiet --out "$WHEELS" --interpreter "$PY"
+wheel=$(ls "$WHEELS"/sandstir-*.whl)
+echo "   $(basename "$wheel") built in $(( $(date +%s) - start )) s"
+
+echo "== Python: fresh venv, pip install the wheel [test,plot,h5,sweep,xarray], no toolchain"
 rm -rf "$VENV"
 "$PY" -m venv "$VENV"
 start=$(date +%s)
-"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check ".[test,plot,h5,sweep]"
+# Only the venv and the system's basic tools on the PATH: no cargo, rustc or cmake, and pip may
+# not build anything from source.
+env PATH="$PWD/$VENV/bin:/usr/bin:/bin" "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
+  --only-binary=:all: "$wheel[test,plot,h5,sweep,xarray]"
 echo "   installed in $(( $(date +%s) - start )) s"
+# The extension carries HDF5 inside (linked statically): it needs no libhdf5 at run time.
+so=$(ls "$VENV"/lib/python*/site-packages/sandstir/_core*.so)
+if ldd "$so" | grep -qi hdf5; then
+  echo "the wheel's extension links a shared libhdf5:" >&2
+  ldd "$so" >&2
+  exit 1
+fi
 
 echo "== Python: pytest tests/python"
 # Run from outside the source tree, so that `import sandstir` finds the installed package

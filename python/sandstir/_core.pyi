@@ -23,6 +23,7 @@ __all__ = [
     "_correlation_dimension",
     "_pair_correlation",
     "_voronoi_areas",
+    "_units",
     "_cli_main",
     "_combine_seeds",
     "_phase_profile",
@@ -213,6 +214,7 @@ def _pair_correlation(
 def _correlation_dimension(
     x: NDArray[np.float64], y: NDArray[np.float64], length: float, r_range: tuple[float, float] | None
 ) -> dict[str, Any]: ...
+def _units(name: str) -> tuple[str, str]: ...
 def _voronoi_areas(
     x: NDArray[np.float64], y: NDArray[np.float64], length: float, pdf_bins: int, pdf_max: float
 ) -> dict[str, Any]: ...
@@ -493,6 +495,9 @@ class Snapshot:
     def velocities(self) -> NDArray[np.float64] | None:
         """(N, 2) velocities, or None if the run did not store them (``output.velocities``)."""
     @property
+    def dispersion(self) -> float:
+        """Index of dispersion D of the positions on the file's box grid."""
+    @property
     def clustering(self) -> dict[str, dict[str, Any]]:
         """The clustering measures stored with the snapshot (``analysis.snapshots``): by name
         (``scales``, ``pair_correlation``, ``correlation_dimension``, ``voronoi``), a dict of
@@ -534,6 +539,17 @@ class RunFile:
     @property
     def complete(self) -> bool:
         """Whether the run reached ``t_end``."""
+    @property
+    def running(self) -> bool:
+        """Whether a ``sandstir run`` is writing the file now (asked at each call)."""
+    @property
+    def format(self) -> int:
+        """The file's layout version (``sandstir_format``: 2, or 1 for older files)."""
+    @property
+    def attributes(self) -> dict[str, str | float | int]:
+        """The file's root attributes: provenance, the scene's text, the resolved plan."""
+    def to_xarray(self) -> Any:
+        """The whole run as an ``xarray.Dataset`` (needs xarray); reads every snapshot."""
     @property
     def n(self) -> int:
         """Number of particles N."""

@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
     from sandstir.sweeps import SweepResult
 
-__all__ = ["snapshot", "pm", "series", "phase_profile", "phase", "clustering", "Source"]
+__all__ = ["snapshot", "pm", "series", "phase_profile", "phase", "clustering", "animate", "Animation", "Source"]
 
 #: What the functions draw: a simulation, an open run file, or a run file's path.
 Source: TypeAlias = Simulation | RunFile | str | os.PathLike[str]
@@ -333,3 +333,124 @@ def phase(
     ax.set_title(f"{label}: D, mean over {seeds} seed{'s' if seeds != 1 else ''}"
                  + (" (hatched: failed)" if failed.any() else ""))
     return fig
+
+
+class Animation:
+    """A film of particle positions, made by :func:`animate`. In a notebook it shows itself
+    as an inline HTML player (matplotlib's JavaScript animation: no ffmpeg needed);
+    :meth:`save` writes a GIF (Pillow, which matplotlib depends on) or an MP4 (ffmpeg)."""
+
+    def __init__(
+        self, frames: list[tuple[float, float, np.ndarray, np.ndarray | None]], length: float, title: str, fps: int
+    ) -> None:
+        self.frames = frames
+        self.length = length
+        self.title = title
+        self.fps = fps
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def _animation(self) -> Any:
+        from matplotlib.animation import FuncAnimation
+
+        fig, ax = _figure(None, figsize=(5, 5.4))
+        ax.set_xlim(0, self.length)
+        ax.set_ylim(0, self.length)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        speeds = [f[3] for f in self.frames if f[3] is not None]
+        top = max((float(s.max()) for s in speeds if s.size), default=0.0)
+        _, _, xy0, s0 = self.frames[0]
+        colour = top > 0 and s0 is not None
+        dots = ax.scatter(
+            xy0[:, 0], xy0[:, 1], s=2.0, linewidths=0,
+            c=s0 if colour else "k", cmap="viridis" if colour else None, vmin=0, vmax=top if colour else None,
+        )
+        if colour:
+            fig.colorbar(dots, ax=ax, label="speed", shrink=0.8)
+        title = ax.set_title("")
+
+        def draw(i: int) -> Any:
+            t, d, xy, sp = self.frames[i]
+            dots.set_offsets(xy)
+            if colour and sp is not None:
+                dots.set_array(sp)
+            title.set_text(f"{self.title}\nt = {t:.4g}   D = {d:.3g}")
+            return (dots, title)
+
+        draw(0)
+        return FuncAnimation(fig, draw, frames=len(self.frames), interval=1000 / self.fps, blit=False)
+
+    def to_html(self) -> str:
+        """The film as a self-contained HTML player."""
+        return str(self._animation().to_jshtml(fps=self.fps, default_mode="loop"))
+
+    def _repr_html_(self) -> str:
+        return self.to_html()
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Writes the film to ``path``: ``.gif`` (Pillow) or ``.mp4`` (ffmpeg on the PATH)."""
+        p = os.fspath(path)
+        ext = os.path.splitext(p)[1].lower()
+        if ext == ".gif":
+            writer = "pillow"
+        elif ext == ".mp4":
+            import shutil
+
+            if shutil.which("ffmpeg") is None:
+                raise ValueError(f"{p}: MP4 needs ffmpeg on the PATH; save a .gif instead")
+            writer = "ffmpeg"
+        else:
+            raise ValueError(f"{p}: the film must end in .gif or .mp4")
+        self._animation().save(p, writer=writer, fps=self.fps)
+
+
+def animate(
+    source: Source,
+    *,
+    frames: int = 50,
+    every: float | None = None,
+    fps: int = 10,
+) -> Animation:
+    """A film of the particle positions, coloured by speed when velocities exist, with t and
+    the index of dispersion D on each frame.
+
+    A run file (or its path) gives one frame per stored snapshot (store more with a smaller
+    ``output.snapshot_every``). A :class:`~sandstir.Simulation` is advanced: ``frames``
+    frames, ``every`` time units apart (default: the rest of the run up to ``run.t_end``,
+    split evenly; at least one step each), starting with its current state.
+    """
+    if not 1 <= fps <= 60:
+        raise ValueError(f"fps = {fps} is out of range (1 to 60 frames per second)")
+    sim = _resolve(source)
+    out: list[tuple[float, float, np.ndarray, np.ndarray | None]] = []
+
+    def speed(v: np.ndarray | None) -> np.ndarray | None:
+        return None if v is None else np.hypot(v[:, 0], v[:, 1])
+
+    def current(s: Simulation) -> tuple[float, float, np.ndarray, np.ndarray | None]:
+        # Copies: the simulation's arrays are views that the next step overwrites.
+        return (s.t, s.dispersion().d, np.array(s.positions), speed(s.velocities))
+
+    if isinstance(sim, RunFile):
+        for i in range(len(sim.snapshot_times)):
+            snap = sim.snapshot(i)
+            out.append((snap.t, snap.dispersion, snap.positions, speed(snap.velocities)))
+        if not out:
+            raise ValueError(f"{sim.path} holds no stored snapshots to animate")
+    else:
+        if frames < 1:
+            raise ValueError(f"frames = {frames} is out of range (1 or more)")
+        gap = every if every is not None else max(float(sim.scene["run"]["t_end"]) - sim.t, 0.0) / max(frames - 1, 1)
+        if gap < 0 or not math.isfinite(gap):
+            raise ValueError(f"every = {every} is out of range (a time > 0)")
+        out.append(current(sim))
+        for _ in range(frames - 1):
+            if gap > 0:
+                sim.run(sim.t + gap)
+            else:
+                sim.step()
+            out.append(current(sim))
+    return Animation(out, _length(sim), str(sim.source), fps)

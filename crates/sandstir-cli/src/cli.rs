@@ -36,6 +36,8 @@ pub enum Command {
     /// Draw PNG pictures from an output file (a sweep directory's phase diagram: the Python
     /// package's `sandstir plot DIR`).
     Plot(PlotArgs),
+    /// Make a film (GIF, or MP4 with ffmpeg) of an output file's stored snapshots.
+    Animate(AnimateArgs),
     /// Parameter sweeps run on Dask: provided by the Python package's `sandstir` command
     /// (`pip install .[sweep]`, docs/sweeps.md); this binary only says so.
     #[command(disable_help_flag = true)]
@@ -146,6 +148,26 @@ pub struct InfoArgs {
     /// An output file of `sandstir run`.
     #[arg(value_name = "FILE.h5")]
     pub file: PathBuf,
+}
+
+/// `sandstir animate`.
+#[derive(Debug, Args)]
+pub struct AnimateArgs {
+    /// An output file of `sandstir run`.
+    #[arg(value_name = "FILE.h5")]
+    pub file: PathBuf,
+    /// The film: FILE.gif, or FILE.mp4 (needs ffmpeg on the PATH) [default: FILE with .gif].
+    #[arg(long, short, value_name = "FILM")]
+    pub out: Option<PathBuf>,
+    /// Frames per second, 1 to 60.
+    #[arg(long, default_value_t = 10)]
+    pub fps: u32,
+    /// Side of the square panel in pixels, 200 to 2000.
+    #[arg(long, default_value_t = 600)]
+    pub size: u32,
+    /// Use every k-th stored snapshot.
+    #[arg(long, default_value_t = 1, value_name = "K")]
+    pub every: usize,
 }
 
 /// `sandstir plot`.

@@ -5,6 +5,7 @@
 //! script both call it); [`error`] is the failure type with its exit codes. Run files are the
 //! `sandstir-io` crate's, which the Python package uses directly.
 
+mod animate;
 mod cli;
 mod converge;
 pub mod error;
@@ -42,6 +43,7 @@ fn dispatch(cli: Cli, command_line: &str) -> CliResult<i32> {
         Command::Converge(a) => return converge::converge(&a),
         Command::Info(a) => print(&mut out, info::info(&a.file)?),
         Command::Plot(a) => print(&mut out, plot::plot(&a)?),
+        Command::Animate(a) => print(&mut out, animate::animate(&a)?),
         Command::Sweep { .. } => {
             return Err(error::Fail::Input(
                 "`sandstir sweep` is provided by the Python package, which runs sweeps on Dask: \

@@ -71,6 +71,17 @@ pub struct Pm {
     pub ky: u64,
 }
 
+/// A root attribute's value, of one of the types sandstir writes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AttrValue {
+    /// A string.
+    Text(String),
+    /// A float.
+    Float(f64),
+    /// An unsigned integer (u8, u32 or u64 in the file).
+    Int(u64),
+}
+
 /// An open run file.
 #[derive(Debug)]
 pub struct RunFile {
@@ -124,6 +135,29 @@ impl RunFile {
     /// The path.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Every root attribute that has one of the types sandstir writes (strings, unsigned
+    /// integers, floats), by name.
+    pub fn root_attributes(&self) -> Vec<(String, AttrValue)> {
+        let Ok(names) = self.file.attr_names() else { return Vec::new() };
+        names
+            .into_iter()
+            .filter_map(|name| {
+                use hdf5::types::TypeDescriptor as T;
+                let a = self.file.attr(&name).ok()?;
+                // By the stored type: HDF5 would convert a float to an integer when asked.
+                let v = match a.dtype().ok()?.to_descriptor().ok()? {
+                    T::VarLenUnicode | T::VarLenAscii | T::FixedAscii(_) | T::FixedUnicode(_) => {
+                        AttrValue::Text(a.read_scalar::<VarLenUnicode>().ok()?.as_str().to_owned())
+                    }
+                    T::Unsigned(_) | T::Boolean => AttrValue::Int(a.read_scalar::<u64>().ok()?),
+                    T::Float(_) => AttrValue::Float(a.read_scalar::<f64>().ok()?),
+                    _ => return None,
+                };
+                Some((name, v))
+            })
+            .collect()
     }
 
     /// The file's layout version (`sandstir_format`).

@@ -195,6 +195,13 @@ impl Writer {
                 }
             }
         }
+        if let Ok(fin) = self.file.group("final")
+            && !fin.link_exists("slot")
+        {
+            let n = fin.dataset("ids")?.size();
+            dimension_only(&fin, "slot", n)?;
+            component_scale(&fin)?;
+        }
         if let Ok(scene) = self.file.group("scene") {
             for key in scene.attr_names()? {
                 let a = scene.attr(&key)?;

@@ -19,7 +19,7 @@ use sandstir::scene::{self, Scene};
 use sandstir::sim::Series;
 use sandstir::sim::{Simulation, Totals};
 use sandstir_io::Error as FileError;
-use sandstir_io::read::{FinalState, RunFile, SnapMeta};
+use sandstir_io::read::{AttrValue, FinalState, RunFile, SnapMeta};
 use sandstir_io::resume::{Continuation, continuation};
 use sandstir_io::write::{Meta, Staged};
 use std::path::{Path, PathBuf};
@@ -147,6 +147,10 @@ pub struct PyRunFile {
     series: Series,
     snaps: Vec<SnapMeta>,
     grid: BoxGrid,
+    /// The root attributes (provenance, the plan, docs/output.md), read once.
+    attributes: Vec<(String, AttrValue)>,
+    /// `sandstir_format`.
+    format: u32,
 }
 
 /// One snapshot of a run file: positions (and velocities, if the run stored them) in
@@ -166,6 +170,8 @@ pub struct Snapshot {
     velocities: Option<Py<PyArray2<f64>>>,
     /// The clustering measures stored with it (`analysis.snapshots`), by name.
     clustering: Py<PyDict>,
+    /// Index of dispersion D of its positions on the file's box grid (as `RunFile.dispersion`).
+    dispersion: f64,
 }
 
 #[pymethods]
@@ -200,6 +206,8 @@ pub fn open(py: Python<'_>, path: PathBuf) -> PyResult<PyRunFile> {
             complete: fin.complete,
             series: rf.series()?,
             snaps: rf.snapshots()?,
+            attributes: rf.root_attributes(),
+            format: rf.format(),
             fin,
             grid,
             path: path.clone(),
@@ -293,6 +301,40 @@ impl PyRunFile {
     #[getter]
     fn t_end(&self) -> f64 {
         self.t_end
+    }
+    /// Whether a `sandstir run` is writing the file now (asked at each call): the file then
+    /// holds the run's last checkpoint, and `sandstir.open` again sees a later one.
+    #[getter]
+    fn running(&self) -> bool {
+        sandstir_io::swap::being_written(&self.path)
+    }
+    /// The file's layout version (`sandstir_format`: 2 since dimension scales and units, 1
+    /// before; both read the same here).
+    #[getter]
+    fn format(&self) -> u32 {
+        self.format
+    }
+    /// The root attributes of the file as a dict: provenance, the scene's text and every
+    /// resolved decision of the plan (docs/output.md, "Root attributes").
+    #[getter]
+    fn attributes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (k, v) in &self.attributes {
+            match v {
+                AttrValue::Text(s) => d.set_item(k, s)?,
+                AttrValue::Float(x) => d.set_item(k, x)?,
+                AttrValue::Int(x) => d.set_item(k, x)?,
+            }
+        }
+        Ok(d)
+    }
+    /// The whole run as an `xarray.Dataset` (needs xarray): the series on `t`, the snapshots
+    /// on `t_snapshot`, `particle` and `component`, the clustering measures stored with them,
+    /// P(m) on `m`, with units and long names, and the root attributes as its attributes.
+    /// It reads every snapshot into memory; for a lazy view of a large file open its groups
+    /// with `xarray.open_dataset(path, group="snapshots", engine="h5netcdf")`.
+    fn to_xarray<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        slf.py().import("sandstir._xarray")?.call_method1("to_xarray", (slf,))
     }
     /// Whether the run reached t_end.
     #[getter]
@@ -405,7 +447,10 @@ impl PyRunFile {
             })?;
             Ok(PyArray2::from_owned_array(py, a).unbind())
         };
+        let (x, y): (Vec<f64>, Vec<f64>) = pos.chunks_exact(2).map(|c| (c[0], c[1])).unzip();
+        let dispersion = self.grid.dispersion(&x, &y, self.fin.particles.length).map_or(f64::NAN, |d| d.d);
         Ok(Snapshot {
+            dispersion,
             index: i as usize,
             t: meta.t,
             step: meta.step,

@@ -36,6 +36,14 @@ fn scene_text(name: &str) -> PyResult<&'static str> {
     sandstir::scene::bundled_text(name).py_err()
 }
 
+/// Units and long name of a run file's dataset called `name` (the writer's table,
+/// `sandstir_io::dims::units_of`), for `RunFile.to_xarray`.
+#[pyfunction]
+#[pyo3(name = "_units")]
+fn units(name: &str) -> (&'static str, &'static str) {
+    sandstir_io::dims::units_of(name)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulation::PySimulation>()?;
@@ -47,6 +55,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<resolved::ResolvedScene>()?;
     m.add_function(wrap_pyfunction!(resolved::resolve, m)?)?;
     m.add_function(wrap_pyfunction!(file::open, m)?)?;
+    m.add_function(wrap_pyfunction!(units, m)?)?;
     #[cfg(feature = "console")]
     m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
     m.add_function(wrap_pyfunction!(scenes, m)?)?;
