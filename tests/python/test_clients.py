@@ -268,3 +268,16 @@ def test_a_reader_that_keeps_the_file_open_keeps_its_checkpoint(live):
     # The live file is a later checkpoint.
     with h5py.File(live.path, "r") as g:
         assert g["final"].attrs["t"] > t0
+
+
+def test_a_layout_1_file_still_opens(tmp_path):
+    # Written by sandstir at 207f807, the last commit of layout 1 (crates/sandstir-cli/tests/format1.rs).
+    old = ROOT / "crates" / "sandstir-cli" / "tests" / "data" / "format1.h5"
+    run = sandstir.open(old)
+    assert run.format == 1 and run.complete and len(run.snapshot_times) == 11
+    snap = run.snapshot(-1)
+    with h5py.File(old, "r") as f:
+        assert np.array_equal(snap.positions, f["snapshots/0010/positions"][:])
+        assert f.attrs["sandstir_format"] == 1
+    ds = run.to_xarray()
+    assert ds.positions.shape == (11, run.n, 2) and "pair_correlation_g" in ds
