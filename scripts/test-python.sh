@@ -3,7 +3,9 @@
 # would), installs that wheel into a fresh virtual environment (.venv-ci) with the test, plot,
 # h5, sweep and xarray extras, without building anything (`--only-binary=:all:`) and without
 # cargo or cmake on the PATH, then runs pytest on tests/python against that install (settings
-# in pyproject.toml: warnings are errors, strict markers and xfail).
+# in pyproject.toml: warnings are errors, strict markers and xfail), and builds the Python API
+# reference from the installed package's docstrings with pdoc (target/pydoc, warnings are
+# errors).
 #
 # PYTHON picks the interpreter (default python3). Extra arguments go to pytest.
 set -euo pipefail
@@ -26,14 +28,14 @@ rm -rf "$WHEELS"
 wheel=$(ls "$WHEELS"/sandstir-*.whl)
 echo "   $(basename "$wheel") built in $(( $(date +%s) - start )) s"
 
-echo "== Python: fresh venv, pip install the wheel [test,plot,h5,sweep,xarray], no toolchain"
+echo "== Python: fresh venv, pip install the wheel [test,plot,h5,sweep,xarray,docs], no toolchain"
 rm -rf "$VENV"
 "$PY" -m venv "$VENV"
 start=$(date +%s)
 # Only the venv and the system's basic tools on the PATH: no cargo, rustc or cmake, and pip may
 # not build anything from source.
 env PATH="$PWD/$VENV/bin:/usr/bin:/bin" "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
-  --only-binary=:all: "$wheel[test,plot,h5,sweep,xarray]"
+  --only-binary=:all: "$wheel[test,plot,h5,sweep,xarray,docs]"
 echo "   installed in $(( $(date +%s) - start )) s"
 # The extension carries HDF5 inside (linked statically): it needs no libhdf5 at run time.
 so=$(ls "$VENV"/lib/python*/site-packages/sandstir/_core*.so)
@@ -63,4 +65,11 @@ if [ "$rc" -eq 5 ]; then
   echo "no Python tests"
   exit 0
 fi
-exit "$rc"
+if [ "$rc" -ne 0 ]; then
+  exit "$rc"
+fi
+echo "== Python: API reference (pdoc) -> target/pydoc"
+rm -rf "$root/target/pydoc"
+"$root/$VENV/bin/python" -W error -m pdoc sandstir sandstir.plot sandstir.stats sandstir.sweeps \
+  sandstir.exceptions -o "$root/target/pydoc"
+echo "   $(find "$root/target/pydoc" -name '*.html' | wc -l) pages"

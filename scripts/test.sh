@@ -11,6 +11,11 @@ cd "$(dirname "$0")/.."
 echo "== Rust: unit, property and docs/model.md validation tests, bench smoke run"
 cargo test --workspace --all-targets
 
+# The Rust API reference: every public item documented (missing_docs in each crate), no
+# broken links (warnings are errors). The binary is left out: it is named like the core crate.
+echo "== Rust: API reference (cargo doc) -> target/doc"
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib -p sandstir -p sandstir-io -p sandstir-cli -p sandstir-py
+
 # A bounded coverage-guided fuzz pass over scene text (libFuzzer; new inputs stay in target/).
 echo "== Fuzz: scene text -> parse -> validate -> build -> steps, ${SANDSTIR_FUZZ_SECONDS:-60} s"
 mkdir -p target

@@ -54,7 +54,38 @@ def _figure(ax: Axes | None, **kwargs: Any) -> tuple[Figure, Axes]:
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError("sandstir.plot needs matplotlib: pip install 'sandstir[plot]'") from e
     fig = Figure(layout="constrained", **kwargs)
+    _show_in_notebooks()
     return fig, fig.add_subplot()
+
+
+_registered = False
+
+
+def _show_in_notebooks() -> None:
+    """Makes IPython draw returned figures as PNG images. IPython does that by itself only once
+    pyplot's inline backend is active, and these figures are built without pyplot, so in a
+    fresh kernel they would show as ``<Figure size ...>``."""
+    global _registered
+    if _registered:
+        return
+    _registered = True
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return
+    shell = get_ipython()
+    if shell is None:
+        return
+    import io
+
+    from matplotlib.figure import Figure
+
+    def png(fig: Figure) -> bytes:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
+        return buf.getvalue()
+
+    shell.display_formatter.formatters["image/png"].for_type(Figure, png)
 
 
 def _length(sim: Simulation | RunFile) -> float:

@@ -5,6 +5,8 @@
 //! script both call it); [`error`] is the failure type with its exit codes. Run files are the
 //! `sandstir-io` crate's, which the Python package uses directly.
 
+#![warn(missing_docs)]
+
 mod animate;
 mod cli;
 mod converge;

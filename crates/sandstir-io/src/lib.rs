@@ -7,6 +7,8 @@
 //! is killed at any moment leaves a readable file holding everything up to its last checkpoint,
 //! which `--resume` continues.
 
+#![warn(missing_docs)]
+
 pub mod clustering;
 pub mod dims;
 pub mod error;

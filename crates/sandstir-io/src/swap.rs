@@ -175,7 +175,7 @@ impl Drop for RunLock {
 
 /// Whether a live `sandstir run` holds the lock of `target` (`.NAME.lock`), that is, is
 /// writing it now. Asked with a shared lock, taken and at once released; a run that starts
-/// in that instant and finds its exclusive lock refused tries again ([`RunLock::take`]).
+/// in that instant and finds its exclusive lock refused tries again (`RunLock::take`).
 pub fn being_written(target: &Path) -> bool {
     let Ok(f) = std::fs::File::open(beside_with(target, "lock")) else { return false };
     matches!(f.try_lock_shared(), Err(std::fs::TryLockError::WouldBlock))

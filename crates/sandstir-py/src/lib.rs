@@ -2,11 +2,13 @@
 //!
 //! Thin wrappers only: arguments are converted and checked here, the physics runs in the core
 //! crate with the GIL released, and results come back as NumPy arrays (views of the engine's
-//! memory where the layout allows it, see [`views`]). Errors map to the exception classes of
-//! `sandstir.exceptions` ([`errors`]). The Python-facing documentation lives in
+//! memory where the layout allows it, see `views`). Errors map to the exception classes of
+//! `sandstir.exceptions` (`errors`). The Python-facing documentation lives in
 //! `python/sandstir/_core.pyi`, which a test checks against this module. Run files (save, load,
-//! `sandstir.open`) go through the sandstir-io crate ([`file`]); the `sandstir` console script
-//! through the CLI crate's library, behind the `console` feature ([`cli`]).
+//! `sandstir.open`) go through the sandstir-io crate (`file`); the `sandstir` console script
+//! through the CLI crate's library, behind the `console` feature (`cli`).
+
+#![warn(missing_docs)]
 
 mod analysis;
 #[cfg(feature = "console")]

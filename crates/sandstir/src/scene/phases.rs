@@ -152,8 +152,8 @@ fn requests(scene: &Scene, period: f64) -> [Request; 2] {
 /// `sine` adds the factor 2 (T/2 in whole steps). Warnings go to `warnings`.
 ///
 /// Given intervals are placed first (records before snapshots): each is taken as asked if
-/// the period grows by at most [`GIVEN_GROWTH`] for it; an automatic one then takes a round
-/// count per period if that costs at most [`AUTO_GROWTH`]. A given interval that would cost
+/// the period grows by at most `GIVEN_GROWTH` for it; an automatic one then takes a round
+/// count per period if that costs at most `AUTO_GROWTH`. A given interval that would cost
 /// more gets the divisor of the final P nearest to it, with a warning; an automatic one the
 /// smallest divisor at or above its count (never fewer records than its target).
 pub fn auto_grid(

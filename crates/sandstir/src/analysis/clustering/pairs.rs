@@ -690,7 +690,7 @@ pub const FIT_MIN_BINS: usize = 5;
 /// told apart from a curve.
 pub const FIT_MIN_SPAN: f64 = 4.0;
 /// Fewest pairs in every bin of a D2 fit (the log of a count below ~20 is biased by more than
-/// its own error allows to ignore: E[ln X] - ln E[X] ~ -1/(2 E[X])).
+/// its own error allows to ignore: E\[ln X\] - ln E\[X\] ~ -1/(2 E\[X\])).
 pub const FIT_MIN_PAIRS: u64 = 20;
 /// A fit whose chi-square p-value is below this is refused: no power law holds there.
 pub const FIT_P_MIN: f64 = 1e-3;

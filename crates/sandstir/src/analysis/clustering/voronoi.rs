@@ -81,7 +81,7 @@ impl VoronoiAreas {
         }
     }
 
-    /// Normalised areas V = A / <A> with <A> = L^2 / N exactly.
+    /// Normalised areas V = A / `<A>` with `<A>` = L^2 / N exactly.
     pub fn normalised(&self) -> Vec<f64> {
         let mean = self.length * self.length / self.areas.len() as f64;
         self.areas.iter().map(|a| a / mean).collect()
