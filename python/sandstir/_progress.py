@@ -30,7 +30,9 @@ def _notebook_handle() -> Any:
     shell = get_ipython()
     if shell is None or "IPKernelApp" not in getattr(shell, "config", {}):
         return None
-    return display({"text/plain": "sweep: starting"}, raw=True, display_id=True)
+    return display(  # type: ignore[no-untyped-call, unused-ignore]
+        {"text/plain": "sweep: starting"}, raw=True, display_id=True
+    )
 
 
 class Progress:

@@ -70,10 +70,10 @@ def _show_in_notebooks() -> None:
         return
     _registered = True
     try:
-        from IPython import get_ipython
+        from IPython import get_ipython  # type: ignore[import-not-found, unused-ignore]
     except ImportError:
         return
-    shell = get_ipython()
+    shell: Any = get_ipython()  # type: ignore[no-untyped-call, unused-ignore]
     if shell is None:
         return
     import io
