@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import _thread
+import os
 import signal
 import threading
+from pathlib import Path
 from typing import Any, Callable
 
 import pytest
@@ -14,6 +16,17 @@ from hypothesis import HealthCheck, settings
 # calls the wait a hang. It guards against hangs only: no verdict depends on how fast the machine
 # is, so it sits far above any normal duration, even with every core busy with another load.
 HANG_GUARD = 600.0
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def sandstir_binary() -> Path:
+    """The `sandstir` binary the tests run: $SANDSTIR_BIN (scripts/test.sh sets it after the
+    Rust tests built it), else target/debug/sandstir."""
+    p = Path(os.environ.get("SANDSTIR_BIN", ROOT / "target" / "debug" / "sandstir"))
+    if not p.exists():
+        pytest.fail(f"no sandstir binary at {p}; build it with `cargo build -p sandstir-cli`")
+    return p
 
 # Hypothesis judges no test by the clock: no per-example deadline, and no health check that fails
 # a test because generating its data was slow (as it is on a loaded machine). Every test's own

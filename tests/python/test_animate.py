@@ -14,6 +14,7 @@ import pytest
 
 import sandstir
 from sandstir import plot
+from conftest import sandstir_binary
 
 Image = pytest.importorskip("PIL.Image")
 pytest.importorskip("matplotlib")
@@ -22,10 +23,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def binary() -> Path:
-    p = Path(os.environ.get("SANDSTIR_BIN", ROOT / "target" / "debug" / "sandstir"))
-    if not p.exists():
-        pytest.fail(f"no sandstir binary at {p}; build it with `cargo build -p sandstir-cli`")
-    return p
+    return sandstir_binary()
 
 
 @pytest.fixture(scope="module")

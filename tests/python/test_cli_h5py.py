@@ -4,7 +4,6 @@ The binary is taken from $SANDSTIR_BIN (scripts/test.sh sets it after the Rust t
 else from target/debug/sandstir.
 """
 
-import os
 import subprocess
 import tomllib
 import xml.etree.ElementTree as ET
@@ -14,15 +13,12 @@ import numpy as np
 import pytest
 
 import h5py
+from conftest import sandstir_binary
 
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def binary() -> Path:
-    p = Path(os.environ.get("SANDSTIR_BIN", ROOT / "target" / "debug" / "sandstir"))
-    if not p.exists():
-        pytest.fail(f"no sandstir binary at {p}; build it with `cargo build -p sandstir-cli`")
-    return p
+    return sandstir_binary()
 
 
 @pytest.fixture(scope="module")

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 import sandstir
+from conftest import sandstir_binary
 
 h5py = pytest.importorskip("h5py")
 xr = pytest.importorskip("xarray")
@@ -34,10 +35,7 @@ N = 300
 
 
 def binary() -> Path:
-    p = Path(os.environ.get("SANDSTIR_BIN", ROOT / "target" / "debug" / "sandstir"))
-    if not p.exists():
-        pytest.fail(f"no sandstir binary at {p}; build it with `cargo build -p sandstir-cli`")
-    return p
+    return sandstir_binary()
 
 
 def scene_args(t_end: float, snapshot_every: float) -> list[str]:
