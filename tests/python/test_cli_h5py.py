@@ -112,9 +112,23 @@ def test_xdmf_sidecar_points_into_the_file(run_file):
             assert vel.text.strip() == f"{run_file.name}:/snapshots/{name}/velocity_xyz"
 
 
-def test_every_dataset_has_units_and_a_long_name(run_file):
+@pytest.fixture(scope="module")
+def clustering_file(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("h5py-clustering") / "c.h5"
+    subprocess.run(
+        [binary(), "run", "paper/fig1d", "--out", out, "--quiet", "--set", "run.t_end=0.2",
+         "--set", 'analysis.snapshots=["scales", "pair_correlation", "correlation_dimension", "voronoi"]',
+         "--set", 'analysis.record=["voronoi_sd", "d2"]'],
+        check=True, capture_output=True,
+    )
+    return out
+
+
+@pytest.mark.parametrize("which", ["run_file", "clustering_file"])
+def test_every_dataset_has_units_and_a_long_name(which, request):
+    path = request.getfixturevalue(which)
     missing = []
-    with h5py.File(run_file, "r") as f:
+    with h5py.File(path, "r") as f:
         def visit(name, obj):
             if isinstance(obj, h5py.Dataset) and not ({"units", "long_name"} <= set(obj.attrs)):
                 # netCDF's "dimension but not a variable" scales are not variables.

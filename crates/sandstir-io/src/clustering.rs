@@ -138,7 +138,9 @@ pub fn write(snapshot: &hdf5::Group, stored: &[Stored]) -> hdf5::Result<()> {
     for m in stored {
         let g = c.create_group_builder().obj_track_times(false).create(m.name.as_str())?;
         for (key, data) in &m.columns {
-            g.new_dataset::<f64>().shape(data.len()).create(key.as_str())?.write_raw(data.as_slice())?;
+            let ds = g.new_dataset::<f64>().shape(data.len()).create(key.as_str())?;
+            ds.write_raw(data.as_slice())?;
+            crate::dims::describe_named(&ds, key)?;
         }
         for (key, v) in &m.scalars {
             crate::set_attr(&g, key, v)?;
