@@ -76,9 +76,15 @@ def contents(path: pathlib.Path) -> dict[str, tuple[str, bytes]]:
 
         def visit(name: str, obj: Any) -> None:
             for k, v in obj.attrs.items():
-                put(f"/{name}@{k}", v)
+                # The dimension-scale bookkeeping holds object references, which h5py reads as
+                # in-memory handles (different at every read): compared below by the names of
+                # the scales each axis has.
+                if k not in ("REFERENCE_LIST", "DIMENSION_LIST"):
+                    put(f"/{name}@{k}", v)
             if isinstance(obj, h5py.Dataset):
                 put(f"/{name}", obj[()])
+                scales = [[s.name for s in axis.values()] for axis in obj.dims]
+                out[f"/{name}#dims"] = ("dims", repr(scales).encode())
 
         f.visititems(visit)
     return out
