@@ -313,6 +313,9 @@ impl SafeWriter {
         // First the lock, then the copies (module docs). Locals drop in reverse order, so on
         // an error below the lock is released last, after the copies made are removed.
         let lock = RunLock::take(target)?;
+        // A renewal's byte copy that a killed run left ([`Self::claim`]); the lock makes the
+        // name ours.
+        let _ = std::fs::remove_file(beside(target, "new"));
         let paths = [beside(target, "a"), beside(target, "b")];
         let open = |p: &Path| -> Result<(Writer, RemoveOnDrop)> {
             let guard = create_copy(p, target)?;
@@ -327,6 +330,9 @@ impl SafeWriter {
     /// the snapshots after the resumed state); `target` itself is never written.
     pub fn reopen(target: &Path, keep: &[SnapMeta], prefix: Series) -> Result<SafeWriter> {
         let lock = RunLock::take(target)?;
+        // A renewal's byte copy that a killed run left ([`Self::claim`]); the lock makes the
+        // name ours.
+        let _ = std::fs::remove_file(beside(target, "new"));
         let paths = [beside(target, "a"), beside(target, "b")];
         let open = |p: &Path| -> Result<(Writer, RemoveOnDrop)> {
             // The copies a killed run left are replaced by fresh copies of `target` (one of
@@ -575,6 +581,8 @@ mod tests {
         std::fs::hard_link(&t, d.0.join(".t.h5.a.tmp")).expect("link");
         std::fs::write(d.0.join(".t.h5.b.tmp"), b"half a checkpoint").expect("write");
         std::fs::write(d.0.join(".t.h5.lock"), b"").expect("write");
+        // Killed while renewing a copy a reader held (`claim`).
+        std::fs::write(d.0.join(".t.h5.new.tmp"), b"half a byte copy").expect("write");
         let w = SafeWriter::create(&t, true).expect("the leftovers do not block");
         assert!(std::fs::read(&t).expect("read") == old, "the old file changed before the first checkpoint");
         drop(w);
