@@ -29,6 +29,10 @@ if TYPE_CHECKING:
 _BINS = {"scales": "side", "pair_correlation": "r", "correlation_dimension": "r"}
 
 
+# Their coordinate variables in the Dataset (`scales_side`, ...).
+_BIN_COORDS = {f"{measure}_{bins}" for measure, bins in _BINS.items()}
+
+
 def _attrs(name: str) -> dict[str, str]:
     units, long_name = _core._units(name)
     return {"units": units, "long_name": long_name or name}
@@ -101,12 +105,12 @@ def to_xarray(run: _core.RunFile) -> xarray.Dataset:
                 _attrs("velocities"),
             )
     for name, value in _clustering(snaps, n).items():
-        (coords if name in ("scales_side", "pair_correlation_r", "correlation_dimension_r") else data)[name] = value
+        (coords if name in _BIN_COORDS else data)[name] = value
     hist = run.pm()
     m = np.arange(len(hist.fraction))
     coords["m"] = (("m",), m, _attrs("m"))
     for name in ("fraction", "poisson", "binomial"):
         data[f"pm_{name}"] = (("m",), np.asarray(getattr(hist, name)), _attrs(name))
-    attrs = {k: v for k, v in run.attributes.items()}
+    attrs = dict(run.attributes)
     attrs["sandstir_source"] = str(run.path)
     return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)

@@ -37,6 +37,8 @@ pub fn info(path: &Path) -> CliResult<String> {
     let t = rf.f64_attr("t_reached").unwrap_or(f64::NAN);
     let complete = rf.u64_attr_opt("complete").unwrap_or(0) != 0
         || rf.file().attr("complete").and_then(|a| a.read_scalar::<u8>()).map(|c| c != 0).unwrap_or(false);
+    // Asked once: the answer is about this moment, and both lines below must agree.
+    let running = !complete && rf.being_written();
     let seed = rf.u64_attr_opt("seed").unwrap_or(0);
     let _ = writeln!(
         o,
@@ -46,7 +48,7 @@ pub fn info(path: &Path) -> CliResult<String> {
         num(t_end),
         if complete {
             "complete"
-        } else if rf.being_written() {
+        } else if running {
             "running: a sandstir run is writing it; this is its last checkpoint"
         } else {
             "stopped early; `sandstir run --resume` continues it"
@@ -96,7 +98,7 @@ pub fn info(path: &Path) -> CliResult<String> {
             fin.totals.collisions,
             if fin.complete {
                 ""
-            } else if rf.being_written() {
+            } else if running {
                 " so far"
             } else {
                 " so far (a checkpoint to resume from)"
