@@ -11,7 +11,7 @@ use sandstir::collide::fixed_rate::{FixedRate, FixedRateParams};
 use sandstir::collide::ntc::{Kernel, Ntc, NtcParams};
 use sandstir::collide::{Normal, Restitution};
 use sandstir::flight::{Drag, Scheme, advance};
-use sandstir::flow::{Amplitude, Sine, Still};
+use sandstir::flow::{Amplitude, Cellular, Flow, MaxeyRiley, Sine, Still};
 use sandstir::particles::Particles;
 use sandstir::scene::{Scene, benchmark_scene};
 use sandstir::sim::Simulation;
@@ -45,6 +45,38 @@ fn free_flight(c: &mut Criterion) {
             });
         }
     }
+    g.finish();
+}
+
+/// The cost of the Maxey–Riley forces (docs/model.md 1.7) in the free flight at N = 1e6: the
+/// bare flow (heavy grains, as before) against bubbles with gravity (beta = 3, g = (0, -1)),
+/// in the paper's sine flow (Du/Dt = 0 inside a half period: the target only adds the settling
+/// velocity) and the oscillating cellular flow (Du/Dt shares the velocity's sines). ETD2.
+fn maxey_riley_flight(c: &mut Criterion) {
+    let mut g = c.benchmark_group("maxey_riley_flight");
+    let n = 1_000_000;
+    g.throughput(Throughput::Elements(n as u64));
+    fn bench<F: Flow>(
+        g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+        name: &str,
+        flow: F,
+        n: usize,
+    ) {
+        let mut p = state(n);
+        let mut t = 0.0;
+        g.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
+            b.iter(|| {
+                advance(&mut p, &flow, t, 5e-4, Drag::Stokes(0.1), Scheme::Etd2, true);
+                t += 5e-4;
+            })
+        });
+    }
+    let sine = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
+    let cell = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
+    bench(&mut g, "sine/heavy", sine, n);
+    bench(&mut g, "sine/bubbles", MaxeyRiley::new(sine, 0.1, 3.0, [0.0, -1.0]), n);
+    bench(&mut g, "cellular/heavy", cell, n);
+    bench(&mut g, "cellular/bubbles", MaxeyRiley::new(cell, 0.1, 3.0, [0.0, -1.0]), n);
     g.finish();
 }
 
@@ -157,5 +189,13 @@ fn box_counting(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, free_flight, cell_index, collision_step, full_step, box_counting);
+criterion_group!(
+    benches,
+    free_flight,
+    maxey_riley_flight,
+    cell_index,
+    collision_step,
+    full_step,
+    box_counting
+);
 criterion_main!(benches);

@@ -6,7 +6,7 @@ use sandstir::analysis::lyapunov::{
     LyapunovConfig, inertial_spectrum, inertial_spectrum_with, tracer_exponent,
 };
 use sandstir::flight::Scheme;
-use sandstir::flow::{Amplitude, Cellular, Sine};
+use sandstir::flow::{Amplitude, Cellular, MaxeyRiley, Sine};
 use std::time::Instant;
 
 /// Numbers in short scientific notation, for the measured values the tests print.
@@ -132,6 +132,27 @@ fn t2_2_sine_flow_contracts_phase_space_at_exactly_two_over_tau() {
     let est =
         inertial_spectrum(&flow, 1.0, 0.1, &spectrum_cfg(1.0 / 130.0, 13, Scheme::Etd2)).expect("valid");
     assert!((est.sum / -20.0 - 1.0).abs() < 1e-9, "off-grid dt: sum {}", est.sum);
+}
+
+#[test]
+fn t2_2_maxey_riley_particles_contract_phase_space_at_two_over_tau_too() {
+    // docs/model.md 1.7: the target w = u + tau beta Du/Dt + tau (1 - beta) g does not depend on
+    // v, so the flow's phase-space contraction stays -2/tau; in the sine flow Du/Dt = 0 inside
+    // each half period (the Jacobians are those of T2.2, determinant e^2 exactly) and each kick
+    // at a switch is unit lower triangular (determinant 1). So bubbles with gravity keep the
+    // sum at -2/tau to the rounding budget of the test above, with switches at step ends
+    // (dt = 0.01) and inside steps (dt = 1/130).
+    let sine = Sine::new(1.0, 1.0, 1.0, Amplitude::Displacement);
+    for (dt, spr) in [(0.01, 10), (1.0 / 130.0, 13)] {
+        let flow = MaxeyRiley::new(sine, 0.1, 3.0, [0.0, -1.0]);
+        let est = inertial_spectrum(&flow, 1.0, 0.1, &spectrum_cfg(dt, spr, Scheme::Etd2)).expect("valid");
+        let rel = (est.sum / -20.0 - 1.0).abs();
+        eprintln!(
+            "bubbles, dt = {dt:.4}: exponents {:.4?}, sum {:.12}, rel {rel:.1e}",
+            est.exponents, est.sum
+        );
+        assert!(rel < 1e-9, "dt = {dt}: sum {} vs -20", est.sum);
+    }
 }
 
 #[test]

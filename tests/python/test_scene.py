@@ -26,7 +26,8 @@ def test_every_bundled_scene_builds(name: str) -> None:
     sim = sandstir.Simulation(name)
     assert sim.source == name
     assert sim.t == 0.0 and sim.steps == 0
-    assert sim.t_end == 500.0
+    # The paper's panels run to t = 500 like its figures; the others say how long in the scene.
+    assert sim.t_end == (500.0 if name.startswith("paper/") else sim.scene["run"]["t_end"])
     assert sim.n == sim.scene["particles"]["count"]
     assert name in repr(sim) and "tau_f=" in repr(sim)
 

@@ -90,6 +90,8 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
             sandstir::scene::Init::Fluid => "\"fluid\"".to_owned(),
             sandstir::scene::Init::Rest => "\"rest\"".to_owned(),
             sandstir::scene::Init::Maxwell => format!("\"maxwell\" at T = {}", num(p.temperature)),
+            sandstir::scene::Init::SlowManifold =>
+                "\"slow-manifold\" (v = u + tau ((beta - 1) Du/Dt + (1 - beta) g))".to_owned(),
         }
     );
     let _ = writeln!(o, "flow         {}", flow_line(scene, plan));
@@ -97,6 +99,9 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
         .map(|v| v.as_str().unwrap_or("?").to_owned())
         .unwrap_or_default();
     let _ = writeln!(o, "drag         tau = {}, free-flight scheme \"{scheme}\"", num(scene.drag.tau));
+    if let Some(forces) = sandstir::scene::describe::forces_line(scene) {
+        let _ = writeln!(o, "forces       {forces}");
+    }
     let _ = writeln!(o, "collisions   {}", collisions_line(scene, plan));
     let _ = writeln!(o, "seed         {}", scene.run.seed);
     o.push_str("\ntime scales\n");

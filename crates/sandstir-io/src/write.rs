@@ -254,6 +254,9 @@ impl Writer {
         set_attr(root, "box_length", &scene.domain.length)?;
         set_str(root, "flow", &sandstir::scene::describe::flow_line(scene, plan))?;
         set_str(root, "collisions", &sandstir::scene::describe::collisions_line(scene, plan))?;
+        if let Some(forces) = sandstir::scene::describe::forces_line(scene) {
+            set_str(root, "forces", &forces)?;
+        }
         let amplitude = match &scene.flow {
             sandstir::scene::FlowSpec::Sine { amplitude, .. } => match amplitude {
                 sandstir::flow::Amplitude::Paper => "paper",

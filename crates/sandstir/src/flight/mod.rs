@@ -100,6 +100,11 @@ pub fn advance<F: Flow>(
 
 /// [`advance`], with `hook` run on every block after the last sub-step (the one that ends at
 /// t0 + h), so that it sees the final positions.
+///
+/// Particles with added mass (`flow.added_mass()` = beta != 0) get their velocity kicked by
+/// beta (u_after - u_before) at every jump of the flow (docs/model.md 1.7), after the sub-step
+/// that ends there; a jump at the very end of the step is kicked at the end of this step, so
+/// a record or snapshot at a switch holds the velocity just after it.
 #[allow(clippy::too_many_arguments)] // the flight's parameters plus the hook
 pub fn advance_with<F: Flow, H: Hook>(
     p: &mut Particles,
@@ -111,25 +116,72 @@ pub fn advance_with<F: Flow, H: Hook>(
     split_at_switches: bool,
     hook: &H,
 ) {
+    let beta = flow.added_mass();
+    let kicks = beta != 0.0 && matches!(drag, Drag::Stokes(_)) && !p.is_empty();
+    pieces(flow, t0, h, split_at_switches, |piece| match piece {
+        Piece::Fly { t, h, last: false } => substep(p, flow, t, h, drag, scheme, &NoHook),
+        Piece::Fly { t, h, last: true } => substep(p, flow, t, h, drag, scheme, hook),
+        Piece::Rest if H::ACTIVE => hook_only(p, hook),
+        Piece::Rest => {}
+        Piece::Switch(s) if kicks => {
+            if let Some((before, after)) = flow.jump(s) {
+                schemes::kick(p, &before, &after, beta);
+            }
+        }
+        Piece::Switch(_) => {}
+    });
+}
+
+/// A piece of a step, in the order [`pieces`] hands them out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Piece {
+    /// Free flight over [t, t + h], an interval without a switch; `last` for the piece that
+    /// ends the step.
+    Fly {
+        /// Start of the piece.
+        t: f64,
+        /// Its length.
+        h: f64,
+        /// Whether it ends the step.
+        last: bool,
+    },
+    /// The step ends on a switch up to rounding, so nothing is left to fly after it.
+    Rest,
+    /// The flow switches at this time, which the particles have just reached.
+    Switch(f64),
+}
+
+/// Cuts [t0, t0 + h] at the flow's switches (when `split`) and calls `each` for every piece in
+/// time order. Pieces shorter than 1e-9 h are rounding noise of a step that ends on a switch;
+/// a switch that close to the end of the step is handed out last (after the last flight or
+/// [`Piece::Rest`]) exactly when `flow.next_switch` counts it as behind the step's end, so that
+/// consecutive steps hand out every switch exactly once. `flight::advance` and the Lyapunov
+/// driver share this one rule.
+#[inline]
+pub(crate) fn pieces<F: Flow>(flow: &F, t0: f64, h: f64, split: bool, mut each: impl FnMut(Piece)) {
     let end = t0 + h;
     let mut t = t0;
-    if split_at_switches {
+    let mut ahead = f64::INFINITY;
+    if split {
         loop {
             let s = flow.next_switch(t);
-            // A sub-step shorter than 1e-9 h is rounding noise of a step that ends on a switch.
             if s < end - 1e-9 * h {
-                substep(p, flow, t, s - t, drag, scheme, &NoHook);
+                each(Piece::Fly { t, h: s - t, last: false });
+                each(Piece::Switch(s));
                 t = s;
             } else {
+                ahead = s;
                 break;
             }
         }
     }
     if end - t > 0.0 {
-        substep(p, flow, t, end - t, drag, scheme, hook);
-    } else if H::ACTIVE {
-        // Nothing left to fly (a zero-length step): the hook still sees every position.
-        hook_only(p, hook);
+        each(Piece::Fly { t, h: end - t, last: true });
+    } else {
+        each(Piece::Rest);
+    }
+    if ahead.is_finite() && flow.next_switch(end) != ahead {
+        each(Piece::Switch(ahead));
     }
 }
 
@@ -160,7 +212,10 @@ fn substep<F: Flow, H: Hook>(
     let mid = t + 0.5 * h;
     let (l, inv) = (p.length, 1.0 / p.length);
     match drag {
-        Drag::Free => schemes::ballistic(p, h, l, inv, hook),
+        Drag::Free => match flow.free_acceleration() {
+            [0.0, 0.0] => schemes::ballistic(p, h, l, inv, hook),
+            g => schemes::free_fall(p, g, h, l, inv, hook),
+        },
         Drag::Tracer => {
             let f0 = flow.field(t, mid);
             match scheme {

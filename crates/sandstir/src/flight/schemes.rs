@@ -99,6 +99,34 @@ pub(super) fn ballistic<H: Hook>(p: &mut Particles, h: f64, l: f64, inv: f64, ho
     );
 }
 
+/// No drag, constant acceleration g (free fall): x += h v + h^2/2 g, v += h g, exact.
+pub(super) fn free_fall<H: Hook>(p: &mut Particles, g: [f64; 2], h: f64, l: f64, inv: f64, hook: &H) {
+    let hh = 0.5 * h * h;
+    each4(
+        p,
+        k4(move |x, y, vx, vy| {
+            *x = wrap(*x + (h * *vx + hh * g[0]), l, inv);
+            *y = wrap(*y + (h * *vy + hh * g[1]), l, inv);
+            *vx += h * g[0];
+            *vy += h * g[1];
+        }),
+        hook,
+    );
+}
+
+kernel4!(Kick<F> { before: &'a F, after: &'a F, beta: f64 } |s, x, y, vx, vy| {
+    let ub = s.before.fluid_velocity(*x, *y);
+    let ua = s.after.fluid_velocity(*x, *y);
+    *vx += s.beta * (ua[0] - ub[0]);
+    *vy += s.beta * (ua[1] - ub[1]);
+});
+
+/// The added-mass impulse at a jump of the fluid velocity (docs/model.md 1.7): integrating
+/// beta Du/Dt over the instant of the jump gives v += beta (u_after - u_before) at fixed x.
+pub(super) fn kick<F: Field>(p: &mut Particles, before: &F, after: &F, beta: f64) {
+    each4(p, Kick { before, after, beta, _f: Default::default() }, &super::NoHook);
+}
+
 kernel2!(TracerEuler<F> { f0: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
     let u = k.f0.velocity(*x, *y);
     *x = wrap(*x + k.h * u[0], k.l, k.inv);

@@ -32,7 +32,28 @@ pub struct CellularField {
     /// (n/2)/L: the field is a function of (n/2) x / L in units of full turns.
     turns: f64,
     shift: f64,
+    /// d shift / dt = -b omega sin(omega t): the cells' lateral speed.
+    shift_rate: f64,
     k: f64,
+}
+
+impl CellularField {
+    /// sin and cos of k (x + shift) and of k y.
+    #[inline(always)]
+    fn phases(&self, x: f64, y: f64) -> [f64; 4] {
+        let sx = (x + self.shift) * self.turns;
+        let sy = y * self.turns;
+        [sin_2pi(sx), cos_2pi(sx), sin_2pi(sy), cos_2pi(sy)]
+    }
+    /// Du/Dt from the phases (docs/model.md 1.7): with a = k (x + s), b = k y and s' the
+    /// cells' speed, Du/Dt = (U^2 k sin a cos a + U k s' cos a cos b,
+    /// U^2 k sin b cos b + U k s' sin a sin b).
+    #[inline(always)]
+    fn acceleration_of(&self, [sa, ca, sb, cb]: [f64; 4]) -> [f64; 2] {
+        let uk = self.speed * self.k;
+        let (uuk, uks) = (self.speed * uk, uk * self.shift_rate);
+        [uuk * sa * ca + uks * ca * cb, uuk * sb * cb + uks * sa * sb]
+    }
 }
 
 impl Field for CellularField {
@@ -53,6 +74,29 @@ impl Field for CellularField {
         let uk = self.speed * self.k;
         [[uk * ca * cb, -uk * sa * sb], [uk * sa * sb, -uk * ca * cb]]
     }
+    #[inline(always)]
+    fn acceleration(&self, x: f64, y: f64) -> [f64; 2] {
+        self.acceleration_of(self.phases(x, y))
+    }
+    /// d(Du/Dt)/dx of [`CellularField::acceleration_of`]: U^2 k^2 (cos 2a, 0; 0, cos 2b) plus
+    /// U k^2 s' (-sin a cos b, -cos a sin b; cos a sin b, sin a cos b).
+    #[inline(always)]
+    fn acceleration_gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
+        let [sa, ca, sb, cb] = self.phases(x, y);
+        let uk2 = self.speed * self.k * self.k;
+        let (uuk2, uks) = (self.speed * uk2, uk2 * self.shift_rate);
+        [
+            [uuk2 * (ca * ca - sa * sa) - uks * sa * cb, -uks * ca * sb],
+            [uks * ca * sb, uuk2 * (cb * cb - sb * sb) + uks * sa * cb],
+        ]
+    }
+    /// One set of sines for both.
+    #[inline(always)]
+    fn velocity_and_acceleration(&self, x: f64, y: f64) -> ([f64; 2], [f64; 2]) {
+        let ph = self.phases(x, y);
+        let [sa, ca, sb, cb] = ph;
+        ([self.speed * sa * cb, -self.speed * ca * sb], self.acceleration_of(ph))
+    }
 }
 
 impl Flow for Cellular {
@@ -63,6 +107,7 @@ impl Flow for Cellular {
             speed: self.speed,
             turns: 0.5 * self.cells as f64 / self.length,
             shift: self.oscillation * (self.omega * t).cos(),
+            shift_rate: -self.oscillation * self.omega * (self.omega * t).sin(),
             k,
         }
     }

@@ -6,11 +6,13 @@
 //! multi-stage scheme sees the same phase.
 
 mod cellular;
+mod maxey_riley;
 mod sine;
 mod still;
 mod uniform;
 
 pub use cellular::Cellular;
+pub use maxey_riley::{MaxeyRiley, Target};
 pub use sine::{Amplitude, Sine, SineField};
 pub use still::Still;
 pub use uniform::Uniform;
@@ -21,6 +23,29 @@ pub trait Field: Copy + Send + Sync {
     fn velocity(&self, x: f64, y: f64) -> [f64; 2];
     /// Velocity gradient `g[i][j] = d u_i / d x_j` at (x, y).
     fn gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2];
+    /// The fluid's acceleration along its own path, Du/Dt = du/dt + (u . grad) u at (x, y),
+    /// exact from the flow's formula (docs/model.md 1.7).
+    fn acceleration(&self, x: f64, y: f64) -> [f64; 2];
+    /// Its gradient, `g[i][j] = d (Du/Dt)_i / d x_j` (for the Lyapunov tangent map).
+    fn acceleration_gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2];
+    /// The fluid velocity and Du/Dt together; flows whose two share work (the cellular flow's
+    /// sines) compute them at once.
+    #[inline(always)]
+    fn velocity_and_acceleration(&self, x: f64, y: f64) -> ([f64; 2], [f64; 2]) {
+        (self.fluid_velocity(x, y), self.acceleration(x, y))
+    }
+    /// The fluid's own velocity. It is [`Field::velocity`] for a flow's field; a
+    /// [`Target`] answers `velocity` with the velocity its particles relax to, and this with
+    /// the fluid's.
+    #[inline(always)]
+    fn fluid_velocity(&self, x: f64, y: f64) -> [f64; 2] {
+        self.velocity(x, y)
+    }
+    /// The fluid's own velocity gradient (see [`Field::fluid_velocity`]).
+    #[inline(always)]
+    fn fluid_gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
+        self.gradient(x, y)
+    }
     /// Whether a tracer keeps its velocity along its path while this field and `later` (the
     /// field at a later time of the same step) apply: true for a steady shear, whose
     /// velocity depends only on the coordinate it does not move along. Then every scheme's
@@ -42,4 +67,21 @@ pub trait Flow: Send + Sync {
     fn next_switch(&self, t: f64) -> f64;
     /// Largest fluid speed anywhere, at any time.
     fn max_speed(&self) -> f64;
+    /// The fields just before and just after the switch at `s`, for flows whose velocity jumps
+    /// there (`None`, the default, for continuous flows).
+    fn jump(&self, s: f64) -> Option<(Self::Field, Self::Field)> {
+        let _ = s;
+        None
+    }
+    /// The added-mass coefficient beta of the particles this flow drives: at a jump of the
+    /// fluid velocity their velocity jumps by beta (u_after - u_before) (docs/model.md 1.7).
+    /// 0, the default, for the bare flows: heavy grains feel no kick.
+    fn added_mass(&self) -> f64 {
+        0.0
+    }
+    /// The acceleration of particles without drag (tau = inf): (1 - beta) g under gravity
+    /// (docs/model.md 1.7); zero, the default, for the bare flows.
+    fn free_acceleration(&self) -> [f64; 2] {
+        [0.0; 2]
+    }
 }

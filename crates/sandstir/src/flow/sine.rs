@@ -84,6 +84,16 @@ impl Field for SineField {
             [[0.0, 0.0], [-self.speed * k * cos_2pi(x * self.inv_length), 0.0]]
         }
     }
+    /// Inside a half period the fluid is steady and each parcel keeps its velocity (u_x(y)
+    /// moves x only): Du/Dt = 0. The switch's jump is an impulse, handled by [`Flow::jump`].
+    #[inline(always)]
+    fn acceleration(&self, _x: f64, _y: f64) -> [f64; 2] {
+        [0.0, 0.0]
+    }
+    #[inline(always)]
+    fn acceleration_gradient(&self, _x: f64, _y: f64) -> [[f64; 2]; 2] {
+        [[0.0; 2]; 2]
+    }
     /// Each half period is a steady shear: u_x(y) moves x only, u_y(x) moves y only.
     fn tracer_velocity_constant(&self, later: &Self) -> bool {
         self.along_x == later.along_x && self.speed == later.speed && self.inv_length == later.inv_length
@@ -105,5 +115,10 @@ impl Flow for Sine {
     }
     fn max_speed(&self) -> f64 {
         self.speed.abs()
+    }
+    /// The phases on either side of the switch at `s`, a quarter period away.
+    fn jump(&self, s: f64) -> Option<(SineField, SineField)> {
+        let quarter = 0.25 * self.period;
+        Some((self.field(s, s - quarter), self.field(s, s + quarter)))
     }
 }

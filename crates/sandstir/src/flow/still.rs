@@ -15,6 +15,14 @@ impl Field for Still {
     fn gradient(&self, _x: f64, _y: f64) -> [[f64; 2]; 2] {
         [[0.0; 2]; 2]
     }
+    #[inline(always)]
+    fn acceleration(&self, _x: f64, _y: f64) -> [f64; 2] {
+        [0.0, 0.0]
+    }
+    #[inline(always)]
+    fn acceleration_gradient(&self, _x: f64, _y: f64) -> [[f64; 2]; 2] {
+        [[0.0; 2]; 2]
+    }
 }
 
 impl Flow for Still {

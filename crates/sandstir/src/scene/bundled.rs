@@ -1,12 +1,14 @@
 //! Scenes shipped with sandstir, usable by name (`paper/fig1b`): the eight panels of López &
-//! Puglisi's figures 1 and 3 with the parameters of their captions (docs/model.md 8). The files
+//! Puglisi's figures 1 and 3 with the parameters of their captions (docs/model.md 8), and
+//! Maxey–Riley particles beyond the paper (docs/model.md 1.7): bubbles and sand in the
+//! cellular flow, sand settling through the sine flow. The files
 //! live in `crates/sandstir/scenes/` and are compiled into the library.
 
 use super::{Scene, apply_override, parse_toml};
 use crate::error::{Error, Result};
 
 /// (name, TOML text) of every bundled scene.
-pub const BUNDLED: [(&str, &str); 8] = [
+pub const BUNDLED: [(&str, &str); 11] = [
     ("paper/fig1a", include_str!("../../scenes/paper/fig1a.toml")),
     ("paper/fig1b", include_str!("../../scenes/paper/fig1b.toml")),
     ("paper/fig1c", include_str!("../../scenes/paper/fig1c.toml")),
@@ -15,6 +17,9 @@ pub const BUNDLED: [(&str, &str); 8] = [
     ("paper/fig3b", include_str!("../../scenes/paper/fig3b.toml")),
     ("paper/fig3c", include_str!("../../scenes/paper/fig3c.toml")),
     ("paper/fig3d", include_str!("../../scenes/paper/fig3d.toml")),
+    ("maxey-riley/bubbles", include_str!("../../scenes/maxey-riley/bubbles.toml")),
+    ("maxey-riley/sand", include_str!("../../scenes/maxey-riley/sand.toml")),
+    ("maxey-riley/settling", include_str!("../../scenes/maxey-riley/settling.toml")),
 ];
 
 /// The TOML text of a bundled scene, or an error listing the names.

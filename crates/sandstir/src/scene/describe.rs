@@ -46,6 +46,44 @@ pub fn flow_line(scene: &Scene, plan: &Plan) -> String {
     }
 }
 
+/// One line on the forces beyond Stokes drag (added mass, gravity), or `None` for heavy
+/// grains without gravity, the paper's model.
+pub fn forces_line(scene: &Scene) -> Option<String> {
+    let d = &scene.drag;
+    let beta = d.added_mass();
+    let g = scene.forces.gravity();
+    if beta == 0.0 && g == [0.0; 2] {
+        return None;
+    }
+    let mut parts = Vec::new();
+    if beta != 0.0 || d.beta.is_some() || d.density_ratio.is_some() {
+        let kind = if beta == 0.0 {
+            "heavy grains"
+        } else if beta < 1.0 {
+            "heavier than the fluid"
+        } else if beta == 1.0 {
+            "neutrally buoyant"
+        } else {
+            "lighter than the fluid"
+        };
+        let ratio = match d.density_ratio {
+            Some(r) => format!(" from rho_p/rho_f = {}", num(r)),
+            None => String::new(),
+        };
+        parts.push(format!("added mass beta = {}{ratio} ({kind})", num(beta)));
+    }
+    if g != [0.0; 2] {
+        let settle = if d.tau.is_finite() {
+            let v = d.tau * (1.0 - beta) * g[0].hypot(g[1]);
+            format!(", settling speed tau |1 - beta| |g| = {}", num(v.abs()))
+        } else {
+            ", free fall".to_owned()
+        };
+        parts.push(format!("gravity g = ({}, {}){settle}", num(g[0]), num(g[1])));
+    }
+    Some(parts.join("; "))
+}
+
 /// One line describing the collision model and its derived constants.
 pub fn collisions_line(scene: &Scene, plan: &Plan) -> String {
     let auto = |a: bool| if a { " (auto)" } else { "" };

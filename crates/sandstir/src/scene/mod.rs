@@ -72,6 +72,9 @@ pub struct Scene {
     pub flow: FlowSpec,
     /// Coupling of the particles to the fluid.
     pub drag: DragSpec,
+    /// Body forces (gravity). Left out of a written scene when there are none.
+    #[serde(skip_serializing_if = "ForcesSpec::is_none")]
+    pub forces: ForcesSpec,
     /// Collision model.
     pub collisions: CollisionSpec,
     /// Run length, time step and seed.
@@ -106,6 +109,10 @@ pub enum Init {
     Rest,
     /// Gaussian with temperature `particles.temperature` per component, zero mean.
     Maxwell,
+    /// On the slow manifold of the Maxey–Riley equation, to first order in tau:
+    /// v = u + tau ((beta - 1) Du/Dt + (1 - beta) g) (docs/model.md 1.7).
+    #[serde(rename = "slow-manifold", alias = "slow_manifold")]
+    SlowManifold,
 }
 
 /// `[particles]`.
@@ -114,7 +121,7 @@ pub enum Init {
 pub struct ParticlesSpec {
     /// Number of particles N. Default 500.
     pub count: usize,
-    /// Initial velocities: "fluid" (default), "rest" or "maxwell".
+    /// Initial velocities: "fluid" (default), "rest", "maxwell" or "slow-manifold".
     pub init: Init,
     /// Temperature of the "maxwell" initial state (velocity variance per component). Default 1.
     pub temperature: f64,
@@ -186,7 +193,7 @@ impl Default for FlowSpec {
     }
 }
 
-/// `[drag]`.
+/// `[drag]`: the particles' response to the fluid (docs/model.md 1 and 1.7).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DragSpec {
@@ -194,10 +201,61 @@ pub struct DragSpec {
     pub tau: f64,
     /// Free-flight scheme: "etd2" (default), "exp1", "rk4", "euler".
     pub scheme: Scheme,
+    /// Added-mass coefficient beta = 3 rho_f / (rho_f + 2 rho_p) in [0, 3] (dimensionless):
+    /// 0 heavy grains (default), 1 neutrally buoyant, 3 bubbles. Or give `density_ratio`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta: Option<f64>,
+    /// Particle to fluid density ratio rho_p / rho_f in [0, inf] (dimensionless), the other way
+    /// to give beta = 3 / (1 + 2 rho_p / rho_f).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density_ratio: Option<f64>,
 }
 impl Default for DragSpec {
     fn default() -> Self {
-        DragSpec { tau: 0.1, scheme: Scheme::Etd2 }
+        DragSpec { tau: 0.1, scheme: Scheme::Etd2, beta: None, density_ratio: None }
+    }
+}
+
+impl DragSpec {
+    /// The added-mass coefficient beta: `beta`, or the one `density_ratio` gives, or 0.
+    pub fn added_mass(&self) -> f64 {
+        match (self.beta, self.density_ratio) {
+            (Some(b), _) => b,
+            (None, Some(r)) if r.is_infinite() => 0.0,
+            (None, Some(r)) => 3.0 / (1.0 + 2.0 * r),
+            (None, None) => 0.0,
+        }
+    }
+}
+
+/// `[forces]`: body forces on the particles (docs/model.md 1.7).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ForcesSpec {
+    /// Gravity g (length/time^2), a constant vector in the plane of the box. Default none.
+    /// Particles feel (1 - beta) g: buoyancy included.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<[f64; 2]>,
+}
+
+impl ForcesSpec {
+    /// Whether no body force is given (the section is then left out of written scenes).
+    pub fn is_none(&self) -> bool {
+        self.gravity.is_none()
+    }
+    /// Gravity, zero when none is given.
+    pub fn gravity(&self) -> [f64; 2] {
+        self.gravity.unwrap_or([0.0; 2])
+    }
+}
+
+impl Scene {
+    /// Whether the particles feel forces beyond Stokes drag: added mass (beta != 0) or
+    /// gravity. Only then does the engine fly them with the Maxey–Riley target
+    /// ([`crate::flow::MaxeyRiley`]); otherwise the bare flow, as before these forces existed.
+    pub fn maxey_riley(&self) -> bool {
+        let tau = self.drag.tau;
+        tau > 0.0 && (self.drag.added_mass() != 0.0 || self.forces.gravity() != [0.0; 2])
     }
 }
 

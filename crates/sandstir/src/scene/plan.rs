@@ -203,6 +203,13 @@ impl Plan {
                 (dt, why, None)
             }
         };
+        if scene.drag.tau == 0.0 && (scene.drag.added_mass() != 0.0 || scene.forces.gravity() != [0.0; 2]) {
+            warnings.push(
+                "drag.tau = 0 makes the particles tracers, which move with the fluid: added mass \
+                 (beta) and gravity have no effect on them"
+                    .into(),
+            );
+        }
         let collision_probability = collision_probability(scene, dt, model.tau_c, &mut warnings)?;
         check_drag_stability(scene, dt)?;
         check_half_period(half, dt, &mut warnings)?;
@@ -491,8 +498,28 @@ fn dt_limits(scene: &Scene, flow: &FlowScales, collision: Option<Limit>) -> Vec<
     let tau = scene.drag.tau;
     let mut limits: Vec<Limit> = Vec::new();
     limits.extend(collision);
-    if flow.max_gradient > 0.0 {
+    let beta = scene.drag.added_mass();
+    let inertial = tau > 0.0 && tau.is_finite();
+    if flow.max_gradient > 0.0 && inertial && beta != 0.0 {
+        // The particles relax to w = u + tau beta Du/Dt + ..., whose gradient is about
+        // |grad u| (1 + tau beta |grad u|) (|grad Du/Dt| ~ |grad u|^2; docs/model.md 1.7).
+        let g = flow.max_gradient * (1.0 + tau * beta * flow.max_gradient);
+        limits.push((
+            0.05 / g,
+            "strain of the Maxey-Riley target per step 0.05 (0.05/(|grad u| (1 + tau beta |grad u|)))".into(),
+        ));
+    } else if flow.max_gradient > 0.0 {
         limits.push((0.05 / flow.max_gradient, "fluid strain per step 0.05 (0.05/max|grad u|)".into()));
+    }
+    let gravity = scene.forces.gravity();
+    let settling = if inertial { tau * (1.0 - beta).abs() * gravity[0].hypot(gravity[1]) } else { 0.0 };
+    if flow.max_gradient > 0.0 && settling > 0.0 {
+        // Grains settling at v_s cross the flow's length scale U/|grad u| in U/(|grad u| v_s).
+        let scale = flow.max_speed / flow.max_gradient;
+        limits.push((
+            0.05 * scale / settling,
+            "settling across 0.05 of the flow's length scale per step (0.05 U/(|grad u| v_s))".into(),
+        ));
     }
     if let Some(p) = flow.period {
         limits.push((p / 40.0, "20 steps per half period of the flow (T/40)".into()));

@@ -63,6 +63,7 @@ impl Scene {
         if tau.is_nan() || tau < 0.0 {
             return Err(Error::param("drag.tau", tau, "must be >= 0 (0 = tracers, inf = no drag)"));
         }
+        self.validate_forces()?;
         self.validate_collisions()?;
         positive("run.t_end", self.run.t_end)?;
         if let Some(dt) = self.run.dt.value() {
@@ -114,6 +115,54 @@ impl Scene {
             if a.snapshots[..i].contains(m) {
                 return Err(Error::param("analysis.snapshots", m.name(), "is listed twice"));
             }
+        }
+        Ok(())
+    }
+
+    /// beta or the density ratio, gravity, and what they need of tau and the initial state.
+    fn validate_forces(&self) -> Result<()> {
+        let d = &self.drag;
+        match (d.beta, d.density_ratio) {
+            (Some(_), Some(_)) => {
+                return Err(Error::Inconsistent(
+                    "drag: give beta or density_ratio, not both (beta = 3 / (1 + 2 density_ratio))".into(),
+                ));
+            }
+            (Some(b), None) if !(0.0..=3.0).contains(&b) => {
+                return Err(Error::param(
+                    "drag.beta",
+                    b,
+                    "must lie in [0, 3] (0 heavy grains, 1 neutrally buoyant, 3 bubbles)",
+                ));
+            }
+            (None, Some(r)) if r.is_nan() || r < 0.0 => {
+                return Err(Error::param(
+                    "drag.density_ratio",
+                    r,
+                    "must be >= 0 (rho_p / rho_f; inf allowed)",
+                ));
+            }
+            _ => {}
+        }
+        if let Some(g) = self.forces.gravity {
+            finite("forces.gravity[0]", g[0])?;
+            finite("forces.gravity[1]", g[1])?;
+        }
+        let beta = d.added_mass();
+        if d.tau.is_infinite() && beta != 0.0 {
+            return Err(Error::param(
+                "drag.beta",
+                beta,
+                "must be 0 when drag.tau = inf: particles without drag fall freely under (1 - beta) g \
+                 but sandstir has no integrator for the added-mass force alone; give a finite tau",
+            ));
+        }
+        if self.particles.init == Init::SlowManifold && !(d.tau.is_finite()) {
+            return Err(Error::param(
+                "particles.init",
+                "slow-manifold",
+                "needs a finite drag.tau (the slow manifold is v = u + tau (...) to first order in tau)",
+            ));
         }
         Ok(())
     }

@@ -6,7 +6,7 @@ use crate::collide::ntc::{Kernel, Ntc, NtcParams};
 use crate::collide::{CollisionStats, Restitution};
 use crate::error::Result;
 use crate::flight::{self, Drag, Scheme};
-use crate::flow::{Cellular, Field, Flow, Sine, Still, Uniform};
+use crate::flow::{Cellular, Field, Flow, MaxeyRiley, Sine, Still, Uniform};
 use crate::particles::Particles;
 use crate::scene::{CollisionPlan, FlowSpec, Plan, Scene};
 
@@ -17,6 +17,9 @@ pub(crate) trait Stepper: Send + Sync + std::fmt::Debug {
     /// Fluid velocity at (x, y) and time t, in the phase of a switching flow that holds at
     /// `phase_time` (t itself, or a time just before t for the phase that ends at t).
     fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2];
+    /// Whether velocities jump at the flow's switches (added mass in a switching flow): then a
+    /// state at a switch holds the velocity just after it.
+    fn kicks(&self) -> bool;
     /// Whether the collision model resolves neighbourhoods finer than the box (for the
     /// crowding diagnostic).
     fn resolves_neighbourhoods(&self) -> bool;
@@ -74,7 +77,10 @@ impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
         }
     }
     fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2] {
-        self.flow.field(t, phase_time).velocity(x, y)
+        self.flow.field(t, phase_time).fluid_velocity(x, y)
+    }
+    fn kicks(&self) -> bool {
+        self.flow.added_mass() != 0.0 && matches!(self.drag, Drag::Stokes(_)) && self.flow.jump(0.0).is_some()
     }
     fn resolves_neighbourhoods(&self) -> bool {
         match &self.collider {
@@ -131,13 +137,44 @@ pub(crate) enum AnyFlow {
     Uniform(Uniform),
 }
 
-/// The fluid velocity at t = 0, for initial states.
-pub(crate) fn fluid_velocity_fn(scene: &Scene) -> Box<dyn Fn(f64, f64) -> [f64; 2]> {
+/// Runs `$body` with `$f` bound to the scene's flow as its concrete type: the bare flow, or,
+/// when the particles feel added mass or gravity ([`Scene::maxey_riley`]), the flow wrapped in
+/// [`MaxeyRiley`]. One arm per flow type, monomorphised.
+macro_rules! with_flow {
+    ($scene:expr, |$f:ident| $body:expr) => {{
+        let scene: &Scene = $scene;
+        let (tau, beta, g) = (scene.drag.tau, scene.drag.added_mass(), scene.forces.gravity());
+        macro_rules! arm {
+            ($flow:expr) => {
+                if scene.maxey_riley() {
+                    let $f = MaxeyRiley::new($flow, tau, beta, g);
+                    $body
+                } else {
+                    let $f = $flow;
+                    $body
+                }
+            };
+        }
+        match make_flow(scene) {
+            AnyFlow::Sine(flow) => arm!(flow),
+            AnyFlow::Cellular(flow) => arm!(flow),
+            AnyFlow::Still(flow) => arm!(flow),
+            AnyFlow::Uniform(flow) => arm!(flow),
+        }
+    }};
+}
+pub(crate) use with_flow;
+
+/// The fluid velocity and Du/Dt at a point.
+pub(crate) type FluidState = Box<dyn Fn(f64, f64) -> ([f64; 2], [f64; 2])>;
+
+/// The fluid velocity and Du/Dt at t = 0 (in the first step's phase), for initial states.
+pub(crate) fn fluid_state_fn(scene: &Scene) -> FluidState {
     match make_flow(scene) {
-        AnyFlow::Sine(f) => Box::new(move |x, y| f.field(0.0, 0.0).velocity(x, y)),
-        AnyFlow::Cellular(f) => Box::new(move |x, y| f.field(0.0, 0.0).velocity(x, y)),
-        AnyFlow::Still(_) => Box::new(|_, _| [0.0, 0.0]),
-        AnyFlow::Uniform(f) => Box::new(move |_, _| f.velocity),
+        AnyFlow::Sine(f) => Box::new(move |x, y| f.field(0.0, 0.0).velocity_and_acceleration(x, y)),
+        AnyFlow::Cellular(f) => Box::new(move |x, y| f.field(0.0, 0.0).velocity_and_acceleration(x, y)),
+        AnyFlow::Still(_) => Box::new(|_, _| ([0.0, 0.0], [0.0, 0.0])),
+        AnyFlow::Uniform(f) => Box::new(move |_, _| (f.velocity, [0.0, 0.0])),
     }
 }
 
@@ -166,12 +203,7 @@ pub(crate) fn build(scene: &Scene, plan: &Plan) -> Result<Box<dyn Stepper>> {
     };
     let drag = Drag::from_tau(scene.drag.tau);
     let scheme = scene.drag.scheme;
-    Ok(match make_flow(scene) {
-        AnyFlow::Sine(flow) => Box::new(Engine { flow, drag, scheme, collider }),
-        AnyFlow::Cellular(flow) => Box::new(Engine { flow, drag, scheme, collider }),
-        AnyFlow::Still(flow) => Box::new(Engine { flow, drag, scheme, collider }),
-        AnyFlow::Uniform(flow) => Box::new(Engine { flow, drag, scheme, collider }),
-    })
+    Ok(with_flow!(scene, |flow| Box::new(Engine { flow, drag, scheme, collider }) as Box<dyn Stepper>))
 }
 
 #[cfg(test)]

@@ -18,7 +18,8 @@ fn draw(scene: &Scene, mut each: impl FnMut(f64, f64, [f64; 2])) {
     let n = scene.particles.count;
     let l = scene.domain.length;
     let tracer = scene.drag.tau == 0.0;
-    let flow_u = engine::fluid_velocity_fn(scene);
+    let fluid = engine::fluid_state_fn(scene);
+    let (tau, beta, g) = (scene.drag.tau, scene.drag.added_mass(), scene.forces.gravity());
     let sd = scene.particles.temperature.sqrt();
     for chunk in 0..n.div_ceil(INIT_CHUNK) {
         let mut r = stream(scene.run.seed, Purpose::Init, 0, chunk as u64);
@@ -29,7 +30,13 @@ fn draw(scene: &Scene, mut each: impl FnMut(f64, f64, [f64; 2])) {
                 [0.0, 0.0]
             } else {
                 match scene.particles.init {
-                    Init::Fluid => flow_u(x, y),
+                    Init::Fluid => fluid(x, y).0,
+                    Init::SlowManifold => {
+                        // v = u + tau ((beta - 1) Du/Dt + (1 - beta) g), docs/model.md 1.7.
+                        let (u, a) = fluid(x, y);
+                        let s = |i: usize| tau * ((beta - 1.0) * a[i] + (1.0 - beta) * g[i]);
+                        [u[0] + s(0), u[1] + s(1)]
+                    }
                     Init::Rest => [0.0, 0.0],
                     Init::Maxwell => [sd * r.normal(), sd * r.normal()],
                 }

@@ -192,7 +192,8 @@ impl Simulation {
     }
     /// The slip temperature <|v - u(x, t)|^2>/2 (docs/model.md 6.1): how far the grains are from
     /// following the fluid, with the fluid velocity of the step that ended at the current time
-    /// (at a switch of the sine flow, the phase that just ended; at t = 0, the first step's).
+    /// (at a switch of the sine flow, the phase that just ended, or with added mass, whose
+    /// velocities are kicked at the switch, the phase that starts; at t = 0, the first step's).
     /// 0 for tracers, which move with the fluid.
     pub fn slip_temperature(&self) -> f64 {
         let p = &self.particles;
@@ -201,7 +202,8 @@ impl Simulation {
         }
         let t = self.time();
         let half = 0.5 * self.plan.dt;
-        let phase_time = if self.step > 0 { t - half } else { t + half };
+        // After a kick at a switch the velocities belong to the phase that starts there.
+        let phase_time = if self.step > 0 && !self.stepper.kicks() { t - half } else { t + half };
         let s: f64 = (0..p.len())
             .map(|i| {
                 let u = self.stepper.fluid_velocity(p.x[i], p.y[i], t, phase_time);

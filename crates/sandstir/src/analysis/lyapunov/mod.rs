@@ -27,7 +27,7 @@ mod tangent;
 pub use tangent::{InertialScheme, InertialStep};
 
 use crate::error::{Error, Result};
-use crate::flight::{Coefficients, Scheme};
+use crate::flight::{Coefficients, Piece, Scheme};
 use crate::flow::{Field, Flow};
 use crate::particles::wrap;
 use crate::rng::{self, Purpose};
@@ -252,24 +252,21 @@ fn check_substeps<F: Flow>(flow: &F, cfg: &LyapunovConfig) -> Result<()> {
     Ok(())
 }
 
-/// Calls `sub(t, h)` for the pieces of [t0, t0 + dt] between flow switches, with the same
-/// split rule as `flight::advance` (pieces shorter than 1e-9 dt are rounding noise).
+/// Calls `sub(t, h)` for the pieces of [t0, t0 + dt] between flow switches and `switch(s)` at
+/// every switch, by the rule of `flight::advance` ([`flight::pieces`](crate::flight)).
 #[inline]
-fn for_each_substep<F: Flow>(flow: &F, t0: f64, dt: f64, mut sub: impl FnMut(f64, f64)) {
-    let end = t0 + dt;
-    let mut t = t0;
-    loop {
-        let s = flow.next_switch(t);
-        if s < end - 1e-9 * dt {
-            sub(t, s - t);
-            t = s;
-        } else {
-            break;
-        }
-    }
-    if end - t > 0.0 {
-        sub(t, end - t);
-    }
+fn for_each_substep<F: Flow>(
+    flow: &F,
+    t0: f64,
+    dt: f64,
+    mut sub: impl FnMut(f64, f64),
+    mut switch: impl FnMut(f64),
+) {
+    crate::flight::pieces(flow, t0, dt, true, |piece| match piece {
+        Piece::Fly { t, h, .. } => sub(t, h),
+        Piece::Switch(s) => switch(s),
+        Piece::Rest => {}
+    });
 }
 
 /// A uniform position in the box from the particle's stream.
@@ -302,11 +299,17 @@ fn tracer_full_step<F: Flow>(
     w: &mut Vector2<f64>,
 ) {
     let inv = 1.0 / length;
-    for_each_substep(flow, t0, dt, |t, h| {
-        let (p, jac) = tangent::tracer_step(flow, scheme, t, h, *pos);
-        *pos = [wrap(p[0], length, inv), wrap(p[1], length, inv)];
-        *w = jac * *w;
-    });
+    for_each_substep(
+        flow,
+        t0,
+        dt,
+        |t, h| {
+            let (p, jac) = tangent::tracer_step(flow, scheme, t, h, *pos);
+            *pos = [wrap(p[0], length, inv), wrap(p[1], length, inv)];
+            *w = jac * *w;
+        },
+        |_| {},
+    );
 }
 
 /// Time-averaged ln-growth rate of one tracer's tangent vector.
@@ -352,19 +355,38 @@ fn inertial_full_step<F, J>(
     J: Fn(&InertialStep<F::Field>) -> Matrix4<f64>,
 {
     let inv = 1.0 / length;
-    for_each_substep(flow, t0, full.h, |t, h| {
-        let mid = t + 0.5 * h;
-        let step = InertialStep {
-            scheme,
-            start: flow.field(t, mid),
-            end: flow.field(t + h, mid),
-            coefficients: if h == full.h { *full } else { Coefficients::new(h, tau) },
-            state: *state,
-        };
-        let [x, y, vx, vy] = step.map();
-        *q = jacobian(&step) * *q;
-        *state = [wrap(x, length, inv), wrap(y, length, inv), vx, vy];
-    });
+    let beta = flow.added_mass();
+    // Both closures change the state and the tangent vectors, one at a time.
+    let cell = std::cell::RefCell::new((state, q));
+    for_each_substep(
+        flow,
+        t0,
+        full.h,
+        |t, h| {
+            let (state, q) = &mut *cell.borrow_mut();
+            let mid = t + 0.5 * h;
+            let step = InertialStep {
+                scheme,
+                start: flow.field(t, mid),
+                end: flow.field(t + h, mid),
+                coefficients: if h == full.h { *full } else { Coefficients::new(h, tau) },
+                state: **state,
+            };
+            let [x, y, vx, vy] = step.map();
+            **q = jacobian(&step) * **q;
+            **state = [wrap(x, length, inv), wrap(y, length, inv), vx, vy];
+        },
+        |s| {
+            if beta == 0.0 {
+                return;
+            }
+            let Some((before, after)) = flow.jump(s) else { return };
+            let (state, q) = &mut *cell.borrow_mut();
+            let (kick, jac) = tangent::kick(&before, &after, beta, **state);
+            **state = kick;
+            **q = jac * **q;
+        },
+    );
 }
 
 /// Time-averaged ln|R_ii| of one inertial particle (Benettin QR).
@@ -385,7 +407,7 @@ where
     let [x, y] = initial_position(&mut s, length);
     // Fluid velocity at t = 0, in the phase of the first step's interval.
     let first = cfg.dt.min(flow.next_switch(0.0));
-    let u = flow.field(0.0, 0.5 * first).velocity(x, y);
+    let u = flow.field(0.0, 0.5 * first).fluid_velocity(x, y);
     let mut state = [x, y, u[0], u[1]];
     let mut q = Matrix4::identity();
     // Coefficients of a whole step, computed once. Each piece uses Coefficients::new(piece)
@@ -470,8 +492,18 @@ mod tests {
                 assert_eq!([p.x[0], p.y[0]], pos, "{scheme:?}, step {n}");
             }
         }
+        let tau = 0.1;
+        inertial_maps_match(&flow, tau, dt);
+        // With added mass the sine flow kicks the velocities at its switches, and the
+        // Lyapunov map must kick at the same instants: with dt = 0.07 inside a step, and with
+        // dt = 0.05, at a step's end.
+        for dt in [0.07, 0.05] {
+            inertial_maps_match(&crate::flow::MaxeyRiley::new(flow, tau, 3.0, [0.0, -1.0]), tau, dt);
+        }
+    }
+
+    fn inertial_maps_match<F: Flow>(flow: &F, tau: f64, dt: f64) {
         for scheme in [Scheme::Exp1, Scheme::Etd2] {
-            let tau = 0.1;
             let mut p = one(0.3, 0.8, Some([0.5, -1.0]));
             let mut state = [0.3, 0.8, 0.5, -1.0];
             let mut q = Matrix4::identity();
@@ -479,18 +511,8 @@ mod tests {
             let is = InertialScheme::try_from(scheme).expect("exponential scheme");
             for n in 0..40 {
                 let t = n as f64 * dt;
-                advance(&mut p, &flow, t, dt, Drag::Stokes(tau), scheme, true);
-                inertial_full_step(
-                    &flow,
-                    is,
-                    tau,
-                    1.0,
-                    &full,
-                    t,
-                    &mut state,
-                    &mut q,
-                    &InertialStep::jacobian,
-                );
+                advance(&mut p, flow, t, dt, Drag::Stokes(tau), scheme, true);
+                inertial_full_step(flow, is, tau, 1.0, &full, t, &mut state, &mut q, &InertialStep::jacobian);
                 assert_eq!([p.x[0], p.y[0], p.vx[0], p.vy[0]], state, "{scheme:?}, step {n}");
             }
         }

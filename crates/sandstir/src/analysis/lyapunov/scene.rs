@@ -5,8 +5,9 @@
 use super::{LyapunovConfig, inertial_spectrum, tracer_exponent};
 use crate::error::{Error, Result};
 use crate::flow::Flow;
+use crate::flow::MaxeyRiley;
 use crate::scene::{FlowSpec, Plan, Scene};
-use crate::sim::engine::{AnyFlow, make_flow};
+use crate::sim::engine::{AnyFlow, make_flow, with_flow};
 
 /// Largest number of steps of one measurement (about an hour for 50 particles).
 pub const MAX_STEPS: f64 = 1e9;
@@ -141,12 +142,7 @@ pub fn scene_exponent(scene: &Scene, req: &Request) -> Result<Exponent> {
         scheme: scene.drag.scheme,
         seed: req.seed.unwrap_or(scene.run.seed),
     };
-    let (exponent, stderr) = match &make_flow(scene) {
-        AnyFlow::Sine(f) => measure(f, scene, &cfg),
-        AnyFlow::Cellular(f) => measure(f, scene, &cfg),
-        AnyFlow::Still(f) => measure(f, scene, &cfg),
-        AnyFlow::Uniform(f) => measure(f, scene, &cfg),
-    }?;
+    let (exponent, stderr) = with_flow!(scene, |f| measure(&f, scene, &cfg))?;
     Ok(Exponent { exponent, stderr, period, dt })
 }
 

@@ -182,6 +182,25 @@ impl<Fd: Field> InertialStep<Fd> {
     }
 }
 
+/// The added-mass kick at a jump of the flow (docs/model.md 1.7), v += beta (u_a(x) - u_b(x)),
+/// as `flight` applies it, and its Jacobian: the identity plus beta (G_a - G_b) in the
+/// velocity-position block.
+pub(crate) fn kick<Fd: Field>(
+    before: &Fd,
+    after: &Fd,
+    beta: f64,
+    state: [f64; 4],
+) -> ([f64; 4], Matrix4<f64>) {
+    let [x, y, vx, vy] = state;
+    let (ub, ua) = (before.fluid_velocity(x, y), after.fluid_velocity(x, y));
+    let gb = before.fluid_gradient(x, y);
+    let ga = after.fluid_gradient(x, y);
+    let d = Matrix2::new(ga[0][0] - gb[0][0], ga[0][1] - gb[0][1], ga[1][0] - gb[1][0], ga[1][1] - gb[1][1]);
+    let id = Matrix2::identity();
+    let jac = blocks(id, Matrix2::zeros(), d * beta, id);
+    ([x, y, vx + beta * (ua[0] - ub[0]), vy + beta * (ua[1] - ub[1])], jac)
+}
+
 /// Assembles a 4x4 matrix from its 2x2 blocks [[xx, xv], [vx, vv]].
 fn blocks(xx: Matrix2<f64>, xv: Matrix2<f64>, vx: Matrix2<f64>, vv: Matrix2<f64>) -> Matrix4<f64> {
     let mut m = Matrix4::zeros();
@@ -195,7 +214,7 @@ fn blocks(xx: Matrix2<f64>, xv: Matrix2<f64>, vx: Matrix2<f64>, vv: Matrix2<f64>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flow::{Cellular, Sine};
+    use crate::flow::{Cellular, MaxeyRiley, Sine};
     use crate::rng::{self, Purpose};
 
     const CELLULAR: Cellular = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
@@ -300,10 +319,17 @@ mod tests {
         assert!(worst > 1e3 * TOL, "the naive Jacobian was not caught: {worst:e}");
     }
 
-    fn inertial_worst<F: Flow>(flow: &F, perturb: f64) -> f64 {
+    fn inertial_worst<F: Flow + Copy>(flow: &F, perturb: f64) -> f64 {
+        inertial_worst_with(|_| *flow, perturb)
+    }
+
+    /// The worst |J - J_fd| over both schemes, tau = 0.05 and 1, and random states, with the
+    /// flow that `flow_for(tau)` gives (Maxey–Riley targets depend on tau).
+    fn inertial_worst_with<F: Flow>(flow_for: impl Fn(f64) -> F, perturb: f64) -> f64 {
         let mut worst: f64 = 0.0;
         for scheme in [InertialScheme::Exp1, InertialScheme::Etd2] {
             for tau in [0.05, 1.0] {
+                let flow = &flow_for(tau);
                 for p in points(30) {
                     let (t, h) = (p[0], 0.1);
                     let step = |state: [f64; 4]| InertialStep {
@@ -343,6 +369,36 @@ mod tests {
         assert!(sine < TOL && cell < TOL, "worst |J - J_fd|: sine {sine:e}, cellular {cell:e}");
         // A relative error of 1e-4 in one entry (e in dvx'/dvx, at least 0.14) is caught.
         assert!(inertial_worst(&CELLULAR, 1e-4) > 1e-5);
+    }
+
+    #[test]
+    fn maxey_riley_jacobians_match_finite_differences() {
+        // The target's gradient adds tau beta grad(Du/Dt) (up to tau beta U^2 k^2 = 120 for
+        // bubbles at tau = 1): the same budget as above holds, since the maps stay of order 1
+        // and their third derivatives below 1e4 (h = 0.1 multiplies the target's).
+        let cell = |tau| MaxeyRiley::new(CELLULAR, tau, 3.0, [0.3, -1.0]);
+        let worst = inertial_worst_with(cell, 0.0);
+        let sine = inertial_worst_with(|tau| MaxeyRiley::new(SINE, tau, 0.5, [0.0, -2.0]), 0.0);
+        eprintln!("Maxey-Riley |J - J_fd|max: cellular {worst:.1e}, sine {sine:.1e}");
+        assert!(worst < TOL && sine < TOL, "cellular {worst:e}, sine {sine:e}");
+        // The kick at a switch: v += beta (u_a - u_b) has the Jacobian [[I, 0], [beta dG, I]].
+        let (before, after) = SINE.jump(0.5).expect("the sine flow jumps");
+        for p in points(30) {
+            let s0 = [p[1], p[2], p[3], p[4]];
+            let (_, jac) = kick(&before, &after, 0.7, s0);
+            let mut fd = [[0.0; 4]; 4];
+            for col in 0..4 {
+                let (mut a, mut b) = (s0, s0);
+                a[col] += EPS;
+                b[col] -= EPS;
+                let (fa, fb) = (kick(&before, &after, 0.7, a).0, kick(&before, &after, 0.7, b).0);
+                for row in 0..4 {
+                    fd[row][col] = (fa[row] - fb[row]) / (2.0 * EPS);
+                }
+            }
+            let d = max_abs_diff(&to_rows4(&jac), &fd);
+            assert!(d < TOL, "kick Jacobian off by {d:e}");
+        }
     }
 
     #[test]
