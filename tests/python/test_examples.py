@@ -38,7 +38,16 @@ def test_examples_folder_is_covered() -> None:
         "fig3c_states.py",
         "plot_haff_cells.py",
         "peer_check.py",
+        "maxey_riley.py",
     }
+
+
+def test_maxey_riley_pictures(tmp_path: pathlib.Path) -> None:
+    # The pictures of docs/maxey-riley.md from shortened runs of the three bundled scenes.
+    out = run([str(EXAMPLES / "maxey_riley.py"), "--out", str(tmp_path), "--t-end", "2", "--count", "500"], tmp_path)
+    assert "maxey-riley/bubbles: <|omega|>" in out and "maxey-riley/settling: <v_y>" in out
+    for name in ("sorting.png", "settling.png"):
+        assert (tmp_path / name).stat().st_size > 1000
 
 
 def test_plot_haff_cells(tmp_path: pathlib.Path) -> None:

@@ -50,7 +50,7 @@ def test_bad_added_mass_names_the_field(drag: dict, field: str) -> None:
 
 
 def test_both_beta_and_density_ratio_are_refused() -> None:
-    with pytest.raises(sandstir.SceneError, match="not both"):
+    with pytest.raises(sandstir.InconsistentError, match="not both"):
         sandstir.Simulation(still(beta=1.0, density_ratio=1.0))
 
 

@@ -7,8 +7,11 @@
 use super::{Scene, apply_override, parse_toml};
 use crate::error::{Error, Result};
 
-/// (name, TOML text) of every bundled scene.
+/// (name, TOML text) of every bundled scene, in name order (the CLI and Python list them so).
 pub const BUNDLED: [(&str, &str); 11] = [
+    ("maxey-riley/bubbles", include_str!("../../scenes/maxey-riley/bubbles.toml")),
+    ("maxey-riley/sand", include_str!("../../scenes/maxey-riley/sand.toml")),
+    ("maxey-riley/settling", include_str!("../../scenes/maxey-riley/settling.toml")),
     ("paper/fig1a", include_str!("../../scenes/paper/fig1a.toml")),
     ("paper/fig1b", include_str!("../../scenes/paper/fig1b.toml")),
     ("paper/fig1c", include_str!("../../scenes/paper/fig1c.toml")),
@@ -17,9 +20,6 @@ pub const BUNDLED: [(&str, &str); 11] = [
     ("paper/fig3b", include_str!("../../scenes/paper/fig3b.toml")),
     ("paper/fig3c", include_str!("../../scenes/paper/fig3c.toml")),
     ("paper/fig3d", include_str!("../../scenes/paper/fig3d.toml")),
-    ("maxey-riley/bubbles", include_str!("../../scenes/maxey-riley/bubbles.toml")),
-    ("maxey-riley/sand", include_str!("../../scenes/maxey-riley/sand.toml")),
-    ("maxey-riley/settling", include_str!("../../scenes/maxey-riley/settling.toml")),
 ];
 
 /// The TOML text of a bundled scene, or an error listing the names.
