@@ -368,6 +368,27 @@ fn etd2_stays_second_order_with_added_mass_and_gravity() {
     assert!((1.9..=2.1).contains(&p), "sine: order {p} ({e:?})");
 }
 
+#[test]
+fn the_exponential_schemes_stay_stable_for_any_step_with_the_target() {
+    // The target w does not depend on v, so the linear part is -v/tau as before and EXP1 and
+    // ETD2 are L-stable (docs/model.md 1.4, T1.5): at h/tau = 1e3 and 1e6, bubbles with gravity
+    // in the cellular flow keep |v| below max|w| + |v0|, with max|w| <= U + tau beta U^2 k
+    // (1 + b omega / U) + tau |1 - beta| |g| = 1 + 1e-3 * 3 * 2 pi * 1.2 + 2e-3 = 1.025 for
+    // tau = 1e-3 (h = 1 and 1e3 are far beyond any accuracy, which is not the point here).
+    let cell = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
+    let tau = 1e-3;
+    let flow = MaxeyRiley::new(cell, tau, 3.0, [0.0, -1.0]);
+    let p0 = particles(200, 31);
+    let v0 = (0..p0.len()).map(|i| p0.vx[i].hypot(p0.vy[i])).fold(0.0, f64::max);
+    for h in [1.0, 1e3] {
+        for scheme in [Scheme::Exp1, Scheme::Etd2] {
+            let p = run(p0.clone(), &flow, h, 50, Drag::Stokes(tau), scheme);
+            let vmax = (0..p.len()).map(|i| p.vx[i].hypot(p.vy[i])).fold(0.0, f64::max);
+            assert!(vmax.is_finite() && vmax <= 1.025 + v0, "h/tau = {}, {scheme:?}: |v| = {vmax}", h / tau);
+        }
+    }
+}
+
 fn scene(text: &str) -> Scene {
     Scene::from_toml(text).unwrap_or_else(|e| panic!("{e}\n{text}"))
 }
