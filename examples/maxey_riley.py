@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -30,16 +31,17 @@ import numpy as np
 import sandstir
 
 
-def vorticity(x: np.ndarray, y: np.ndarray, t: float, scene: dict) -> np.ndarray:
+def vorticity(x: np.ndarray, y: np.ndarray, t: float, scene: dict[str, Any]) -> np.ndarray:
     """omega = -2 U k sin(k (x + b cos(omega t))) sin(k y) of the cellular flow (docs/model.md 1.6)."""
     f = scene["flow"]
     k = f["cells"] * math.pi / scene["box"]["length"]
     shift = f["oscillation"] * math.cos(f["omega"] * t)
-    return -2.0 * f["speed"] * k * np.sin(k * (x + shift)) * np.sin(k * y)
+    w: np.ndarray = -2.0 * f["speed"] * k * np.sin(k * (x + shift)) * np.sin(k * y)
+    return w
 
 
-def overrides(args: argparse.Namespace) -> dict:
-    o: dict = {}
+def overrides(args: argparse.Namespace) -> dict[str, Any]:
+    o: dict[str, Any] = {}
     if args.t_end is not None:
         o["run.t_end"] = args.t_end
     if args.count is not None:
@@ -94,7 +96,9 @@ def settling(args: argparse.Namespace, out: Path) -> None:
         t = min(t + 0.5 * period, t_end)
         sim.run(t_end=t)
         times.append(sim.t)
-        mean_vy.append(float(sim.velocities[:, 1].mean()))
+        v = sim.velocities
+        assert v is not None  # inertial particles have velocities
+        mean_vy.append(float(v[:, 1].mean()))
         dispersion.append(sim.dispersion().d)
     half = len(mean_vy) // 2
     late = np.array(mean_vy[half:])
@@ -104,6 +108,7 @@ def settling(args: argparse.Namespace, out: Path) -> None:
     print(f"{name}: <v_y> over the second half = {late.mean():.4f} +- {se:.4f}; still fluid {terminal:.4f}")
     fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.4))
     p, v = sim.positions, sim.velocities
+    assert v is not None
     sc_ = axes[0].scatter(p[:, 0], p[:, 1], s=1.0, c=v[:, 1], cmap="coolwarm", vmin=3 * terminal, vmax=-terminal)
     fig.colorbar(sc_, ax=axes[0], label="v_y")
     axes[0].set(title=f"sand settling through the sine flow, t = {sim.t:g}", xlim=(0, 1), ylim=(0, 1), aspect="equal",

@@ -502,6 +502,16 @@ fn bad_forces_are_refused_with_the_field_named() {
         let e = Scene::from_toml(text).expect_err(text).to_string();
         assert!(e.contains(needle), "{text}: {e}");
     }
+    // A force or flow off by orders of magnitude asks for an automatic dt so small that the run
+    // could never end: refused with what set dt, not started.
+    for text in [
+        "[flow]\nkind = \"cellular\"\n[forces]\ngravity = [1e200, 0.0]\n",
+        "[flow]\nkind = \"cellular\"\n[drag]\ntau = 1e300\nbeta = 3.0\n",
+        "[flow]\nkind = \"sine\"\nalpha = 1e300\n",
+    ] {
+        let e = sandstir::sim::plan_of(&scene(text)).expect_err(text).to_string();
+        assert!(e.contains("run.t_end") && e.contains("2^53"), "{text}: {e}");
+    }
     // beta from the density ratio: 3 / (1 + 2 r).
     let s = scene("[drag]\ndensity_ratio = 1.0\n");
     assert_eq!(s.drag.added_mass(), 1.0);

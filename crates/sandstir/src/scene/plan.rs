@@ -213,6 +213,7 @@ impl Plan {
         let collision_probability = collision_probability(scene, dt, model.tau_c, &mut warnings)?;
         check_drag_stability(scene, dt)?;
         check_half_period(half, dt, &mut warnings)?;
+        check_step_count(scene, dt, &dt_reason)?;
         let cadence = Cadence::of(scene, dt, grid);
 
         Ok(Plan {
@@ -709,6 +710,26 @@ pub fn steps_to(t: f64, dt: f64) -> f64 {
 /// `every` < dt/2, which callers raise to 1.
 pub fn steps_per(every: f64, dt: f64) -> u64 {
     (every / dt).round() as u64
+}
+
+/// Most steps a run may take: step times are k dt, exact only while k < 2^53.
+pub const MAX_STEPS: f64 = 9_007_199_254_740_992.0;
+
+/// Refuses a run of more than [`MAX_STEPS`] steps (a flow, a force or a dt that is off by
+/// orders of magnitude), naming what set dt, instead of starting a run that cannot end.
+fn check_step_count(scene: &Scene, dt: f64, why: &str) -> Result<()> {
+    let steps = steps_to(scene.run.t_end, dt);
+    if steps.is_nan() || steps > MAX_STEPS {
+        return Err(Error::param(
+            "run.t_end",
+            scene.run.t_end,
+            format!(
+                "with dt = {dt:e} ({why}) the run would take {steps:e} steps, more than 2^53 \
+                 (step times k dt stop being exact); check the scene's speeds, forces and dt"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The step count and the record and snapshot cadences, in steps.
