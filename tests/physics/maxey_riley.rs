@@ -487,6 +487,34 @@ fn heavy_grains_without_gravity_take_the_paths_they_always_took() {
 }
 
 #[test]
+fn a_run_continued_from_a_switch_is_bit_identical() {
+    // The kick of a switch that ends a step belongs to that step, so a run stopped there and
+    // continued from its state (what resume does) neither repeats nor loses it: the bundled
+    // settling scene (sine flow, added mass, gravity, collisions), stopped at t = T/2 and at a
+    // step between switches, continued to t = 1.5 T, against the run without a stop.
+    let mut sc = sandstir::scene::bundled("maxey-riley/settling").expect("bundled");
+    sc.particles.count = 500;
+    sc.run.t_end = 1.5;
+    let steps = |sim: &mut Simulation, n: u64| {
+        sim.run_steps(n, &mut |_, _| ControlFlow::Continue(())).expect("runs");
+    };
+    let mut whole = Simulation::new(sc.clone()).expect("valid");
+    let total = whole.plan().steps;
+    steps(&mut whole, total);
+    let per_half = (0.5 / whole.plan().dt).round() as u64;
+    for stop in [per_half, per_half + 7] {
+        let mut first = Simulation::new(sc.clone()).expect("valid");
+        steps(&mut first, stop);
+        let mut rest = Simulation::with_state(sc.clone(), first.particles().clone(), stop).expect("valid");
+        steps(&mut rest, total - stop);
+        let (a, b) = (whole.particles(), rest.particles());
+        for (u, v) in [(&a.x, &b.x), (&a.y, &b.y), (&a.vx, &b.vx), (&a.vy, &b.vy)] {
+            assert!(u.iter().zip(v).all(|(p, q)| p.to_bits() == q.to_bits()), "stopped at step {stop}");
+        }
+    }
+}
+
+#[test]
 fn bad_forces_are_refused_with_the_field_named() {
     let cases = [
         ("[drag]\nbeta = 3.5\n", "drag.beta"),
@@ -497,6 +525,7 @@ fn bad_forces_are_refused_with_the_field_named() {
         ("[forces]\ngravity = [0.0, nan]\n", "forces.gravity[1]"),
         ("[particles]\ninit = \"slow-manifold\"\n[drag]\ntau = inf\n", "particles.init"),
         ("[forces]\ngravty = [0.0, 1.0]\n", "gravty"),
+        ("[drag]\ntau = inf\n[forces]\ngravity = [0.0, -1e300]\n", "forces.gravity"),
     ];
     for (text, needle) in cases {
         let e = Scene::from_toml(text).expect_err(text).to_string();
@@ -505,7 +534,7 @@ fn bad_forces_are_refused_with_the_field_named() {
     // A force or flow off by orders of magnitude asks for an automatic dt so small that the run
     // could never end: refused with what set dt, not started.
     for text in [
-        "[flow]\nkind = \"cellular\"\n[forces]\ngravity = [1e200, 0.0]\n",
+        "[flow]\nkind = \"cellular\"\n[forces]\ngravity = [1e140, 0.0]\n",
         "[flow]\nkind = \"cellular\"\n[drag]\ntau = 1e300\nbeta = 3.0\n",
         "[flow]\nkind = \"sine\"\nalpha = 1e300\n",
     ] {

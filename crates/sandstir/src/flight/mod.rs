@@ -145,7 +145,7 @@ pub(crate) enum Piece {
         /// Whether it ends the step.
         last: bool,
     },
-    /// The step ends on a switch up to rounding, so nothing is left to fly after it.
+    /// Nothing to fly: a zero-length step (a hook still sees every position).
     Rest,
     /// The flow switches at this time, which the particles have just reached.
     Switch(f64),

@@ -149,6 +149,22 @@ impl Scene {
             finite("forces.gravity[1]", g[1])?;
         }
         let beta = d.added_mass();
+        if let Some(g) = self.forces.gravity {
+            // The largest speed gravity gives: the terminal tau |1 - beta| |g|, or |g| t_end in
+            // free fall. Beyond 1e150 the energy <|v|^2> overflows.
+            let reach = (1.0 - beta).abs() * g[0].hypot(g[1]) * d.tau.min(self.run.t_end);
+            if reach > 1e150 {
+                return Err(Error::param(
+                    "forces.gravity",
+                    format!("{g:?}"),
+                    format!(
+                        "would accelerate the particles to |v| = {reach:e} (|1 - beta| |g| min(tau, t_end)), \
+                         beyond 1e150, where the energy overflows"
+                    ),
+                ));
+            }
+        }
+        let beta = d.added_mass();
         if d.tau.is_infinite() && beta != 0.0 {
             return Err(Error::param(
                 "drag.beta",
