@@ -5,6 +5,10 @@
 //! Positions are wrapped into [0, L) after every step, so trajectories are compared through the
 //! minimum image of their difference.
 
+#[path = "common/mod.rs"]
+mod common;
+
+use common::fitted_order;
 use sandstir::flight::{Drag, Scheme, advance};
 use sandstir::flow::{Cellular, Field, Flow, Sine, Still, Uniform};
 use sandstir::particles::{Particles, min_image};
@@ -56,17 +60,6 @@ fn max_error(a: &Particles, b: &Particles) -> f64 {
 /// Numbers in short scientific notation, for the measured values the tests print.
 fn sci(v: &[f64]) -> String {
     v.iter().map(|x| format!("{x:.3e}")).collect::<Vec<_>>().join(", ")
-}
-
-/// Least-squares slope of ln(error) against ln(h).
-fn fitted_order(h: &[f64], err: &[f64]) -> f64 {
-    let n = h.len() as f64;
-    let lx: Vec<f64> = h.iter().map(|v| v.ln()).collect();
-    let ly: Vec<f64> = err.iter().map(|v| v.ln()).collect();
-    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
-    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
-    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
-    sxy / sxx
 }
 
 #[test]

@@ -2,6 +2,10 @@
 //! (1 - beta) g as a shifted target velocity, the kick at the sine flow's switches, the slow
 //! manifold, and what bubbles and heavy grains do in the cellular flow.
 
+#[path = "common/mod.rs"]
+mod common;
+
+use common::fitted_order;
 use sandstir::flight::{Drag, Scheme, advance};
 use sandstir::flow::{Amplitude, Cellular, Field, Flow, MaxeyRiley, Sine, Still, Uniform};
 use sandstir::particles::{Particles, min_image};
@@ -35,16 +39,6 @@ fn max_error(a: &Particles, b: &Particles) -> f64 {
     (0..a.len())
         .map(|i| min_image(a.x[i] - b.x[i], 1.0, 1.0).abs() + min_image(a.y[i] - b.y[i], 1.0, 1.0).abs())
         .fold(0.0, f64::max)
-}
-
-fn fitted_order(h: &[f64], err: &[f64]) -> f64 {
-    let n = h.len() as f64;
-    let lx: Vec<f64> = h.iter().map(|v| v.ln()).collect();
-    let ly: Vec<f64> = err.iter().map(|v| v.ln()).collect();
-    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
-    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
-    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
-    sxy / sxx
 }
 
 #[test]

@@ -113,3 +113,14 @@ pub fn scene(text: &str, overrides: &[(&str, &str)]) -> sandstir::Result<Scene> 
     }
     Scene::from_table(t)
 }
+
+/// Least-squares slope of ln(error) against ln(h).
+pub fn fitted_order(h: &[f64], err: &[f64]) -> f64 {
+    let n = h.len() as f64;
+    let lx: Vec<f64> = h.iter().map(|v| v.ln()).collect();
+    let ly: Vec<f64> = err.iter().map(|v| v.ln()).collect();
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+    sxy / sxx
+}
