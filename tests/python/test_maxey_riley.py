@@ -73,3 +73,10 @@ def test_bundled_bubbles_and_sand_sort_by_vorticity() -> None:
     bubbles, sand = means["maxey-riley/bubbles"], means["maxey-riley/sand"]
     assert bubbles[0] > uniform + 5 * bubbles[1], means
     assert sand[0] < uniform - 5 * sand[1], means
+
+
+def test_repr_names_the_forces_only_when_present() -> None:
+    assert "beta=3, collisions" in repr(sandstir.Simulation("maxey-riley/bubbles"))
+    settling = repr(sandstir.resolve("maxey-riley/settling"))
+    assert "beta=0.4762, g=(0, -200)" in settling, settling
+    assert "beta" not in repr(sandstir.Simulation("paper/fig1c"))

@@ -158,8 +158,17 @@ pub fn collisions_brief(scene: &Scene, plan: &Plan) -> String {
 pub fn brief(scene: &Scene, plan: &Plan) -> String {
     let ts = &plan.timescales;
     let opt = |v: Option<f64>| v.map(num).unwrap_or_else(|| "-".into());
+    // Added mass and gravity only when the scene has them, so heavy grains read as before.
+    let mut forces = String::new();
+    let (beta, g) = (scene.drag.added_mass(), scene.forces.gravity());
+    if beta != 0.0 {
+        forces.push_str(&format!(", beta={}", num(beta)));
+    }
+    if g != [0.0; 2] {
+        forces.push_str(&format!(", g=({}, {})", num(g[0]), num(g[1])));
+    }
     format!(
-        "N={}, dt={}, flow={}, tau={}, collisions={}; tau_f={}, St={}, tau/tau_c={}",
+        "N={}, dt={}, flow={}, tau={}{forces}, collisions={}; tau_f={}, St={}, tau/tau_c={}",
         scene.particles.count,
         num(plan.dt),
         flow_brief(scene),
