@@ -241,8 +241,14 @@ impl Field for RampField {
         let dudt = [-self.dr * self.speed * sy, -self.dr * self.speed * sx];
         [dudt[0] + g[0][1] * u[1], dudt[1] + g[1][0] * u[0]]
     }
-    fn acceleration_gradient(&self, _: f64, _: f64) -> [[f64; 2]; 2] {
-        unimplemented!("not needed by the flight")
+    /// With K = 2 pi, A = (-r' U sin Ky - r (1 - r) U^2 K cos Ky sin Kx,
+    /// -r' U sin Kx - r (1 - r) U^2 K cos Kx sin Ky), differentiated.
+    fn acceleration_gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
+        let k = std::f64::consts::TAU;
+        let (sx, cx, sy, cy) = ((k * x).sin(), (k * x).cos(), (k * y).sin(), (k * y).cos());
+        let (u, r, dr) = (self.speed, self.r, self.dr);
+        let m = r * (1.0 - r) * u * u * k * k;
+        [[-m * cy * cx, -dr * u * k * cy + m * sy * sx], [-dr * u * k * cx + m * sx * sy, -m * cx * cy]]
     }
 }
 impl Flow for Ramp {
@@ -261,6 +267,36 @@ impl Flow for Ramp {
     }
     fn max_speed(&self) -> f64 {
         self.speed
+    }
+}
+
+#[test]
+fn the_smoothed_switch_has_the_material_derivative_it_claims() {
+    // The reference flow below is checked like the engine's: Du/Dt against central
+    // differences of u in time and space, and its gradient against differences of Du/Dt, at
+    // e = 1e-6 inside the ramp (width 0.1). Truncation e^2/6 times a third derivative below
+    // U K^3 / w^2 ~ 1e6 gives 2e-7; rounding 1e-16 |f| / e ~ 1e-9. 1e-5 is far below the
+    // terms' size (about 100).
+    let ramp = Ramp { speed: 2.0, switch: 0.5, width: 0.1 };
+    let e = 1e-6;
+    let mut r = rng::stream(5, Purpose::Analysis, 0, 0);
+    for _ in 0..100 {
+        let (t, x, y) = (0.47 + 0.06 * r.uniform(), r.uniform(), r.uniform());
+        let f = ramp.field(t, t);
+        let (u, a, g) = (f.velocity(x, y), f.acceleration(x, y), f.acceleration_gradient(x, y));
+        let (up, um) = (ramp.field(t + e, t).velocity(x, y), ramp.field(t - e, t).velocity(x, y));
+        let d = |h: [f64; 2], l: [f64; 2], i: usize| (h[i] - l[i]) / (2.0 * e);
+        let (ux, uy) =
+            ((f.velocity(x + e, y), f.velocity(x - e, y)), (f.velocity(x, y + e), f.velocity(x, y - e)));
+        let (ax, ay) = (
+            (f.acceleration(x + e, y), f.acceleration(x - e, y)),
+            (f.acceleration(x, y + e), f.acceleration(x, y - e)),
+        );
+        for i in 0..2 {
+            let fd = d(up, um, i) + u[0] * d(ux.0, ux.1, i) + u[1] * d(uy.0, uy.1, i);
+            assert!((a[i] - fd).abs() < 1e-5, "Du/Dt: {} vs {fd}", a[i]);
+            assert!((g[i][0] - d(ax.0, ax.1, i)).abs() < 1e-5 && (g[i][1] - d(ay.0, ay.1, i)).abs() < 1e-5);
+        }
     }
 }
 
