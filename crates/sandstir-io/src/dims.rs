@@ -115,6 +115,14 @@ pub fn describe(ds: &Dataset, units: &str, long_name: &str) -> hdf5::Result<()> 
 /// Units: lengths in the box side L, times in the flow's time unit T, particle mass 1
 /// (docs/model.md). "1" is dimensionless (CF).
 pub fn units_of(name: &str) -> (&'static str, &'static str) {
+    // A mixture's per-species columns (energy.NAME, ...): the units of the quantity, with
+    // the species' mass M in the temperature.
+    match name.split_once('.').map(|(q, _)| q) {
+        Some("energy") => return ("L^2/T^2", "mean squared speed <|v|^2> of one species"),
+        Some("temperature") => return ("M L^2/T^2", "granular temperature m <|v - <v>|^2>/2 of one species"),
+        Some("dispersion") => return ("1", "index of dispersion D of one species' box counts"),
+        _ => {}
+    }
     match name {
         "t" => ("T", "time"),
         "step" => ("1", "time step index"),

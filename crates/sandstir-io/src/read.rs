@@ -234,9 +234,22 @@ impl RunFile {
                 .filter(|m| g.link_exists(m.column()))
                 .map(|m| Ok((m.column().to_owned(), f(m.column())?)))
                 .collect::<Result<Vec<_>>>()?,
+            species: {
+                // A mixture's columns, in the order of its species (the stored scene's).
+                let scene =
+                    self.str_attr("scene_toml").ok().and_then(|t| sandstir::scene::Scene::from_toml(&t).ok());
+                let names: Vec<&str> = scene
+                    .as_ref()
+                    .map_or(Vec::new(), |s| s.species.iter().map(|s| s.name.as_str()).collect());
+                sandstir::sim::species_columns(&names)
+                    .into_iter()
+                    .filter(|c| g.link_exists(c))
+                    .map(|c| Ok((c.clone(), f(&c)?)))
+                    .collect::<Result<Vec<_>>>()?
+            },
         };
         let n = s.t.len();
-        if s.clustering.iter().any(|(_, c)| c.len() != n) {
+        if s.clustering.iter().chain(&s.species).any(|(_, c)| c.len() != n) {
             return Err(self.missing("consistent /series columns"));
         }
         if [s.energy.len(), s.temperature.len(), s.dispersion.len(), s.collisions.len(), s.dissipated.len()]

@@ -536,8 +536,9 @@ impl Writer {
         let ds = g.dataset("collisions")?;
         ds.resize(n)?;
         ds.write_raw(s.collisions.as_slice())?;
-        // The clustering columns the scene asks for (analysis.record), made on first use.
-        for (name, data) in &s.clustering {
+        // The clustering columns the scene asks for (analysis.record) and a mixture's
+        // per-species columns, made on first use.
+        for (name, data) in s.clustering.iter().chain(&s.species) {
             let ds = match g.dataset(name) {
                 Ok(ds) => ds,
                 Err(_) => {

@@ -242,7 +242,7 @@ pub fn series_dict<'py>(py: Python<'py>, s: &Series) -> PyResult<Bound<'py, PyDi
     d.set_item("dispersion", PyArray1::from_slice(py, &s.dispersion))?;
     d.set_item("collisions", PyArray1::from_slice(py, &s.collisions))?;
     d.set_item("dissipated", PyArray1::from_slice(py, &s.dissipated))?;
-    for (name, col) in &s.clustering {
+    for (name, col) in s.clustering.iter().chain(&s.species) {
         d.set_item(name, PyArray1::from_slice(py, col))?;
     }
     Ok(d)

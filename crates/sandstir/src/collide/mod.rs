@@ -3,6 +3,7 @@
 //! No-Time-Counter scheme for hard disks or Maxwell molecules ([`ntc`], 3.5 and 3.6).
 
 pub mod fixed_rate;
+pub mod mixture;
 pub mod ntc;
 
 use crate::fastmath::{cos_2pi, sin_2pi};
@@ -95,10 +96,15 @@ impl Restitution {
     /// guard made it elastic. Both collision models call this, so the guard is written once.
     #[inline(always)]
     pub fn tc_guarded(&self, t: f64, last_i: &mut f64, last_j: &mut f64) -> (f64, bool) {
+        self.tc_guarded_pair(self.r, t, last_i, last_j)
+    }
+    /// [`Restitution::tc_guarded`] for a pair whose restitution is `r` (a mixture's r_ab).
+    #[inline(always)]
+    pub fn tc_guarded_pair(&self, r: f64, t: f64, last_i: &mut f64, last_j: &mut f64) -> (f64, bool) {
         let elastic = self.tc.is_some_and(|tc| t - *last_i < tc || t - *last_j < tc);
         *last_i = t;
         *last_j = t;
-        if elastic { (1.0, true) } else { (self.r, false) }
+        if elastic { (1.0, true) } else { (r, false) }
     }
 }
 

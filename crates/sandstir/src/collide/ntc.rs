@@ -28,6 +28,7 @@
 //! Cells are independent: blocks of CELL_BLOCK cells run in parallel, each block with its own
 //! stream (seed, step, block), so the result is the same for any thread count.
 
+use super::mixture::Mix;
 use super::{CollisionStats, Normal, Restitution, collide, prefetch, sample_normal_with_norm};
 use crate::cells::{CellGrid, Counter, SharedMut, permute_local};
 use crate::particles::Particles;
@@ -81,12 +82,26 @@ pub struct Ntc {
     order: Vec<u32>,
     /// The cell key of each slot while indexing.
     keys: Vec<u32>,
+    /// A mixture's species (docs/model.md 3.7); `None` for one species.
+    mix: Option<Box<Mix>>,
 }
 
 impl Ntc {
     /// NTC on a box of side `length`.
     pub fn new(params: NtcParams, length: f64) -> Self {
-        Ntc { params, grid: CellGrid::new(params.cells, length), order: Vec::new(), keys: Vec::new() }
+        Ntc {
+            params,
+            grid: CellGrid::new(params.cells, length),
+            order: Vec::new(),
+            keys: Vec::new(),
+            mix: None,
+        }
+    }
+    /// The same model for a mixture of species (masses, pair restitution and, for hard
+    /// disks, the pair cross-sections in `mix`).
+    pub fn with_mixture(mut self, mix: Mix) -> Self {
+        self.mix = Some(Box::new(mix));
+        self
     }
     /// The parameters.
     pub fn params(&self) -> &NtcParams {
@@ -98,7 +113,9 @@ impl Ntc {
     }
     /// Memory held by the buffers, in bytes.
     pub fn bytes(&self) -> usize {
-        self.grid.bytes() + 4 * (self.order.capacity() + self.keys.capacity())
+        self.grid.bytes()
+            + 4 * (self.order.capacity() + self.keys.capacity())
+            + self.mix.as_ref().map_or(0, |m| m.bytes())
     }
 
     /// A counter that indexes the particles by cell as it sees them; give it to the free
@@ -127,9 +144,13 @@ impl Ntc {
         assert_eq!(self.keys.len(), p.len(), "step_counted without a counter over the particles");
         self.grid.finish_unmarked(&mut self.order, &mut self.keys);
         if step.is_multiple_of(REORDER_EVERY) && self.grid.n() > 1 {
-            permute_local(p, &self.order, &mut self.keys);
-            for (k, o) in self.order.iter_mut().enumerate() {
-                *o = k as u32;
+            if let Some(mix) = &mut self.mix {
+                mix.reorder(p, &mut self.order, &mut self.keys);
+            } else {
+                permute_local(p, &self.order, &mut self.keys);
+                for (k, o) in self.order.iter_mut().enumerate() {
+                    *o = k as u32;
+                }
             }
         }
         if p.len() < 2 {
@@ -147,6 +168,7 @@ impl Ntc {
             },
             order: &self.order,
             grid: &self.grid,
+            mix: self.mix.as_deref(),
             params: self.params,
             dt_over_area: dt / (side * side),
             t,
@@ -186,6 +208,7 @@ struct CellCtx<'a> {
     last: Option<SharedMut<f64>>,
     order: &'a [u32],
     grid: &'a CellGrid,
+    mix: Option<&'a Mix>,
     params: NtcParams,
     dt_over_area: f64,
     t: f64,
@@ -222,8 +245,10 @@ impl CellCtx<'_> {
             Kernel::HardDisk { diameter } => {
                 // SAFETY: as above; `slots` holds at least two slots.
                 let extent = unsafe { velocity_extent(slots, vx, vy) };
-                // |v_i - v_j| never exceeds the diagonal of the velocities' bounding box.
-                (2.0 * diameter * norm(extent), 2.0 * diameter)
+                // |v_i - v_j| never exceeds the diagonal of the velocities' bounding box; in a
+                // mixture, no pair's cross-section exceeds the largest.
+                let sigma_t = self.mix.map_or(2.0 * diameter, |m| m.max_cross());
+                (sigma_t * norm(extent), 2.0 * diameter)
             }
             Kernel::Maxwell { k } => (k, 0.0),
         };
@@ -242,24 +267,35 @@ impl CellCtx<'_> {
             let (mut vi, mut vj) = (v(i), v(j));
             let g = [vi[0] - vj[0], vi[1] - vj[1]];
             let gn = norm(g);
-            if let Kernel::HardDisk { .. } = self.params.kernel
-                && rng.uniform() * w_bound >= sigma_t * gn
-            {
-                continue;
+            let (si, sj) = (slots[i] as usize, slots[j] as usize);
+            let pair = self.mix.map(|m| m.pair(si, sj));
+            if let Kernel::HardDisk { .. } = self.params.kernel {
+                let sigma = match (self.mix, pair) {
+                    (Some(m), Some((ij, _))) => m.cross(ij),
+                    _ => sigma_t,
+                };
+                if rng.uniform() * w_bound >= sigma * gn {
+                    continue;
+                }
             }
             st.max_g = st.max_g.max(gn);
             let nrm = sample_normal_with_norm(rng, g, gn, self.params.normal);
-            let (si, sj) = (slots[i] as usize, slots[j] as usize);
-            let mut r = r0;
+            let mut r = match (self.mix, pair) {
+                (Some(m), Some((ij, _))) => m.restitution(ij),
+                _ => r0,
+            };
             if let Some(last) = self.last {
                 let last = last.get();
                 // SAFETY: see above.
                 let (li, lj) = unsafe { (&mut *last.add(si), &mut *last.add(sj)) };
                 let elastic;
-                (r, elastic) = self.params.restitution.tc_guarded(self.t, li, lj);
+                (r, elastic) = self.params.restitution.tc_guarded_pair(r, self.t, li, lj);
                 st.tc_elastic += u64::from(elastic);
             }
-            st.dissipated += collide(&mut vi, &mut vj, nrm, r);
+            st.dissipated += match (self.mix, pair) {
+                (Some(m), Some(pair)) => m.collide(pair, &mut vi, &mut vj, nrm, r),
+                _ => collide(&mut vi, &mut vj, nrm, r),
+            };
             st.collisions += 1;
             // SAFETY: see above.
             unsafe {

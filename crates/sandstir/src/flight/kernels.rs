@@ -6,6 +6,32 @@
 
 use super::Hook;
 use crate::particles::Particles;
+use std::ops::Range;
+
+/// The columns a flight kernel updates: every particle's, or one species' slots of a mixture
+/// (docs/model.md 3.7). Velocities are empty slices for tracers.
+pub(crate) struct Cols<'a> {
+    pub(crate) x: &'a mut [f64],
+    pub(crate) y: &'a mut [f64],
+    pub(crate) vx: &'a mut [f64],
+    pub(crate) vy: &'a mut [f64],
+}
+
+impl<'a> Cols<'a> {
+    /// The slots `range` of `p` (velocities only if the particles have them).
+    pub(crate) fn of(p: &'a mut Particles, range: Range<usize>) -> Cols<'a> {
+        let v = |c: &'a mut Vec<f64>| if c.is_empty() { &mut c[..] } else { &mut c[range.clone()] };
+        Cols { x: &mut p.x[range.clone()], y: &mut p.y[range.clone()], vx: v(&mut p.vx), vy: v(&mut p.vy) }
+    }
+    /// Number of particles.
+    pub(crate) fn len(&self) -> usize {
+        self.x.len()
+    }
+    /// Whether there are none.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+}
 
 /// Particle chunk per rayon task.
 #[cfg(feature = "parallel")]
@@ -139,7 +165,7 @@ fn dispatch2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
 
 /// Runs `f(x, y, vx, vy)` on every particle, then `hook` on each block.
 #[inline(always)]
-pub(super) fn each4<K: Kernel4, H: Hook>(p: &mut Particles, f: K, hook: &H) {
+pub(super) fn each4<K: Kernel4, H: Hook>(p: &mut Cols<'_>, f: K, hook: &H) {
     if H::ACTIVE {
         return hooked4(p, &f, hook);
     }
@@ -153,12 +179,12 @@ pub(super) fn each4<K: Kernel4, H: Hook>(p: &mut Particles, f: K, hook: &H) {
             .for_each(|(((x, y), vx), vy)| dispatch4(x, y, vx, vy, &f));
         return;
     }
-    dispatch4(&mut p.x, &mut p.y, &mut p.vx, &mut p.vy, &f);
+    dispatch4(p.x, p.y, p.vx, p.vy, &f);
 }
 
 /// [`each4`] with a hook: the particles are split into `hook.ranges()` contiguous ranges, one
 /// task each, and every block of a range is flown and then handed to the hook.
-fn hooked4<K: Kernel4, H: Hook>(p: &mut Particles, f: &K, hook: &H) {
+fn hooked4<K: Kernel4, H: Hook>(p: &mut Cols<'_>, f: &K, hook: &H) {
     let ranges = hook.ranges().max(1);
     let len = p.len().div_ceil(ranges).max(1);
     let run = |q: usize, x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64]| {
@@ -189,7 +215,7 @@ fn hooked4<K: Kernel4, H: Hook>(p: &mut Particles, f: &K, hook: &H) {
 
 /// Runs `f(x, y)` on every particle (tracers and ballistic flight), then `hook` on each block.
 #[inline(always)]
-pub(super) fn each2<K: Kernel2, H: Hook>(p: &mut Particles, f: K, hook: &H) {
+pub(super) fn each2<K: Kernel2, H: Hook>(p: &mut Cols<'_>, f: K, hook: &H) {
     if H::ACTIVE {
         return hooked2(p, &f, hook);
     }
@@ -199,11 +225,11 @@ pub(super) fn each2<K: Kernel2, H: Hook>(p: &mut Particles, f: K, hook: &H) {
         p.x.par_chunks_mut(CHUNK).zip(p.y.par_chunks_mut(CHUNK)).for_each(|(x, y)| dispatch2(x, y, &f));
         return;
     }
-    dispatch2(&mut p.x, &mut p.y, &f);
+    dispatch2(p.x, p.y, &f);
 }
 
 /// [`each2`] with a hook (see [`hooked4`]).
-fn hooked2<K: Kernel2, H: Hook>(p: &mut Particles, f: &K, hook: &H) {
+fn hooked2<K: Kernel2, H: Hook>(p: &mut Cols<'_>, f: &K, hook: &H) {
     let ranges = hook.ranges().max(1);
     let len = p.len().div_ceil(ranges).max(1);
     let run = |q: usize, x: &mut [f64], y: &mut [f64]| {

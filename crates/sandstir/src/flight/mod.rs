@@ -13,6 +13,9 @@
 mod kernels;
 mod schemes;
 
+use kernels::Cols;
+use std::ops::Range;
+
 pub use schemes::{Coefficients, etd2_one, exp1_one};
 
 use crate::flow::{Field, Flow};
@@ -116,16 +119,36 @@ pub fn advance_with<F: Flow, H: Hook>(
     split_at_switches: bool,
     hook: &H,
 ) {
+    let n = p.len();
+    advance_slots(p, 0..n, flow, t0, h, drag, scheme, split_at_switches, hook);
+}
+
+/// [`advance_with`] for the slots `range` only: one species of a mixture, whose slots are
+/// contiguous (docs/model.md 3.7). The hook sees slots counted from `range.start`.
+#[allow(clippy::too_many_arguments)] // the flight's parameters plus the slots and the hook
+pub(crate) fn advance_slots<F: Flow, H: Hook>(
+    p: &mut Particles,
+    range: Range<usize>,
+    flow: &F,
+    t0: f64,
+    h: f64,
+    drag: Drag,
+    scheme: Scheme,
+    split_at_switches: bool,
+    hook: &H,
+) {
+    let length = p.length;
+    let mut cols = Cols::of(p, range);
     let beta = flow.added_mass();
-    let kicks = beta != 0.0 && matches!(drag, Drag::Stokes(_)) && !p.is_empty();
+    let kicks = beta != 0.0 && matches!(drag, Drag::Stokes(_)) && !cols.is_empty();
     pieces(flow, t0, h, split_at_switches, |piece| match piece {
-        Piece::Fly { t, h, last: false } => substep(p, flow, t, h, drag, scheme, &NoHook),
-        Piece::Fly { t, h, last: true } => substep(p, flow, t, h, drag, scheme, hook),
-        Piece::Rest if H::ACTIVE => hook_only(p, hook),
+        Piece::Fly { t, h, last: false } => substep(&mut cols, length, flow, t, h, drag, scheme, &NoHook),
+        Piece::Fly { t, h, last: true } => substep(&mut cols, length, flow, t, h, drag, scheme, hook),
+        Piece::Rest if H::ACTIVE => hook_only(&cols, hook),
         Piece::Rest => {}
         Piece::Switch(s) if kicks => {
             if let Some((before, after)) = flow.jump(s) {
-                schemes::kick(p, &before, &after, beta);
+                schemes::kick(&mut cols, &before, &after, beta);
             }
         }
         Piece::Switch(_) => {}
@@ -186,7 +209,7 @@ pub(crate) fn pieces<F: Flow>(flow: &F, t0: f64, h: f64, split: bool, mut each: 
 }
 
 /// Hands every block to `hook` without moving the particles.
-fn hook_only<H: Hook>(p: &Particles, hook: &H) {
+fn hook_only<H: Hook>(p: &Cols<'_>, hook: &H) {
     let ranges = hook.ranges().max(1);
     let len = p.len().div_ceil(ranges).max(1);
     for (q, (x, y)) in p.x.chunks(len).zip(p.y.chunks(len)).enumerate() {
@@ -197,8 +220,10 @@ fn hook_only<H: Hook>(p: &Particles, hook: &H) {
 }
 
 /// One sub-step that does not contain a switch. The phase comes from its midpoint.
+#[allow(clippy::too_many_arguments)] // the flight's parameters plus the box side and the hook
 fn substep<F: Flow, H: Hook>(
-    p: &mut Particles,
+    p: &mut Cols<'_>,
+    length: f64,
     flow: &F,
     t: f64,
     h: f64,
@@ -210,7 +235,7 @@ fn substep<F: Flow, H: Hook>(
         return;
     }
     let mid = t + 0.5 * h;
-    let (l, inv) = (p.length, 1.0 / p.length);
+    let (l, inv) = (length, 1.0 / length);
     match drag {
         Drag::Free => match flow.free_acceleration() {
             [0.0, 0.0] => schemes::ballistic(p, h, l, inv, hook),
@@ -290,7 +315,7 @@ mod tests {
                 let (l, inv) = (heun.length, 1.0 / heun.length);
                 let mid = t + 0.5 * (s - t);
                 schemes::tracer_heun(
-                    &mut heun,
+                    &mut Cols::of(&mut heun, 0..1000),
                     &flow.field(t, mid),
                     &flow.field(s, mid),
                     s - t,

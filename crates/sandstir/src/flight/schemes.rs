@@ -3,9 +3,9 @@
 //! kernel for the loops of [`super::kernels`].
 
 use super::Hook;
-use super::kernels::{Kernel2, Kernel4, each2, each4, k4};
+use super::kernels::{Cols, Kernel2, Kernel4, each2, each4, k4};
 use crate::flow::Field;
-use crate::particles::{Particles, wrap};
+use crate::particles::wrap;
 
 /// Step coefficients of the exponential schemes for z = h/tau (docs/model.md 1.1 and 1.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -88,7 +88,7 @@ macro_rules! kernel2 {
 }
 
 /// No drag: x += h v.
-pub(super) fn ballistic<H: Hook>(p: &mut Particles, h: f64, l: f64, inv: f64, hook: &H) {
+pub(super) fn ballistic<H: Hook>(p: &mut Cols<'_>, h: f64, l: f64, inv: f64, hook: &H) {
     each4(
         p,
         k4(move |x, y, vx, vy| {
@@ -100,7 +100,7 @@ pub(super) fn ballistic<H: Hook>(p: &mut Particles, h: f64, l: f64, inv: f64, ho
 }
 
 /// No drag, constant acceleration g (free fall): x += h v + h^2/2 g, v += h g, exact.
-pub(super) fn free_fall<H: Hook>(p: &mut Particles, g: [f64; 2], h: f64, l: f64, inv: f64, hook: &H) {
+pub(super) fn free_fall<H: Hook>(p: &mut Cols<'_>, g: [f64; 2], h: f64, l: f64, inv: f64, hook: &H) {
     let hh = 0.5 * h * h;
     each4(
         p,
@@ -123,7 +123,7 @@ kernel4!(Kick<F> { before: &'a F, after: &'a F, beta: f64 } |s, x, y, vx, vy| {
 
 /// The added-mass impulse at a jump of the fluid velocity (docs/model.md 1.7): integrating
 /// beta Du/Dt over the instant of the jump gives v += beta (u_after - u_before) at fixed x.
-pub(super) fn kick<F: Field>(p: &mut Particles, before: &F, after: &F, beta: f64) {
+pub(super) fn kick<F: Field>(p: &mut Cols<'_>, before: &F, after: &F, beta: f64) {
     each4(p, Kick { before, after, beta, _f: Default::default() }, &super::NoHook);
 }
 
@@ -134,7 +134,7 @@ kernel2!(TracerEuler<F> { f0: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
 });
 
 /// Tracers, EXP1 limit: x += h u(x, t_n) (forward Euler).
-pub(super) fn tracer_euler<F: Field, H: Hook>(p: &mut Particles, f0: &F, h: f64, l: f64, inv: f64, hook: &H) {
+pub(super) fn tracer_euler<F: Field, H: Hook>(p: &mut Cols<'_>, f0: &F, h: f64, l: f64, inv: f64, hook: &H) {
     each2(p, TracerEuler { f0, h, l, inv, _f: Default::default() }, hook);
 }
 
@@ -148,7 +148,7 @@ kernel2!(TracerHeun<F> { f0: &'a F, f1: &'a F, h: f64, l: f64, inv: f64 } |k, x,
 
 /// Tracers, ETD2 limit (c_v = 1, c_x = h/2): Heun's method.
 pub(super) fn tracer_heun<F: Field, H: Hook>(
-    p: &mut Particles,
+    p: &mut Cols<'_>,
     f0: &F,
     f1: &F,
     h: f64,
@@ -172,7 +172,7 @@ kernel2!(TracerRk4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, l: f64, inv: f6
 
 /// Tracers, classical RK4 on dx/dt = u(x, t).
 pub(super) fn tracer_rk4<F: Field, H: Hook>(
-    p: &mut Particles,
+    p: &mut Cols<'_>,
     f0: &F,
     fm: &F,
     f1: &F,
@@ -195,7 +195,7 @@ kernel4!(Euler<F> { f0: &'a F, h: f64, k: f64, l: f64, inv: f64 } |s, x, y, vx, 
 
 /// Explicit Euler on the inertial system.
 pub(super) fn euler<F: Field, H: Hook>(
-    p: &mut Particles,
+    p: &mut Cols<'_>,
     f0: &F,
     h: f64,
     tau: f64,
@@ -228,7 +228,7 @@ kernel4!(Exp1<F> { f0: &'a F, c: Coefficients, l: f64, inv: f64 } |s, x, y, vx, 
 
 /// EXP1: v = u0 + (v - u0) e, x += u0 h + (v - u0) f, with u0 = u(x_n, t_n).
 pub(super) fn exp1<F: Field, H: Hook>(
-    p: &mut Particles,
+    p: &mut Cols<'_>,
     f0: &F,
     c: &Coefficients,
     l: f64,
@@ -261,7 +261,7 @@ kernel4!(Etd2<F> { f0: &'a F, f1: &'a F, c: Coefficients, l: f64, inv: f64 } |s,
 
 /// ETD2 over all particles.
 pub(super) fn etd2<F: Field, H: Hook>(
-    p: &mut Particles,
+    p: &mut Cols<'_>,
     f0: &F,
     f1: &F,
     c: &Coefficients,
@@ -299,7 +299,7 @@ kernel4!(Rk4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, it: f64, l: f64, inv:
 
 /// Classical RK4 on y = (x, v), f(y, t) = (v, (u(x, t) - v)/tau).
 pub(super) fn rk4<F: Field, H: Hook>(
-    p: &mut Particles,
+    p: &mut Cols<'_>,
     f0: &F,
     fm: &F,
     f1: &F,

@@ -83,6 +83,48 @@ pub struct Scene {
     pub output: OutputSpec,
     /// Box-counting settings.
     pub analysis: AnalysisSpec,
+    /// `[[species]]`: the kinds of particle of a mixture (docs/model.md 3.7), two or more; none
+    /// (the default) for a scene of one kind, set by `[particles]` and `[drag]`. Left out of a
+    /// written scene when empty. Last, so that TOML writes its array of tables after the
+    /// plain tables.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub species: Vec<SpeciesSpec>,
+}
+
+/// One `[[species]]` table: a kind of particle in a mixture (docs/model.md 3.7). Particles are
+/// numbered species by species in the order of the tables: the first `count` ids are the
+/// first species, and so on. What a species leaves out it takes from the scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeciesSpec {
+    /// Its name, unique in the scene, used in series columns (`energy.NAME`).
+    pub name: String,
+    /// Number of particles (>= 1). `particles.count` is their sum.
+    pub count: usize,
+    /// Stokes time tau (time), in (0, inf]. Default `drag.tau`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tau: Option<f64>,
+    /// Added-mass coefficient beta in [0, 3]. Default: `drag.beta` or `drag.density_ratio`'s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta: Option<f64>,
+    /// Density ratio rho_p / rho_f, the other way to give beta.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density_ratio: Option<f64>,
+    /// Mass (mass unit: the same for every species), > 0. Default 1.
+    #[serde(default = "one")]
+    pub mass: f64,
+    /// Disk diameter (length) for the hard-disk model: pairs collide at distance
+    /// (d_i + d_j)/2. Default: the model's diameter. Only the hard-disk model reads it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diameter: Option<f64>,
+    /// Temperature of the "maxwell" initial state, m <v_x^2> (energy). Default
+    /// `particles.temperature`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub temperature: Option<f64>,
+    /// Restitution with each species, in the order of the tables (one row of the symmetric
+    /// matrix r_ij). Default `collisions.restitution` for every pair.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restitution: Option<Vec<f64>>,
 }
 
 /// `[box]`: the periodic square [0, L)^2.
@@ -249,7 +291,61 @@ impl ForcesSpec {
     }
 }
 
+impl SpeciesSpec {
+    /// The added-mass coefficient beta of this species: its own, or the scene's `drag`.
+    pub fn added_mass(&self, drag: &DragSpec) -> f64 {
+        DragSpec { beta: self.beta, density_ratio: self.density_ratio, ..drag.clone() }.added_mass_or(drag)
+    }
+}
+
+impl DragSpec {
+    /// beta from this spec's own keys, or from `fallback` when it gives neither.
+    fn added_mass_or(&self, fallback: &DragSpec) -> f64 {
+        if self.beta.is_none() && self.density_ratio.is_none() {
+            fallback.added_mass()
+        } else {
+            self.added_mass()
+        }
+    }
+}
+
 impl Scene {
+    /// Whether the scene is a mixture of two or more species (`[[species]]` tables).
+    pub fn is_mixture(&self) -> bool {
+        !self.species.is_empty()
+    }
+
+    /// Whether the particles are tracers (tau = 0, no velocity state). Never for a mixture,
+    /// whose species all have tau > 0.
+    pub fn tracers(&self) -> bool {
+        self.drag.tau == 0.0 && !self.is_mixture()
+    }
+
+    /// The Stokes time, or for a mixture the smallest of its species' (the one that limits dt
+    /// and sets the record cadence).
+    pub fn smallest_tau(&self) -> f64 {
+        if self.is_mixture() {
+            self.species.iter().map(|s| s.tau.unwrap_or(self.drag.tau)).fold(f64::INFINITY, f64::min)
+        } else {
+            self.drag.tau
+        }
+    }
+
+    /// The scene seen by one species of a mixture: its count, tau, beta and initial
+    /// temperature in `[particles]` and `[drag]`, and no species. The flight, the initial
+    /// state and the limits on dt of each species are those of this scene.
+    pub fn species_scene(&self, k: usize) -> Scene {
+        let sp = &self.species[k];
+        let mut s = self.clone();
+        s.species = Vec::new();
+        s.particles.count = sp.count;
+        s.particles.temperature = sp.temperature.unwrap_or(self.particles.temperature);
+        s.drag.tau = sp.tau.unwrap_or(self.drag.tau);
+        s.drag.beta = Some(sp.added_mass(&self.drag));
+        s.drag.density_ratio = None;
+        s
+    }
+
     /// Whether the particles feel forces beyond Stokes drag: added mass (beta != 0) or
     /// gravity. Only then does the engine fly them with the Maxey–Riley target
     /// ([`crate::flow::MaxeyRiley`]); otherwise the bare flow, as before these forces existed.
@@ -531,6 +627,13 @@ impl Scene {
         let scene: Scene = toml::Value::Table(table.clone()).try_into().map_err(|e: toml::de::Error| {
             crate::Error::Scene(load::name_the_key(&table, &overrides::suggest(e.message().trim())))
         })?;
+        let mut scene = scene;
+        // A mixture's particles.count is the sum of the species' counts: filled in when the
+        // scene leaves it out, checked (validate) when it gives it.
+        let given = table.get("particles").and_then(|p| p.get("count")).is_some();
+        if scene.is_mixture() && !given {
+            scene.particles.count = scene.species.iter().map(|s| s.count).fold(0, usize::saturating_add);
+        }
         scene.validate()?;
         Ok(scene)
     }

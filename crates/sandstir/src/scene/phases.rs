@@ -141,7 +141,7 @@ fn requests(scene: &Scene, period: f64) -> [Request; 2] {
     [
         Request {
             key: "output.every",
-            every: rec.unwrap_or_else(|| auto_record_target(t_end, period, scene.drag.tau)),
+            every: rec.unwrap_or_else(|| auto_record_target(t_end, period, scene.smallest_tau())),
             given: rec.is_some(),
         },
         Request { key: "output.snapshot_every", every: snap.unwrap_or(t_end / 10.0), given: snap.is_some() },
@@ -443,8 +443,8 @@ mod tests {
             assert!(plan.record_phases().expect("phases") >= 10, "{name}: {} phases", p / r);
             // Round record intervals in the bundled scenes: T/10, or tau when that is shorter
             // (fig. 1a-c: tau = 0.1, T = 10).
-            let want =
-                if scene.drag.tau < period / 10.0 { (period / scene.drag.tau).round() as u64 } else { 10 };
+            let tau = scene.smallest_tau();
+            let want = if tau < period / 10.0 { (period / tau).round() as u64 } else { 10 };
             assert_eq!(p / r, want, "{name}");
             // The automatic intervals cost at most 2 % more steps than the unaligned grid
             // T/2 = k dt of the same limits (AUTO_GROWTH).

@@ -194,7 +194,19 @@ impl Plan {
         let flow = FlowScales::of(scene);
         let mut warnings = Vec::new();
         let model = ModelPlan::of(scene, t0, &flow, &mut warnings)?;
-        let limits = dt_limits(scene, &flow, model.limit);
+        let limits = if scene.is_mixture() {
+            // Every species' own limits (its tau and beta), the collision model's first.
+            let mut all: Vec<Limit> = model.limit.into_iter().collect();
+            for (k, sp) in scene.species.iter().enumerate() {
+                let view = scene.species_scene(k);
+                for (dt, why) in dt_limits(&view, &flow, None) {
+                    all.push((dt, format!("species {}: {why}", sp.name)));
+                }
+            }
+            all
+        } else {
+            dt_limits(scene, &flow, model.limit)
+        };
         let half = sine_half_period(scene);
         let (dt, dt_reason, grid) = match phase_period(scene) {
             Some(period) => aligned_time_step(scene, &limits, period, half.is_some(), &mut warnings),
@@ -203,7 +215,7 @@ impl Plan {
                 (dt, why, None)
             }
         };
-        if scene.drag.tau == 0.0 && (scene.drag.added_mass() != 0.0 || scene.forces.gravity() != [0.0; 2]) {
+        if scene.tracers() && (scene.drag.added_mass() != 0.0 || scene.forces.gravity() != [0.0; 2]) {
             warnings.push(
                 "drag.tau = 0 makes the particles tracers, which move with the fluid: added mass \
                  (beta) and gravity have no effect on them"
@@ -211,7 +223,13 @@ impl Plan {
             );
         }
         let collision_probability = collision_probability(scene, dt, model.tau_c, &mut warnings)?;
-        check_drag_stability(scene, dt)?;
+        if scene.is_mixture() {
+            for k in 0..scene.species.len() {
+                check_drag_stability(&scene.species_scene(k), dt)?;
+            }
+        } else {
+            check_drag_stability(scene, dt)?;
+        }
         check_half_period(half, dt, &mut warnings)?;
         check_step_count(scene, dt, &dt_reason)?;
         let cadence = Cadence::of(scene, dt, grid);
@@ -227,7 +245,7 @@ impl Plan {
             inelastic: scene.collisions.inelastic(),
             collision_probability,
             timescales: TimeScales {
-                tau: scene.drag.tau,
+                tau: scene.smallest_tau(),
                 tau_c: model.tau_c,
                 period: flow.period,
                 lyapunov: flow.lyapunov,

@@ -21,6 +21,9 @@ fn unit(field: &str, v: f64) -> Result<()> {
     if (0.0..=1.0).contains(&v) { Ok(()) } else { Err(Error::param(field, v, "must lie in [0, 1]")) }
 }
 
+/// Most species in a mixture (kinds are stored in a byte; the pair tables grow as the square).
+pub const MAX_SPECIES: usize = 16;
+
 /// Largest particle count: slots and ids are 32-bit.
 pub const MAX_PARTICLES: usize = (u32::MAX - 1) as usize;
 
@@ -64,6 +67,7 @@ impl Scene {
             return Err(Error::param("drag.tau", tau, "must be >= 0 (0 = tracers, inf = no drag)"));
         }
         self.validate_forces()?;
+        self.validate_species()?;
         self.validate_collisions()?;
         positive("run.t_end", self.run.t_end)?;
         if let Some(dt) = self.run.dt.value() {
@@ -183,6 +187,118 @@ impl Scene {
         Ok(())
     }
 
+    /// The `[[species]]` tables of a mixture (docs/model.md 3.7): each species' own keys, and
+    /// the forces checks of `drag` applied to the tau and beta each species ends up with.
+    fn validate_species(&self) -> Result<()> {
+        let sp = &self.species;
+        match sp.len() {
+            0 => return Ok(()),
+            1 => {
+                return Err(Error::Inconsistent(
+                    "species: a single [[species]] table is a scene of one kind; put its count in \
+                     [particles] and its tau and beta in [drag] (a mixture needs two or more)"
+                        .into(),
+                ));
+            }
+            k if k > MAX_SPECIES => {
+                return Err(Error::param("species", k, format!("at most {MAX_SPECIES} species")));
+            }
+            _ => {}
+        }
+        let total = sp.iter().map(|s| s.count).fold(0usize, usize::saturating_add);
+        if total != self.particles.count {
+            return Err(Error::Inconsistent(format!(
+                "particles.count = {} but the species hold {total} particles; leave particles.count \
+                 out of a mixture (it is the sum of the species' counts) or make them agree",
+                self.particles.count
+            )));
+        }
+        let hard_disk = matches!(self.collisions, CollisionSpec::HardDisk { .. });
+        for (k, s) in sp.iter().enumerate() {
+            let key = |f: &str| format!("species[{k}].{f}");
+            let plain = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-';
+            if s.name.is_empty() || !s.name.chars().all(plain) {
+                return Err(Error::param(
+                    &key("name"),
+                    format!("{:?}", s.name),
+                    "must be a non-empty name of letters, digits, '_' and '-' (it names series columns)",
+                ));
+            }
+            if sp[..k].iter().any(|o| o.name == s.name) {
+                return Err(Error::param(&key("name"), &s.name, "is the name of an earlier species"));
+            }
+            if s.count == 0 {
+                return Err(Error::param(&key("count"), 0, "must be >= 1"));
+            }
+            let tau = s.tau.unwrap_or(self.drag.tau);
+            if tau.is_nan() || tau <= 0.0 {
+                return Err(Error::param(
+                    &key("tau"),
+                    tau,
+                    "must be > 0 (inf = no drag): tracers (tau = 0) carry no velocity and cannot \
+                     be one species of a mixture; run them in a scene of their own",
+                ));
+            }
+            match (s.beta, s.density_ratio) {
+                (Some(_), Some(_)) => {
+                    return Err(Error::Inconsistent(format!(
+                        "species[{k}]: give beta or density_ratio, not both"
+                    )));
+                }
+                (Some(b), None) if !(0.0..=3.0).contains(&b) => {
+                    return Err(Error::param(&key("beta"), b, "must lie in [0, 3]"));
+                }
+                (None, Some(r)) if r.is_nan() || r < 0.0 => {
+                    return Err(Error::param(&key("density_ratio"), r, "must be >= 0 (inf allowed)"));
+                }
+                _ => {}
+            }
+            positive(&key("mass"), s.mass)?;
+            if let Some(d) = s.diameter {
+                positive(&key("diameter"), d)?;
+                if !hard_disk {
+                    return Err(Error::Inconsistent(format!(
+                        "species[{k}].diameter only applies to collisions.model = \"hard-disk\""
+                    )));
+                }
+            }
+            if let Some(t) = s.temperature {
+                non_negative(&key("temperature"), t)?;
+            }
+            if let Some(row) = &s.restitution {
+                if row.len() != sp.len() {
+                    return Err(Error::param(
+                        &key("restitution"),
+                        format!("{row:?}"),
+                        format!("must hold one coefficient per species ({})", sp.len()),
+                    ));
+                }
+                for (j, r) in row.iter().enumerate() {
+                    unit(&format!("species[{k}].restitution[{j}]"), *r)?;
+                    if let Some(back) = sp[j].restitution.as_ref().and_then(|o| o.get(k))
+                        && back != r
+                    {
+                        return Err(Error::Inconsistent(format!(
+                            "species[{k}].restitution[{j}] = {r} but species[{j}].restitution[{k}] = \
+                             {back}: the restitution of a pair is one number"
+                        )));
+                    }
+                }
+            }
+            // The drag checks on the species as the engine flies it.
+            let view = self.species_scene(k);
+            view.validate_forces().map_err(|e| match e {
+                Error::Parameter { field, value, expected } => Error::Parameter {
+                    field: field.replace("drag.", &format!("species[{k}].")),
+                    value,
+                    expected,
+                },
+                other => other,
+            })?;
+        }
+        Ok(())
+    }
+
     fn validate_collisions(&self) -> Result<()> {
         let (restitution, tc, cells) = match &self.collisions {
             CollisionSpec::None {} => return Ok(()),
@@ -241,7 +357,7 @@ impl Scene {
                 "must lie in [1, 8192] (cells per side; 8192^2 cells already take 0.5 GB of index)",
             ));
         }
-        if self.drag.tau == 0.0 {
+        if self.drag.tau == 0.0 && !self.is_mixture() {
             return Err(Error::Inconsistent(
                 "collisions need particles with a velocity of their own, but drag.tau = 0 makes them \
                  tracers that always move with the fluid; use tau > 0 or collisions.model = \"none\""

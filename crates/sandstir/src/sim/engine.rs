@@ -2,6 +2,7 @@
 //! that [`super::Simulation`] holds any of them.
 
 use crate::collide::fixed_rate::{FixedRate, FixedRateParams};
+use crate::collide::mixture::Mix;
 use crate::collide::ntc::{Kernel, Ntc, NtcParams};
 use crate::collide::{CollisionStats, Restitution};
 use crate::error::Result;
@@ -17,9 +18,9 @@ pub(crate) trait Stepper: Send + Sync + std::fmt::Debug {
     /// Fluid velocity at (x, y) and time t, in the phase of a switching flow that holds at
     /// `phase_time` (t itself, or a time just before t for the phase that ends at t).
     fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2];
-    /// Whether velocities jump at the flow's switches (added mass in a switching flow): then a
-    /// state at a switch holds the velocity just after it.
-    fn kicks(&self) -> bool;
+    /// Whether the velocity of the particle in `slot` jumps at the flow's switches (added mass
+    /// in a switching flow): then a state at a switch holds the velocity just after it.
+    fn kicks(&self, slot: usize) -> bool;
     /// Whether the collision model resolves neighbourhoods finer than the box (for the
     /// crowding diagnostic).
     fn resolves_neighbourhoods(&self) -> bool;
@@ -79,7 +80,7 @@ impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
     fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2] {
         self.flow.field(t, phase_time).fluid_velocity(x, y)
     }
-    fn kicks(&self) -> bool {
+    fn kicks(&self, _slot: usize) -> bool {
         self.flow.added_mass() != 0.0 && matches!(self.drag, Drag::Stokes(_)) && self.flow.jump(0.0).is_some()
     }
     fn resolves_neighbourhoods(&self) -> bool {
@@ -108,6 +109,112 @@ impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
             Collider::Ntc(c) => c.step(p, dt, t0 + dt, step, seed),
         }
     }
+}
+
+/// One species' free flight in a mixture, monomorphised for its flow: the bare flow, or the
+/// Maxey–Riley target of that species' tau and beta.
+trait SpeciesFlight: Send + Sync + std::fmt::Debug {
+    /// Flies the slots `range` over [t0, t0 + dt].
+    fn fly(&self, p: &mut Particles, range: std::ops::Range<usize>, t0: f64, dt: f64);
+    /// The fluid velocity, as [`Stepper::fluid_velocity`].
+    fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2];
+    /// Whether this species' velocities jump at the flow's switches.
+    fn kicks(&self) -> bool;
+    /// A deep copy.
+    fn clone_box(&self) -> Box<dyn SpeciesFlight>;
+}
+
+#[derive(Clone, Debug)]
+struct Flyer<F: Flow + Clone + std::fmt::Debug> {
+    flow: F,
+    drag: Drag,
+    scheme: Scheme,
+}
+
+impl<F: Flow + Clone + std::fmt::Debug + 'static> SpeciesFlight for Flyer<F> {
+    fn fly(&self, p: &mut Particles, range: std::ops::Range<usize>, t0: f64, dt: f64) {
+        flight::advance_slots(p, range, &self.flow, t0, dt, self.drag, self.scheme, true, &flight::NoHook);
+    }
+    fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2] {
+        self.flow.field(t, phase_time).fluid_velocity(x, y)
+    }
+    fn kicks(&self) -> bool {
+        self.flow.added_mass() != 0.0 && matches!(self.drag, Drag::Stokes(_)) && self.flow.jump(0.0).is_some()
+    }
+    fn clone_box(&self) -> Box<dyn SpeciesFlight> {
+        Box::new(self.clone())
+    }
+}
+
+/// The step of a mixture (docs/model.md 3.7): each species flies its own contiguous slots with
+/// its own tau and beta, then one collision step over all particles. The cell index is built
+/// in a pass of its own (the fused counting of [`Engine`] assumes one flight over all slots).
+#[derive(Debug)]
+struct Mixture {
+    flights: Vec<(std::ops::Range<usize>, Box<dyn SpeciesFlight>)>,
+    collider: Collider,
+}
+
+impl Stepper for Mixture {
+    fn step(&mut self, p: &mut Particles, t0: f64, dt: f64, step: u64, seed: u64) -> CollisionStats {
+        for (range, f) in &self.flights {
+            f.fly(p, range.clone(), t0, dt);
+        }
+        let t1 = t0 + dt;
+        match &mut self.collider {
+            Collider::None => CollisionStats::default(),
+            Collider::FixedRate(c) => c.step(p, dt, t1, step, seed),
+            Collider::Ntc(c) => c.step(p, dt, t1, step, seed),
+        }
+    }
+    fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2] {
+        self.flights[0].1.fluid_velocity(x, y, t, phase_time)
+    }
+    fn kicks(&self, slot: usize) -> bool {
+        self.flights.iter().find(|(r, _)| r.contains(&slot)).is_some_and(|(_, f)| f.kicks())
+    }
+    fn resolves_neighbourhoods(&self) -> bool {
+        match &self.collider {
+            Collider::None => false,
+            Collider::FixedRate(c) => c.grid().n() >= 3,
+            Collider::Ntc(c) => c.grid().n() > 1,
+        }
+    }
+    fn bytes(&self) -> usize {
+        match &self.collider {
+            Collider::None => 0,
+            Collider::FixedRate(c) => c.bytes(),
+            Collider::Ntc(c) => c.bytes(),
+        }
+    }
+    fn clone_box(&self) -> Box<dyn Stepper> {
+        Box::new(Mixture {
+            flights: self.flights.iter().map(|(r, f)| (r.clone(), f.clone_box())).collect(),
+            collider: self.collider.clone(),
+        })
+    }
+    #[cfg(test)]
+    fn step_unfused(&mut self, p: &mut Particles, t0: f64, dt: f64, step: u64, seed: u64) -> CollisionStats {
+        self.step(p, t0, dt, step, seed)
+    }
+}
+
+/// The pair tables of a mixture's collisions: masses, the restitution r_ab (the species'
+/// rows, else `collisions.restitution`) and, for hard disks, each species' diameter (its own,
+/// else the model's).
+fn mixture_tables(scene: &Scene, plan: &Plan, r: f64) -> Mix {
+    let sp = &scene.species;
+    let counts: Vec<usize> = sp.iter().map(|s| s.count).collect();
+    let masses: Vec<f64> = sp.iter().map(|s| s.mass).collect();
+    let pair = |a: usize, b: usize| {
+        let row = |i: usize, j: usize| sp[i].restitution.as_ref().map(|v| v[j]);
+        row(a, b).or(row(b, a)).unwrap_or(r)
+    };
+    let restitution: Vec<Vec<f64>> =
+        (0..sp.len()).map(|a| (0..sp.len()).map(|b| pair(a, b)).collect()).collect();
+    let diameters: Option<Vec<f64>> =
+        plan.diameter().map(|d| sp.iter().map(|s| s.diameter.unwrap_or(d)).collect());
+    Mix::new(&counts, &masses, &restitution, diameters.as_deref())
 }
 
 /// The scene's flow as its concrete type (for drivers generic over the flow).
@@ -201,8 +308,31 @@ pub(crate) fn build(scene: &Scene, plan: &Plan) -> Result<Box<dyn Stepper>> {
             }
         },
     };
-    let drag = Drag::from_tau(scene.drag.tau);
     let scheme = scene.drag.scheme;
+    if scene.is_mixture() {
+        let r = plan.inelastic.map_or(1.0, |c| c.restitution);
+        let collider = match collider {
+            Collider::None => Collider::None,
+            Collider::FixedRate(c) => {
+                Collider::FixedRate(Box::new(c.with_mixture(mixture_tables(scene, plan, r))))
+            }
+            Collider::Ntc(c) => Collider::Ntc(Box::new(c.with_mixture(mixture_tables(scene, plan, r)))),
+        };
+        let mut start = 0;
+        let flights = (0..scene.species.len())
+            .map(|k| {
+                let view = scene.species_scene(k);
+                let range = start..start + view.particles.count;
+                start = range.end;
+                let drag = Drag::from_tau(view.drag.tau);
+                let f = with_flow!(&view, |flow| Box::new(Flyer { flow, drag, scheme })
+                    as Box<dyn SpeciesFlight>);
+                (range, f)
+            })
+            .collect();
+        return Ok(Box::new(Mixture { flights, collider }));
+    }
+    let drag = Drag::from_tau(scene.drag.tau);
     Ok(with_flow!(scene, |flow| Box::new(Engine { flow, drag, scheme, collider }) as Box<dyn Stepper>))
 }
 

@@ -17,13 +17,33 @@ const INIT_CHUNK: usize = 4096;
 fn draw(scene: &Scene, mut each: impl FnMut(f64, f64, [f64; 2])) {
     let n = scene.particles.count;
     let l = scene.domain.length;
-    let tracer = scene.drag.tau == 0.0;
+    let tracer = scene.tracers();
     let fluid = engine::fluid_state_fn(scene);
-    let (tau, beta, g) = (scene.drag.tau, scene.drag.added_mass(), scene.forces.gravity());
-    let sd = scene.particles.temperature.sqrt();
+    let g = scene.forces.gravity();
+    // Per species (one for a plain scene): the last slot + 1, tau, beta and the sd of a
+    // velocity component in the "maxwell" state, sqrt(T / m). Particles are numbered species
+    // by species (docs/model.md 3.7).
+    let kinds: Vec<(usize, f64, f64, f64)> = if scene.is_mixture() {
+        let mut end = 0;
+        (0..scene.species.len())
+            .map(|k| {
+                let view = scene.species_scene(k);
+                end += view.particles.count;
+                let sd = (view.particles.temperature / scene.species[k].mass).sqrt();
+                (end, view.drag.tau, view.drag.added_mass(), sd)
+            })
+            .collect()
+    } else {
+        vec![(n, scene.drag.tau, scene.drag.added_mass(), scene.particles.temperature.sqrt())]
+    };
+    let mut kind = 0;
     for chunk in 0..n.div_ceil(INIT_CHUNK) {
         let mut r = stream(scene.run.seed, Purpose::Init, 0, chunk as u64);
-        for _ in chunk * INIT_CHUNK..((chunk + 1) * INIT_CHUNK).min(n) {
+        for i in chunk * INIT_CHUNK..((chunk + 1) * INIT_CHUNK).min(n) {
+            while i >= kinds[kind].0 {
+                kind += 1;
+            }
+            let (_, tau, beta, sd) = kinds[kind];
             let x = l * r.uniform();
             let y = l * r.uniform();
             let v = if tracer {
@@ -52,7 +72,7 @@ fn draw(scene: &Scene, mut each: impl FnMut(f64, f64, [f64; 2])) {
 pub fn initial_state(scene: &Scene) -> Result<Particles> {
     memory::check(scene)?;
     let n = scene.particles.count;
-    let tracer = scene.drag.tau == 0.0;
+    let tracer = scene.tracers();
     let mut p = Particles {
         length: scene.domain.length,
         x: Vec::new(),
@@ -94,7 +114,7 @@ pub fn initial_state(scene: &Scene) -> Result<Particles> {
 /// spread about it, with the sums in the same order as [`Particles::temperature`].
 pub fn initial_temperature(scene: &Scene) -> f64 {
     let n = scene.particles.count;
-    if n == 0 || scene.drag.tau == 0.0 || scene.particles.init == Init::Rest {
+    if n == 0 || scene.tracers() || scene.particles.init == Init::Rest {
         // No velocities, or all zero: Particles::temperature gives exactly 0.
         return 0.0;
     }

@@ -11,7 +11,7 @@ use crate::scene::{CollisionSpec, Scene};
 /// or NTC's (12); plus 8 of slack for per-cell tables and the initial state's transients.
 pub fn bytes_per_particle(scene: &Scene) -> u64 {
     let mut b = 20 + 8;
-    if scene.drag.tau != 0.0 {
+    if !scene.tracers() {
         b += 16;
     }
     if scene.collisions.inelastic().is_some_and(|c| c.tc.is_some()) {
@@ -22,6 +22,10 @@ pub fn bytes_per_particle(scene: &Scene) -> u64 {
         CollisionSpec::FixedRate { .. } => 20,
         CollisionSpec::HardDisk { .. } | CollisionSpec::Maxwell { .. } => 12,
     };
+    if scene.is_mixture() && scene.has_collisions() {
+        // The species of each slot (1) and the reorder's permutation and its inverse (8).
+        b += 9;
+    }
     b
 }
 

@@ -17,7 +17,7 @@ pub mod memory;
 mod record;
 
 pub use initial::{initial_state, initial_temperature, plan_of};
-pub use record::{Diagnostic, DiagnosticKind, Event, Series, Totals};
+pub use record::{Diagnostic, DiagnosticKind, Event, SPECIES_QUANTITIES, Series, Totals, species_columns};
 
 use crate::analysis::boxcount::{BoxGrid, Dispersion};
 use crate::collide::CollisionStats;
@@ -83,7 +83,7 @@ impl Simulation {
         scene.validate()?;
         particles.length = scene.domain.length;
         particles.validate()?;
-        let tracer = scene.drag.tau == 0.0;
+        let tracer = scene.tracers();
         if tracer != particles.vx.is_empty() {
             return Err(Error::State(if tracer {
                 "tracers (drag.tau = 0) carry no velocities, but velocities were given".into()
@@ -203,10 +203,10 @@ impl Simulation {
         let t = self.time();
         let half = 0.5 * self.plan.dt;
         // After a kick at a switch the velocities belong to the phase that starts there.
-        let phase_time = if self.step > 0 && !self.stepper.kicks() { t - half } else { t + half };
+        let phase_time = |i: usize| if self.step > 0 && !self.stepper.kicks(i) { t - half } else { t + half };
         let s: f64 = (0..p.len())
             .map(|i| {
-                let u = self.stepper.fluid_velocity(p.x[i], p.y[i], t, phase_time);
+                let u = self.stepper.fluid_velocity(p.x[i], p.y[i], t, phase_time(i));
                 (p.vx[i] - u[0]).powi(2) + (p.vy[i] - u[1]).powi(2)
             })
             .sum();
@@ -313,6 +313,49 @@ impl Simulation {
             let values = crate::analysis::clustering::record_values(&self.particles, asked);
             self.series.push_clustering(&values);
         }
+        if self.scene.is_mixture() {
+            let values = self.species_values();
+            self.series.push_species(&values);
+        }
+    }
+
+    /// The slots of each species of a mixture (contiguous, docs/model.md 3.7), with its name
+    /// and mass; one range of every slot for a scene of one kind (name "", mass 1).
+    pub fn species_slots(&self) -> Vec<(&str, std::ops::Range<usize>, f64)> {
+        if !self.scene.is_mixture() {
+            return vec![("", 0..self.particles.len(), 1.0)];
+        }
+        let mut start = 0;
+        self.scene
+            .species
+            .iter()
+            .map(|s| {
+                let r = start..start + s.count;
+                start = r.end;
+                (s.name.as_str(), r, s.mass)
+            })
+            .collect()
+    }
+
+    /// One record of the per-species columns ([`Series::species`]).
+    fn species_values(&self) -> Vec<(String, f64)> {
+        let p = &self.particles;
+        let mut out = Vec::new();
+        for (name, r, mass) in self.species_slots() {
+            let (vx, vy) = (&p.vx[r.clone()], &p.vy[r.clone()]);
+            let n = vx.len() as f64;
+            let e = vx.iter().zip(vy).map(|(a, b)| a * a + b * b).sum::<f64>() / n;
+            let (mx, my) = (vx.iter().sum::<f64>() / n, vy.iter().sum::<f64>() / n);
+            let spread = vx.iter().zip(vy).map(|(a, b)| (a - mx).powi(2) + (b - my).powi(2)).sum::<f64>();
+            let t = 0.5 * mass * spread / n;
+            let d = BoxGrid::for_particles(r.len(), self.scene.analysis.per_box.min(r.len() as f64))
+                .and_then(|g| g.dispersion(&p.x[r.clone()], &p.y[r.clone()], p.length))
+                .map_or(f64::NAN, |d| d.d);
+            for (q, v) in SPECIES_QUANTITIES.iter().zip([e, t, d]) {
+                out.push((format!("{q}.{name}"), v));
+            }
+        }
+        out
     }
 
     fn check_collapse(&mut self, s: &CollisionStats) -> Result<()> {

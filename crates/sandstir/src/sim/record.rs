@@ -57,6 +57,42 @@ pub struct Series {
     /// The clustering columns the scene asks for (`analysis.record`, docs/model.md 7.2), by
     /// column name, in the scene's order; empty when it asks for none.
     pub clustering: Vec<(String, Vec<f64>)>,
+    /// Per species of a mixture (docs/model.md 3.7), species by species in the scene's order:
+    /// `energy.NAME` (<|v|^2> of the species), `temperature.NAME` (m <|v - <v>|^2>/2 with the
+    /// species' mean and mass) and `dispersion.NAME` (D of the species' positions); empty for
+    /// a scene of one kind.
+    pub species: Vec<(String, Vec<f64>)>,
+}
+
+/// The per-species column names of a mixture, in the order [`Series::species`] holds them.
+pub fn species_columns(names: &[&str]) -> Vec<String> {
+    names.iter().flat_map(|n| SPECIES_QUANTITIES.iter().map(move |q| format!("{q}.{n}"))).collect()
+}
+
+/// The quantities recorded per species.
+pub const SPECIES_QUANTITIES: [&str; 3] = ["energy", "temperature", "dispersion"];
+
+/// Appends `theirs` to `mine` by column name; a column only one side has is NaN where the other
+/// side has no value, so that every column stays `len` long (`before` records preceded).
+fn extend_named(
+    mine: &mut Vec<(String, Vec<f64>)>,
+    theirs: &[(String, Vec<f64>)],
+    before: usize,
+    len: usize,
+) {
+    for (name, col) in theirs {
+        match mine.iter_mut().find(|(n, _)| n == name) {
+            Some((_, m)) => m.extend_from_slice(col),
+            None => {
+                let mut padded = vec![f64::NAN; before];
+                padded.extend_from_slice(col);
+                mine.push((name.clone(), padded));
+            }
+        }
+    }
+    for (_, col) in mine.iter_mut() {
+        col.resize(len, f64::NAN);
+    }
 }
 
 impl Series {
@@ -77,6 +113,15 @@ impl Series {
             col.push(*v);
         }
     }
+    /// Appends one record of the per-species columns (names and values in the same order).
+    pub(crate) fn push_species(&mut self, values: &[(String, f64)]) {
+        if self.species.is_empty() {
+            self.species = values.iter().map(|(name, _)| (name.clone(), Vec::new())).collect();
+        }
+        for ((_, col), (_, v)) in self.species.iter_mut().zip(values) {
+            col.push(*v);
+        }
+    }
     /// Appends another series (a continued run's records after a file's).
     pub fn extend_from(&mut self, s: &Series) {
         self.t.extend_from_slice(&s.t);
@@ -89,19 +134,9 @@ impl Series {
         // overrides changed analysis.record) is NaN where the other side has no value, so
         // every column stays as long as `t`.
         let before = self.t.len() - s.t.len();
-        for (name, col) in &s.clustering {
-            match self.clustering.iter_mut().find(|(n, _)| n == name) {
-                Some((_, mine)) => mine.extend_from_slice(col),
-                None => {
-                    let mut padded = vec![f64::NAN; before];
-                    padded.extend_from_slice(col);
-                    self.clustering.push((name.clone(), padded));
-                }
-            }
-        }
-        for (_, col) in &mut self.clustering {
-            col.resize(self.t.len(), f64::NAN);
-        }
+        let len = self.t.len();
+        extend_named(&mut self.clustering, &s.clustering, before, len);
+        extend_named(&mut self.species, &s.species, before, len);
     }
     /// Keeps the first `n` records.
     pub fn truncate(&mut self, n: usize) {
@@ -111,7 +146,7 @@ impl Series {
         self.dispersion.truncate(n);
         self.collisions.truncate(n);
         self.dissipated.truncate(n);
-        for (_, col) in &mut self.clustering {
+        for (_, col) in self.clustering.iter_mut().chain(self.species.iter_mut()) {
             col.truncate(n);
         }
     }

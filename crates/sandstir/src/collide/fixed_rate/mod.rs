@@ -45,6 +45,7 @@ mod stencil;
 mod subindex;
 mod sweep;
 
+use super::mixture::Mix;
 use super::{CollisionStats, Normal, Restitution};
 use crate::cells::{CellGrid, Counter, SharedMut};
 use crate::particles::Particles;
@@ -95,6 +96,8 @@ pub struct FixedRate {
     /// Sub-cells per cell side for the second index level (1: none; see [`SubIndex`]).
     sub_k: usize,
     sub: SubIndex,
+    /// A mixture's species (docs/model.md 3.7); `None` for one species.
+    mix: Option<Box<Mix>>,
 }
 
 impl FixedRate {
@@ -120,7 +123,14 @@ impl FixedRate {
             last_tag: 0,
             sub_k,
             sub: SubIndex::default(),
+            mix: None,
         }
+    }
+
+    /// The same scheme for a mixture of species (masses and pair restitution in `mix`).
+    pub fn with_mixture(mut self, mix: Mix) -> Self {
+        self.mix = Some(Box::new(mix));
+        self
     }
 
     /// The parameters.
@@ -137,6 +147,7 @@ impl FixedRate {
             + 4 * (self.order.capacity() + self.chosen.capacity())
             + std::mem::size_of::<Hull>() * self.hulls.capacity()
             + self.sub.bytes()
+            + self.mix.as_ref().map_or(0, |m| m.bytes())
     }
 
     /// Whether a step of length `dt` does nothing (fewer than two particles or no rate).
@@ -181,9 +192,16 @@ impl FixedRate {
         // when the uninterrupted one would. Both paths leave `chosen` all u32::MAX: per slot,
         // the partner the particle chose as an initiator in this step (MAX: none).
         if step.is_multiple_of(REORDER_EVERY) {
-            self.grid.sort_counted(p, &mut self.order, &mut self.chosen);
-            for (k, o) in self.order.iter_mut().enumerate() {
-                *o = k as u32;
+            if let Some(mix) = &mut self.mix {
+                // By cell within each species (collide::mixture); `chosen` is the work column.
+                self.grid.finish(&mut self.order, &mut self.chosen);
+                mix.reorder(p, &mut self.order, &mut self.chosen);
+                self.chosen.fill(u32::MAX);
+            } else {
+                self.grid.sort_counted(p, &mut self.order, &mut self.chosen);
+                for (k, o) in self.order.iter_mut().enumerate() {
+                    *o = k as u32;
+                }
             }
         } else {
             self.grid.finish(&mut self.order, &mut self.chosen);
@@ -207,6 +225,7 @@ impl FixedRate {
             grid: &self.grid,
             sub_k: self.sub_k,
             sub: &self.sub,
+            mix: self.mix.as_deref(),
             r2: self.params.radius * self.params.radius,
             length: l,
             inv: 1.0 / l,

@@ -7,6 +7,7 @@ use super::hulls::Hull;
 use super::sampler::{SCAN_MAX, Skip};
 use super::subindex::SubIndex;
 use crate::cells::{CellGrid, SharedMut};
+use crate::collide::mixture::Mix;
 use crate::collide::{CollisionStats, collide, prefetch, sample_normal};
 use crate::rng::{Purpose, Stream, stream};
 
@@ -28,6 +29,7 @@ pub(super) struct Ctx<'a> {
     pub(super) grid: &'a CellGrid,
     pub(super) sub_k: usize,
     pub(super) sub: &'a SubIndex,
+    pub(super) mix: Option<&'a Mix>,
     pub(super) r2: f64,
     pub(super) length: f64,
     pub(super) inv: f64,
@@ -153,16 +155,20 @@ impl Ctx<'_> {
         st.max_g = st.max_g.max(w);
         let (mut vi, mut vj) = (self.v(i), self.v(j));
         let nrm = sample_normal(rng, [vi[0] - vj[0], vi[1] - vj[1]], self.params.normal);
-        let mut r = self.params.restitution.r;
+        let pair = self.mix.map(|m| (m, m.pair(i, j)));
+        let mut r = pair.map_or(self.params.restitution.r, |(m, (ij, _))| m.restitution(ij));
         // Collision times are kept only when the TC guard is on.
         if let Some(last) = self.last {
             // SAFETY: i and j are slots of the running task's stencil.
             let (li, lj) = unsafe { (&mut *last.get().add(i), &mut *last.get().add(j)) };
             let elastic;
-            (r, elastic) = self.params.restitution.tc_guarded(self.t, li, lj);
+            (r, elastic) = self.params.restitution.tc_guarded_pair(r, self.t, li, lj);
             st.tc_elastic += u64::from(elastic);
         }
-        st.dissipated += collide(&mut vi, &mut vj, nrm, r);
+        st.dissipated += match pair {
+            Some((m, pair)) => m.collide(pair, &mut vi, &mut vj, nrm, r),
+            None => collide(&mut vi, &mut vj, nrm, r),
+        };
         st.collisions += 1;
         self.set_v(i, vi);
         self.set_v(j, vj);
