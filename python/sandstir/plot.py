@@ -92,6 +92,23 @@ def _length(sim: Simulation | RunFile) -> float:
     return float(sim.scene["box"]["length"])
 
 
+def _species(sim: Simulation | RunFile) -> list[tuple[str, int, int]]:
+    """(name, first id, last id + 1) of each species of a mixture, in the scene's order
+    (particles are numbered species by species); empty for a scene of one kind."""
+    out: list[tuple[str, int, int]] = []
+    first = 0
+    for s in sim.scene.get("species", []):
+        out.append((str(s["name"]), first, first + int(s["count"])))
+        first += int(s["count"])
+    return out
+
+
+def _kinds(species: list[tuple[str, int, int]], ids: np.ndarray) -> np.ndarray:
+    """The species index of each particle id."""
+    stops = np.array([b for _, _, b in species])
+    return np.searchsorted(stops, np.asarray(ids), side="right")
+
+
 def snapshot(
     source: Source, *, t: float | None = None, ax: Axes | None = None, size: float = 2.0
 ) -> Figure:
@@ -111,7 +128,17 @@ def snapshot(
         x, y, time = snap.positions[:, 0], snap.positions[:, 1], snap.t
     else:
         raise ValueError("t picks a snapshot of a run file; a Simulation is drawn at its current time")
-    ax.scatter(x, y, s=size, c="k", linewidths=0)
+    species = _species(sim)
+    if species:
+        # A mixture: one colour per species (the rows of a snapshot are in id order, the final
+        # state's slots carry their ids).
+        kinds = _kinds(species, np.arange(len(x)) if t is not None else sim.ids)
+        for k, (name, _, _) in enumerate(species):
+            sel = kinds == k
+            ax.scatter(x[sel], y[sel], s=size, color=f"C{k}", linewidths=0, label=f"{name} ({int(sel.sum())})")
+        ax.legend(loc="upper right", markerscale=4, fontsize="small")
+    else:
+        ax.scatter(x, y, s=size, c="k", linewidths=0)
     ax.set_xlim(0, length)
     ax.set_ylim(0, length)
     ax.set_aspect("equal")
@@ -142,7 +169,8 @@ def pm(source: Source, *, ax: Axes | None = None, per_box: float | None = None, 
 
 def series(source: Source) -> Figure:
     """The recorded time series: the energy E = <|v|^2> (log scale) and the index of
-    dispersion D, with the band 1 +- 2 sd of uniformly scattered particles."""
+    dispersion D, with the band 1 +- 2 sd of uniformly scattered particles; for a mixture,
+    each species' E and D as well, in the colours of :func:`snapshot`."""
     try:
         from matplotlib.figure import Figure
     except ImportError as e:  # pragma: no cover - depends on the environment
@@ -152,12 +180,18 @@ def series(source: Source) -> Figure:
     fig = Figure(figsize=(6, 6), layout="constrained")
     ax_e, ax_d = fig.subplots(2, 1, sharex=True)
     energy = s["energy"]
-    ax_e.plot(s["t"], energy)
+    species = _species(sim)
+    ax_e.plot(s["t"], energy, color="k" if species else None, label="all")
+    ax_d.plot(s["t"], s["dispersion"], color="k" if species else None, label="all")
+    for k, (name, _, _) in enumerate(species):
+        ax_e.plot(s["t"], s[f"energy.{name}"], color=f"C{k}", label=name)
+        ax_d.plot(s["t"], s[f"dispersion.{name}"], color=f"C{k}", label=name)
+    if species:
+        ax_e.legend(fontsize="small")
     if np.all(energy > 0):
         ax_e.set_yscale("log")
     ax_e.set_ylabel("E = <|v|²>")
     ax_e.set_title(sim.source)
-    ax_d.plot(s["t"], s["dispersion"])
     boxes = sim.box_counts().size
     if boxes > 1 and sim.n > 0:
         sd = math.sqrt(2.0 * (1.0 - 1.0 / sim.n) / (boxes - 1))
@@ -372,12 +406,20 @@ class Animation:
     :meth:`save` writes a GIF (Pillow, which matplotlib depends on) or an MP4 (ffmpeg)."""
 
     def __init__(
-        self, frames: list[tuple[float, float, np.ndarray, np.ndarray | None]], length: float, title: str, fps: int
+        self,
+        frames: list[tuple[float, float, np.ndarray, np.ndarray | None]],
+        length: float,
+        title: str,
+        fps: int,
+        species: tuple[list[str], list[np.ndarray]] | None = None,
     ) -> None:
         self.frames = frames
         self.length = length
         self.title = title
         self.fps = fps
+        # For a mixture: the species' names and, per frame, each particle's species index;
+        # the particles are then coloured by species instead of speed.
+        self.species = species
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -394,11 +436,25 @@ class Animation:
         speeds = [f[3] for f in self.frames if f[3] is not None]
         top = max((float(s.max()) for s in speeds if s.size), default=0.0)
         _, _, xy0, s0 = self.frames[0]
-        colour = top > 0 and s0 is not None
-        dots = ax.scatter(
-            xy0[:, 0], xy0[:, 1], s=2.0, linewidths=0,
-            c=s0 if colour else "k", cmap="viridis" if colour else None, vmin=0, vmax=top if colour else None,
-        )
+        if self.species:
+            from matplotlib.colors import ListedColormap
+            from matplotlib.lines import Line2D
+
+            names, kinds = self.species
+            palette = ListedColormap([f"C{k}" for k in range(len(names))])
+            s0 = kinds[0]
+            dots = ax.scatter(
+                xy0[:, 0], xy0[:, 1], s=2.0, linewidths=0, c=s0, cmap=palette, vmin=-0.5, vmax=len(names) - 0.5
+            )
+            handles = [Line2D([], [], ls="", marker="o", color=f"C{k}", label=n) for k, n in enumerate(names)]
+            ax.legend(handles=handles, loc="upper right", fontsize="small")
+            colour = False
+        else:
+            colour = top > 0 and s0 is not None
+            dots = ax.scatter(
+                xy0[:, 0], xy0[:, 1], s=2.0, linewidths=0,
+                c=s0 if colour else "k", cmap="viridis" if colour else None, vmin=0, vmax=top if colour else None,
+            )
         if colour:
             fig.colorbar(dots, ax=ax, label="speed", shrink=0.8)
         title = ax.set_title("")
@@ -406,7 +462,9 @@ class Animation:
         def draw(i: int) -> Any:
             t, d, xy, sp = self.frames[i]
             dots.set_offsets(xy)
-            if colour and sp is not None:
+            if self.species:
+                dots.set_array(self.species[1][i])
+            elif colour and sp is not None:
                 dots.set_array(sp)
             title.set_text(f"{self.title}\nt = {t:.4g}   D = {d:.3g}")
             return (dots, title)
@@ -445,8 +503,8 @@ def animate(
     every: float | None = None,
     fps: int = 10,
 ) -> Animation:
-    """A film of the particle positions, coloured by speed when velocities exist, with t and
-    the index of dispersion D on each frame.
+    """A film of the particle positions, coloured by species in a mixture or else by speed
+    when velocities exist, with t and the index of dispersion D on each frame.
 
     A run file (or its path) gives one frame per stored snapshot (store more with a smaller
     ``output.snapshot_every``). A :class:`~sandstir.Simulation` is advanced: ``frames``
@@ -457,18 +515,24 @@ def animate(
         raise ValueError(f"fps = {fps} is out of range (1 to 60 frames per second)")
     sim = _resolve(source)
     out: list[tuple[float, float, np.ndarray, np.ndarray | None]] = []
+    species = _species(sim)
+    kinds: list[np.ndarray] = []
 
     def speed(v: np.ndarray | None) -> np.ndarray | None:
         return None if v is None else np.hypot(v[:, 0], v[:, 1])
 
     def current(s: Simulation) -> tuple[float, float, np.ndarray, np.ndarray | None]:
         # Copies: the simulation's arrays are views that the next step overwrites.
+        if species:
+            kinds.append(_kinds(species, np.array(s.ids)))
         return (s.t, s.dispersion().d, np.array(s.positions), speed(s.velocities))
 
     if isinstance(sim, RunFile):
         for i in range(len(sim.snapshot_times)):
             snap = sim.snapshot(i)
             out.append((snap.t, snap.dispersion, snap.positions, speed(snap.velocities)))
+            if species:
+                kinds.append(_kinds(species, np.arange(len(snap.positions))))
         if not out:
             raise ValueError(f"{sim.path} holds no stored snapshots to animate")
     else:
@@ -484,4 +548,5 @@ def animate(
             else:
                 sim.step()
             out.append(current(sim))
-    return Animation(out, _length(sim), str(sim.source), fps)
+    names = [name for name, _, _ in species]
+    return Animation(out, _length(sim), str(sim.source), fps, (names, kinds) if species else None)

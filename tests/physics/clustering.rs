@@ -514,6 +514,7 @@ fn series_joined_across_a_change_of_recorded_columns_keep_one_length() {
         collisions: vec![0; t.len()],
         dissipated: t.to_vec(),
         clustering: cols.iter().map(|(n, c)| (n.to_string(), c.to_vec())).collect(),
+        species: Vec::new(),
     };
     // A file without the columns, continued by a run that records one.
     let mut s = rec(&[0.0, 1.0], &[]);

@@ -1,4 +1,4 @@
-//! Mixtures of species, docs/model.md 3.7: unequal masses in both DSMC models, the species'
+//! Mixtures of species, docs/model.md 3.8: unequal masses in both DSMC models, the species'
 //! own flights, the temperature relaxation of an elastic binary gas and the temperature ratio
 //! of an inelastic one against the rates derived there.
 
@@ -155,7 +155,7 @@ fn species_keep_their_slots_and_fly_with_their_own_tau() {
 }
 
 /// 4 c mu_1 mu_2 N/((N - 1) tau_c): the rate at which T_1 - T_2 relaxes in an elastic binary gas
-/// of Maxwell molecules (docs/model.md 3.7), c = <cos^2 theta> of the normal law.
+/// of Maxwell molecules (docs/model.md 3.8), c = <cos^2 theta> of the normal law.
 fn relaxation_rate(c: f64, m: [f64; 2], n: usize, tau_c: f64) -> f64 {
     let (mu1, mu2) = (m[0] / (m[0] + m[1]), m[1] / (m[0] + m[1]));
     4.0 * c * mu1 * mu2 * n as f64 / ((n - 1) as f64 * tau_c)
@@ -163,7 +163,7 @@ fn relaxation_rate(c: f64, m: [f64; 2], n: usize, tau_c: f64) -> f64 {
 
 #[test]
 fn elastic_mixture_relaxes_to_equal_temperatures_at_the_derived_rate() {
-    // docs/model.md T3.8. Maxwell molecules, masses 1 and 4, 50000 of each, T = 2 and 0.5 at
+    // docs/model.md T3.9. Maxwell molecules, masses 1 and 4, 50000 of each, T = 2 and 0.5 at
     // t = 0, the automatic dt and cells. T_1 - T_2 decays as exp(-lambda t) with lambda from
     // relaxation_rate; the measured rate is ln(D(0)/D(t1))/t1 at t1 = 1/lambda. Its error: each
     // species' temperature is a mean of N_s kinetic energies, exponential in 2D with sd T, so
@@ -193,7 +193,7 @@ fn elastic_mixture_relaxes_to_equal_temperatures_at_the_derived_rate() {
 }
 
 /// The matrix A of dT_a/dt = sum_b A_ab T_b for Maxwell molecules with restitution r between
-/// every pair (docs/model.md 3.7): a particle of species a meets species b at the rate
+/// every pair (docs/model.md 3.8): a particle of species a meets species b at the rate
 /// nu_ab = (N_b - [a = b])/((N - 1) tau_c) and gains c (1 + r) mu_b [-2 T_a + (1 + r)(mu_b T_a +
 /// mu_a T_b)] per meeting, mu_b = m_b/(m_a + m_b).
 fn cooling_matrix(m: [f64; 2], n: [usize; 2], r: f64, c: f64, tau_c: f64) -> [[f64; 2]; 2] {
@@ -212,14 +212,14 @@ fn cooling_matrix(m: [f64; 2], n: [usize; 2], r: f64, c: f64, tau_c: f64) -> [[f
 
 #[test]
 fn inelastic_mixture_cools_with_the_derived_temperature_ratio() {
-    // docs/model.md T3.9. Maxwell molecules, masses 1 and 4, r = 0.8, isotropic normals, equal
+    // docs/model.md T3.10. Maxwell molecules, masses 1 and 4, r = 0.8, isotropic normals, equal
     // temperatures at t = 0. The temperatures follow dT/dt = A T (cooling_matrix), so the ratio
     // T_1/T_2 tends to that of A's eigenvector of the largest eigenvalue, 0.813 here: the light
     // species runs colder, equipartition is broken. Run for 8 times the inverse gap between the
     // eigenvalues (the transient is then below e^-8 of the initial 0.19 offset). Error: each
     // temperature has a relative sd of 1/sqrt(N_s), the ratio sqrt(2/N_s); allowed 4 of those.
     // One collision cell: the theory is that of a well-mixed gas, and an inelastic gas cooled
-    // by a factor 10 is unstable to clustering in space (docs/model.md 3.7), which the
+    // by a factor 10 is unstable to clustering in space (docs/model.md 3.8), which the
     // mean-field cell excludes.
     let (m, ns, tau_c, r, c) = ([1.0, 4.0], 50_000usize, 0.1, 0.8, 0.5);
     let a = cooling_matrix(m, [ns, ns], r, c, tau_c);

@@ -98,7 +98,14 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
     let scheme = toml::Value::try_from(scene.drag.scheme)
         .map(|v| v.as_str().unwrap_or("?").to_owned())
         .unwrap_or_default();
-    let _ = writeln!(o, "drag         tau = {}, free-flight scheme \"{scheme}\"", num(scene.drag.tau));
+    if scene.is_mixture() {
+        let _ = writeln!(o, "drag         per species (below), free-flight scheme \"{scheme}\"");
+        for line in sandstir::scene::describe::species_lines(scene, plan) {
+            let _ = writeln!(o, "species      {line}");
+        }
+    } else {
+        let _ = writeln!(o, "drag         tau = {}, free-flight scheme \"{scheme}\"", num(scene.drag.tau));
+    }
     if let Some(forces) = sandstir::scene::describe::forces_line(scene) {
         let _ = writeln!(o, "forces       {forces}");
     }

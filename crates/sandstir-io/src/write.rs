@@ -257,6 +257,15 @@ impl Writer {
         if let Some(forces) = sandstir::scene::describe::forces_line(scene) {
             set_str(root, "forces", &forces)?;
         }
+        if scene.is_mixture() {
+            // One line per species, and the names in order (ids are numbered species by
+            // species, docs/output.md).
+            set_str(root, "species", &sandstir::scene::describe::species_lines(scene, plan).join("\n"))?;
+            let names: Vec<&str> = scene.species.iter().map(|s| s.name.as_str()).collect();
+            set_str(root, "species_names", &names.join(","))?;
+            let counts: Vec<String> = scene.species.iter().map(|s| s.count.to_string()).collect();
+            set_str(root, "species_counts", &counts.join(","))?;
+        }
         let amplitude = match &scene.flow {
             sandstir::scene::FlowSpec::Sine { amplitude, .. } => match amplitude {
                 sandstir::flow::Amplitude::Paper => "paper",

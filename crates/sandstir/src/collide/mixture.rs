@@ -1,4 +1,4 @@
-//! Collisions in a mixture of species (docs/model.md 3.7): unequal masses, a restitution per
+//! Collisions in a mixture of species (docs/model.md 3.8): unequal masses, a restitution per
 //! pair of species, and for hard disks a diameter per species.
 //!
 //! **Layout.** The slots of species s are one contiguous range, `starts[s]..starts[s + 1]`,
@@ -153,7 +153,7 @@ mod tests {
     use crate::collide::collide;
     use crate::rng::{Purpose, stream};
 
-    /// docs/model.md T3.7: momentum sum m_i v_i exact to rounding, energy lost
+    /// docs/model.md T3.6: momentum sum m_i v_i exact to rounding, energy lost
     /// (1 - r^2)/2 mu (g.n)^2, normal relative velocity reversed and scaled by r; equal masses
     /// give the single-species rule. Velocities O(10) and masses in [0.1, 10]: 1e-11 is about
     /// 100 ulp of the largest term.

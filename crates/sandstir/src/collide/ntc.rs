@@ -82,7 +82,7 @@ pub struct Ntc {
     order: Vec<u32>,
     /// The cell key of each slot while indexing.
     keys: Vec<u32>,
-    /// A mixture's species (docs/model.md 3.7); `None` for one species.
+    /// A mixture's species (docs/model.md 3.8); `None` for one species.
     mix: Option<Box<Mix>>,
 }
 

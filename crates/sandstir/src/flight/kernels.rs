@@ -9,7 +9,7 @@ use crate::particles::Particles;
 use std::ops::Range;
 
 /// The columns a flight kernel updates: every particle's, or one species' slots of a mixture
-/// (docs/model.md 3.7). Velocities are empty slices for tracers.
+/// (docs/model.md 3.8). Velocities are empty slices for tracers.
 pub(crate) struct Cols<'a> {
     pub(crate) x: &'a mut [f64],
     pub(crate) y: &'a mut [f64],

@@ -124,7 +124,7 @@ pub fn advance_with<F: Flow, H: Hook>(
 }
 
 /// [`advance_with`] for the slots `range` only: one species of a mixture, whose slots are
-/// contiguous (docs/model.md 3.7). The hook sees slots counted from `range.start`.
+/// contiguous (docs/model.md 3.8). The hook sees slots counted from `range.start`.
 #[allow(clippy::too_many_arguments)] // the flight's parameters plus the slots and the hook
 pub(crate) fn advance_slots<F: Flow, H: Hook>(
     p: &mut Particles,

@@ -1,17 +1,19 @@
 //! Scenes shipped with sandstir, usable by name (`paper/fig1b`): the eight panels of López &
 //! Puglisi's figures 1 and 3 with the parameters of their captions (docs/model.md 8), and
 //! Maxey–Riley particles beyond the paper (docs/model.md 1.7): bubbles and sand in the
-//! cellular flow, sand settling through the sine flow. The files
+//! cellular flow, sand settling through the sine flow; and a mixture of two grain sizes
+//! (docs/model.md 3.8). The files
 //! live in `crates/sandstir/scenes/` and are compiled into the library.
 
 use super::{Scene, apply_override, parse_toml};
 use crate::error::{Error, Result};
 
 /// (name, TOML text) of every bundled scene, in name order (the CLI and Python list them so).
-pub const BUNDLED: [(&str, &str); 11] = [
+pub const BUNDLED: [(&str, &str); 12] = [
     ("maxey-riley/bubbles", include_str!("../../scenes/maxey-riley/bubbles.toml")),
     ("maxey-riley/sand", include_str!("../../scenes/maxey-riley/sand.toml")),
     ("maxey-riley/settling", include_str!("../../scenes/maxey-riley/settling.toml")),
+    ("mixture/bidisperse", include_str!("../../scenes/mixture/bidisperse.toml")),
     ("paper/fig1a", include_str!("../../scenes/paper/fig1a.toml")),
     ("paper/fig1b", include_str!("../../scenes/paper/fig1b.toml")),
     ("paper/fig1c", include_str!("../../scenes/paper/fig1c.toml")),

@@ -46,6 +46,38 @@ pub fn flow_line(scene: &Scene, plan: &Plan) -> String {
     }
 }
 
+/// One line per species of a mixture (docs/model.md 3.8): its name, count, tau, beta, mass,
+/// and where the scene gives them its diameter and restitution row; empty for one species.
+pub fn species_lines(scene: &Scene, plan: &Plan) -> Vec<String> {
+    let mut first = 0;
+    scene
+        .species
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let view = scene.species_scene(k);
+            let ids = format!("ids {}..{}", first, first + s.count - 1);
+            first += s.count;
+            let mut line = format!(
+                "{}: N = {} ({ids}), tau = {}, beta = {}, m = {}",
+                s.name,
+                s.count,
+                num(view.drag.tau),
+                num(view.drag.added_mass()),
+                num(s.mass)
+            );
+            if let Some(d) = s.diameter.or(plan.diameter()) {
+                line.push_str(&format!(", d = {}", num(d)));
+            }
+            if let Some(row) = &s.restitution {
+                let r: Vec<String> = row.iter().map(|r| num(*r)).collect();
+                line.push_str(&format!(", r = [{}]", r.join(", ")));
+            }
+            line
+        })
+        .collect()
+}
+
 /// One line on the forces beyond Stokes drag (added mass, gravity), or `None` for heavy
 /// grains without gravity, the paper's model.
 pub fn forces_line(scene: &Scene) -> Option<String> {
@@ -166,6 +198,10 @@ pub fn brief(scene: &Scene, plan: &Plan) -> String {
     }
     if g != [0.0; 2] {
         forces.push_str(&format!(", g=({}, {})", num(g[0]), num(g[1])));
+    }
+    if scene.is_mixture() {
+        let names: Vec<&str> = scene.species.iter().map(|s| s.name.as_str()).collect();
+        forces.push_str(&format!(", species=[{}]", names.join(", ")));
     }
     format!(
         "N={}, dt={}, flow={}, tau={}{forces}, collisions={}; tau_f={}, St={}, tau/tau_c={}",

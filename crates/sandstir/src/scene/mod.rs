@@ -83,7 +83,7 @@ pub struct Scene {
     pub output: OutputSpec,
     /// Box-counting settings.
     pub analysis: AnalysisSpec,
-    /// `[[species]]`: the kinds of particle of a mixture (docs/model.md 3.7), two or more; none
+    /// `[[species]]`: the kinds of particle of a mixture (docs/model.md 3.8), two or more; none
     /// (the default) for a scene of one kind, set by `[particles]` and `[drag]`. Left out of a
     /// written scene when empty. Last, so that TOML writes its array of tables after the
     /// plain tables.
@@ -91,7 +91,7 @@ pub struct Scene {
     pub species: Vec<SpeciesSpec>,
 }
 
-/// One `[[species]]` table: a kind of particle in a mixture (docs/model.md 3.7). Particles are
+/// One `[[species]]` table: a kind of particle in a mixture (docs/model.md 3.8). Particles are
 /// numbered species by species in the order of the tables: the first `count` ids are the
 /// first species, and so on. What a species leaves out it takes from the scene.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

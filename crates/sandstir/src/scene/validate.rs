@@ -187,7 +187,7 @@ impl Scene {
         Ok(())
     }
 
-    /// The `[[species]]` tables of a mixture (docs/model.md 3.7): each species' own keys, and
+    /// The `[[species]]` tables of a mixture (docs/model.md 3.8): each species' own keys, and
     /// the forces checks of `drag` applied to the tau and beta each species ends up with.
     fn validate_species(&self) -> Result<()> {
         let sp = &self.species;

@@ -146,7 +146,7 @@ impl<F: Flow + Clone + std::fmt::Debug + 'static> SpeciesFlight for Flyer<F> {
     }
 }
 
-/// The step of a mixture (docs/model.md 3.7): each species flies its own contiguous slots with
+/// The step of a mixture (docs/model.md 3.8): each species flies its own contiguous slots with
 /// its own tau and beta, then one collision step over all particles. The cell index is built
 /// in a pass of its own (the fused counting of [`Engine`] assumes one flight over all slots).
 #[derive(Debug)]

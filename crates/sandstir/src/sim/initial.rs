@@ -22,7 +22,7 @@ fn draw(scene: &Scene, mut each: impl FnMut(f64, f64, [f64; 2])) {
     let g = scene.forces.gravity();
     // Per species (one for a plain scene): the last slot + 1, tau, beta and the sd of a
     // velocity component in the "maxwell" state, sqrt(T / m). Particles are numbered species
-    // by species (docs/model.md 3.7).
+    // by species (docs/model.md 3.8).
     let kinds: Vec<(usize, f64, f64, f64)> = if scene.is_mixture() {
         let mut end = 0;
         (0..scene.species.len())

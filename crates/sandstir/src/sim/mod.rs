@@ -319,7 +319,7 @@ impl Simulation {
         }
     }
 
-    /// The slots of each species of a mixture (contiguous, docs/model.md 3.7), with its name
+    /// The slots of each species of a mixture (contiguous, docs/model.md 3.8), with its name
     /// and mass; one range of every slot for a scene of one kind (name "", mass 1).
     pub fn species_slots(&self) -> Vec<(&str, std::ops::Range<usize>, f64)> {
         if !self.scene.is_mixture() {

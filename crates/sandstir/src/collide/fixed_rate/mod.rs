@@ -96,7 +96,7 @@ pub struct FixedRate {
     /// Sub-cells per cell side for the second index level (1: none; see [`SubIndex`]).
     sub_k: usize,
     sub: SubIndex,
-    /// A mixture's species (docs/model.md 3.7); `None` for one species.
+    /// A mixture's species (docs/model.md 3.8); `None` for one species.
     mix: Option<Box<Mix>>,
 }
 
