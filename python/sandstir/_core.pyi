@@ -330,6 +330,14 @@ class Simulation:
     @property
     def scene(self) -> dict[str, Any]:
         """The resolved scene with every default written out, in the TOML schema."""
+    @property
+    def species(self) -> list[dict[str, Any]]:
+        """A mixture's species (``[[species]]``, docs/model.md 3.8), one dict each: ``name``,
+        ``count``, the ids ``first`` to ``stop - 1`` (particles are numbered species by
+        species, so ``ids`` tells a slot's species), ``tau``, ``beta``, ``mass``, ``diameter``
+        and ``restitution`` (None where the scene leaves them to the model); empty for a
+        scene of one kind. The series has ``energy.NAME``, ``temperature.NAME`` and
+        ``dispersion.NAME`` per species."""
     def to_toml(self) -> str:
         """The resolved scene as TOML text."""
     @property
@@ -355,7 +363,8 @@ class Simulation:
         """Granular temperature <|v - <v>|^2> / 2 (0 for tracers)."""
     @property
     def momentum(self) -> tuple[float, float] | None:
-        """Total momentum (sum of velocities, unit masses); None for tracers."""
+        """Total momentum sum m v (unit masses, or the species' masses in a mixture); None
+        for tracers."""
     @property
     def collisions(self) -> int:
         """Collisions performed so far."""
@@ -522,6 +531,10 @@ class RunFile:
     @property
     def scene(self) -> dict[str, Any]:
         """The run's scene with every default written out, in the TOML schema."""
+    @property
+    def species(self) -> list[dict[str, Any]]:
+        """A mixture's species, as :attr:`Simulation.species`; empty for one kind. Snapshots
+        are in id order, so species k is rows ``first`` to ``stop - 1``."""
     def to_toml(self) -> str:
         """The run's scene as TOML text."""
     @property

@@ -1,5 +1,5 @@
 //! `sandstir animate`: a film of a run file's stored snapshots, one frame per snapshot (or
-//! every k-th), the particles coloured by speed when the run stored velocities, with the time
+//! every k-th), the particles coloured by species in a mixture, else by speed when the run stored velocities, with the time
 //! and the index of dispersion D of that frame above it.
 //!
 //! GIF is drawn by plotters (pure Rust); MP4 needs `ffmpeg` on the PATH, which gets the frames
@@ -187,6 +187,9 @@ struct Film {
     title: String,
     header: u32,
     radius: i32,
+    /// A mixture's species (name, ids = snapshot rows): the dots are coloured by species
+    /// instead of speed. Empty for a scene of one kind.
+    species: Vec<(String, std::ops::Range<usize>)>,
 }
 
 impl Film {
@@ -203,7 +206,9 @@ impl Film {
             top = Some(top.map_or(m, |t| t.max(m)));
         }
         let scene = rf.str_attr("scene_name").unwrap_or_default();
+        let species = crate::plot::species_of(rf);
         Ok(Film {
+            species,
             length: rf.f64_attr("box_length")?,
             grid,
             top_speed: top.filter(|t| *t > 0.0),
@@ -231,7 +236,7 @@ impl Film {
         let (x, y): (Vec<f64>, Vec<f64>) = xy.chunks_exact(2).map(|c| (c[0], c[1])).unzip();
         let d = self.grid.dispersion(&x, &y, self.length).map(|d| d.d).unwrap_or(f64::NAN);
         let speeds = match (self.top_speed, snap.velocities) {
-            (Some(_), true) => {
+            (Some(_), true) if self.species.is_empty() => {
                 let (v, _) = rf.pairs(&format!("snapshots/{}/velocities", snap.name))?;
                 Some(v.chunks_exact(2).map(|c| c[0].hypot(c[1])).collect::<Vec<f64>>())
             }
@@ -241,6 +246,16 @@ impl Film {
         let (top, body) = root.split_vertically(self.header);
         let scale = if speeds.is_some() {
             format!("; colour: speed 0 to {}", num(self.top_speed.unwrap_or(0.0)))
+        } else if !self.species.is_empty() {
+            let names: Vec<String> = self
+                .species
+                .iter()
+                .enumerate()
+                .map(|(k, (n, _))| {
+                    format!("{n} {}", crate::plot::SPECIES_NAMES[k % crate::plot::SPECIES_NAMES.len()])
+                })
+                .collect();
+            format!("; {}", names.join(", "))
         } else {
             String::new()
         };
@@ -261,6 +276,9 @@ impl Film {
             .draw(&Rectangle::new([(0.0, 0.0), (self.length, self.length)], BLACK.stroke_width(1)))
             .map_err(pe)?;
         let colour = |i: usize| -> RGBColor {
+            if let Some(k) = self.species.iter().position(|(_, r)| r.contains(&i)) {
+                return crate::plot::SPECIES[k % crate::plot::SPECIES.len()];
+            }
             match (&speeds, self.top_speed) {
                 (Some(s), Some(top)) => viridis((s[i] / top).clamp(0.0, 1.0)),
                 _ => RGBColor(20, 20, 20),

@@ -30,6 +30,43 @@ const FAMILY: &str = "sans-serif";
 const BLUE: RGBColor = RGBColor(31, 90, 170);
 const ORANGE: RGBColor = RGBColor(220, 110, 20);
 const GREY: RGBColor = RGBColor(120, 120, 120);
+/// Colours of a mixture's species, in table order (matplotlib's first ten, as
+/// `sandstir.plot` draws them).
+pub(crate) const SPECIES: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// The colours of [`SPECIES`] in words, for a film's caption.
+pub(crate) const SPECIES_NAMES: [&str; 10] =
+    ["blue", "orange", "green", "red", "purple", "brown", "pink", "grey", "olive", "cyan"];
+
+/// A mixture's species in the file: name and the ids (= snapshot rows, which are in id
+/// order) of each, in table order; empty for a scene of one kind.
+pub(crate) fn species_of(rf: &RunFile) -> Vec<(String, std::ops::Range<usize>)> {
+    let Some(scene) = rf.str_attr("scene_toml").ok().and_then(|t| sandstir::scene::Scene::from_toml(&t).ok())
+    else {
+        return Vec::new();
+    };
+    let mut first = 0;
+    scene
+        .species
+        .iter()
+        .map(|s| {
+            let r = first..first + s.count;
+            first = r.end;
+            (s.name.clone(), r)
+        })
+        .collect()
+}
 
 fn pe<E: std::fmt::Display>(e: E) -> crate::error::Fail {
     runtime(format!("drawing failed: {e}"))
@@ -110,6 +147,7 @@ fn positions(rf: &RunFile, chosen: &[SnapMeta], title: &str, path: &Path) -> Cli
     let (top, body) = root.split_vertically(40);
     top.titled(title, (FAMILY, 20)).map_err(pe)?;
     let panels = body.split_evenly((1, chosen.len()));
+    let species = species_of(rf);
     for (snap, panel) in chosen.iter().zip(panels.iter()) {
         let (xy, n) = rf.pairs(&format!("snapshots/{}/positions", snap.name))?;
         let radius = if n > 20_000 {
@@ -137,8 +175,33 @@ fn positions(rf: &RunFile, chosen: &[SnapMeta], title: &str, path: &Path) -> Cli
             .label_style((FAMILY, 13))
             .draw()
             .map_err(pe)?;
+        if species.is_empty() {
+            chart
+                .draw_series(xy.chunks_exact(2).map(|c| Circle::new((c[0], c[1]), radius, BLACK.filled())))
+                .map_err(pe)?;
+            continue;
+        }
+        // A mixture: each species in its colour (rows are in id order, ids species by species).
+        for (k, (name, rows)) in species.iter().enumerate() {
+            let colour = SPECIES[k % SPECIES.len()];
+            let rows = rows.start.min(n)..rows.end.min(n);
+            chart
+                .draw_series(
+                    xy[2 * rows.start..2 * rows.end]
+                        .chunks_exact(2)
+                        .map(move |c| Circle::new((c[0], c[1]), radius, colour.filled())),
+                )
+                .map_err(pe)?
+                .label(format!("{name} ({})", rows.len()))
+                .legend(move |(x, y)| Circle::new((x + 8, y), 4, colour.filled()));
+        }
         chart
-            .draw_series(xy.chunks_exact(2).map(|c| Circle::new((c[0], c[1]), radius, BLACK.filled())))
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FAMILY, 12))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
             .map_err(pe)?;
     }
     root.present().map_err(pe)?;
@@ -275,7 +338,22 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
     root.fill(&WHITE).map_err(pe)?;
     let (top, bottom) = root.split_vertically(320);
     // E(t): logarithmic when it spans more than two decades.
-    let pos: Vec<f64> = s.energy.iter().copied().filter(|e| *e > 0.0 && e.is_finite()).collect();
+    // A mixture's species' E, drawn beside the total in their colours.
+    let species_e: Vec<(String, RGBColor, &Vec<f64>)> = species_of(rf)
+        .iter()
+        .enumerate()
+        .filter_map(|(k, (name, _))| {
+            let col = s.species.iter().find(|(c, _)| c == &format!("energy.{name}"))?;
+            Some((name.clone(), SPECIES[k % SPECIES.len()], &col.1))
+        })
+        .collect();
+    let pos: Vec<f64> = s
+        .energy
+        .iter()
+        .chain(species_e.iter().flat_map(|(_, _, v)| v.iter()))
+        .copied()
+        .filter(|e| *e > 0.0 && e.is_finite())
+        .collect();
     let (emin, emax) = pos.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &e| (a.min(e), b.max(e)));
     let e_points: Vec<(f64, f64)> = s.t.iter().zip(&s.energy).map(|(t, e)| (*t, *e)).collect();
     let caption = format!("{title}: energy E = <|v|^2>");
@@ -299,6 +377,26 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
             .draw()
             .map_err(pe)?;
         chart.draw_series(LineSeries::new(e_points, BLUE.stroke_width(2))).map_err(pe)?;
+        for (name, colour, e) in &species_e {
+            let points =
+                s.t.iter().zip(e.iter()).filter(|(_, e)| **e > 0.0 && e.is_finite()).map(|(t, e)| (*t, *e));
+            let colour = *colour;
+            chart
+                .draw_series(LineSeries::new(points, colour.stroke_width(1)))
+                .map_err(pe)?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        }
+        if !species_e.is_empty() {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FAMILY, 13))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(pe)?;
+        }
     } else {
         let hi = if emax > 0.0 { emax * 1.1 } else { 1.0 };
         let lo = if emin.is_finite() && emin < emax { (emin - 0.1 * (emax - emin)).max(0.0) } else { 0.0 };
@@ -321,8 +419,35 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
             .draw()
             .map_err(pe)?;
         chart.draw_series(LineSeries::new(e_points, BLUE.stroke_width(2))).map_err(pe)?;
+        for (name, colour, e) in &species_e {
+            let points =
+                s.t.iter().zip(e.iter()).filter(|(_, e)| **e > 0.0 && e.is_finite()).map(|(t, e)| (*t, *e));
+            let colour = *colour;
+            chart
+                .draw_series(LineSeries::new(points, colour.stroke_width(1)))
+                .map_err(pe)?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        }
+        if !species_e.is_empty() {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FAMILY, 13))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(pe)?;
+        }
     }
-    let dmax = s.dispersion.iter().copied().filter(|d| d.is_finite()).fold(1.5f64, f64::max) * 1.1;
+    let dmax = s
+        .dispersion
+        .iter()
+        .chain(s.species.iter().filter(|(c, _)| c.starts_with("dispersion.")).flat_map(|(_, v)| v))
+        .copied()
+        .filter(|d| d.is_finite())
+        .fold(1.5f64, f64::max)
+        * 1.1;
     let mut chart = ChartBuilder::on(&bottom)
         .caption("index of dispersion D (1 = uniform, larger = clustered)", (FAMILY, 18))
         .margin(12)
@@ -342,12 +467,40 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
         .draw()
         .map_err(pe)?;
     chart.draw_series(LineSeries::new(vec![(t0, 1.0), (t1, 1.0)], GREY.stroke_width(1))).map_err(pe)?;
+    let species = species_of(rf);
+    let column =
+        |q: &str, name: &str| s.species.iter().find(|(c, _)| c == &format!("{q}.{name}")).map(|(_, v)| v);
     chart
         .draw_series(LineSeries::new(
             s.t.iter().zip(&s.dispersion).filter(|(_, d)| d.is_finite()).map(|(t, d)| (*t, *d)),
-            ORANGE.stroke_width(2),
+            if species.is_empty() { ORANGE.stroke_width(2) } else { BLACK.stroke_width(2) },
         ))
-        .map_err(pe)?;
+        .map_err(pe)?
+        .label("all")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    for (k, (name, _)) in species.iter().enumerate() {
+        let colour = SPECIES[k % SPECIES.len()];
+        if let Some(d) = column("dispersion", name) {
+            chart
+                .draw_series(LineSeries::new(
+                    s.t.iter().zip(d).filter(|(_, d)| d.is_finite() && **d <= dmax).map(|(t, d)| (*t, *d)),
+                    colour.stroke_width(1),
+                ))
+                .map_err(pe)?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        }
+    }
+    if !species.is_empty() {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FAMILY, 13))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(pe)?;
+    }
     root.present().map_err(pe)?;
     Ok(())
 }

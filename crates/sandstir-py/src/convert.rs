@@ -275,3 +275,30 @@ pub fn index(obj: &Bound<'_, PyAny>) -> PyResult<isize> {
         Err(e) => Err(e),
     }
 }
+
+/// A mixture's species as a list of dicts (name, count, first and stop id, tau, beta, mass,
+/// diameter or None, restitution row or None), in table order; empty for one kind. Shared by
+/// `Simulation.species` and `RunFile.species`.
+pub fn species_list<'py>(
+    py: Python<'py>,
+    scene: &sandstir::scene::Scene,
+) -> PyResult<Bound<'py, pyo3::types::PyList>> {
+    let out = pyo3::types::PyList::empty(py);
+    let mut first = 0;
+    for (k, s) in scene.species.iter().enumerate() {
+        let view = scene.species_scene(k);
+        let d = PyDict::new(py);
+        d.set_item("name", &s.name)?;
+        d.set_item("count", s.count)?;
+        d.set_item("first", first)?;
+        d.set_item("stop", first + s.count)?;
+        d.set_item("tau", view.drag.tau)?;
+        d.set_item("beta", view.drag.added_mass())?;
+        d.set_item("mass", s.mass)?;
+        d.set_item("diameter", s.diameter)?;
+        d.set_item("restitution", s.restitution.clone())?;
+        out.append(d)?;
+        first += s.count;
+    }
+    Ok(out)
+}

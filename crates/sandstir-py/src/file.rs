@@ -278,6 +278,13 @@ impl PyRunFile {
         let table = scene::parse_toml(&self.scene_toml).map_err(|e| file_err(&self.path, e.into()))?;
         convert::table_to_py(py, &table)
     }
+    /// A mixture's species, as `Simulation.species`; empty for a scene of one kind.
+    #[getter]
+    fn species<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyList>> {
+        let scene = sandstir::scene::Scene::from_toml(&self.scene_toml)
+            .map_err(|e| file_err(&self.path, e.into()))?;
+        convert::species_list(py, &scene)
+    }
     /// The run's scene as TOML text.
     fn to_toml(&self) -> &str {
         &self.scene_toml

@@ -209,6 +209,14 @@ impl PySimulation {
         convert::table_to_py(py, &convert::scene_table(self.engine.scene())?)
     }
 
+    /// A mixture's species (docs/model.md 3.8): per species a dict of name, count, the ids
+    /// ``first`` to ``stop - 1`` (particles are numbered species by species), tau, beta, mass,
+    /// diameter and restitution row; empty for a scene of one kind.
+    #[getter]
+    fn species<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        convert::species_list(py, self.engine.scene())
+    }
+
     /// The resolved scene as TOML text.
     fn to_toml(&self) -> String {
         self.engine.scene().to_toml()
@@ -250,15 +258,11 @@ impl PySimulation {
     fn temperature(&self) -> f64 {
         self.engine.particles().temperature()
     }
-    /// Total momentum (sum of velocities, unit mass), or None for tracers.
+    /// Total momentum sum m v (unit mass for a scene of one kind, the species' masses in a
+    /// mixture), or None for tracers.
     #[getter]
     fn momentum(&self) -> Option<(f64, f64)> {
-        let p = self.engine.particles();
-        if p.vx.is_empty() {
-            return None;
-        }
-        let [a, b] = p.momentum();
-        Some((a, b))
+        self.engine.momentum().map(|[a, b]| (a, b))
     }
     /// Collisions performed so far.
     #[getter]

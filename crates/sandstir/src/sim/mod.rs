@@ -23,7 +23,7 @@ use crate::analysis::boxcount::{BoxGrid, Dispersion};
 use crate::collide::CollisionStats;
 use crate::error::{Error, Result};
 use crate::particles::Particles;
-use crate::scene::{OnCollapse, Plan, Scene};
+use crate::scene::{OnCollapse, Plan, RecordMeasure, Scene};
 use engine::Stepper;
 use std::ops::ControlFlow;
 
@@ -97,6 +97,25 @@ impl Simulation {
                 particles.len(),
                 scene.particles.count
             )));
+        }
+        if scene.is_mixture() {
+            // Slots of species s hold the ids of species s (docs/model.md 3.8); a state that
+            // mixes them (not written by sandstir) would fly particles with another's tau.
+            let mut start = 0;
+            for (k, s) in scene.species.iter().enumerate() {
+                let ids = start as u32..(start + s.count) as u32;
+                if let Some(slot) = (start..start + s.count).find(|&i| !ids.contains(&particles.id[i])) {
+                    return Err(Error::State(format!(
+                        "slot {slot} holds particle {} but belongs to species {k} ({}, ids {}..{}): \
+                         a mixture's state lists its species in order, each in its own slots",
+                        particles.id[slot],
+                        s.name,
+                        ids.start,
+                        ids.end - 1
+                    )));
+                }
+                start += s.count;
+            }
         }
         let t0 = if step == 0 { particles.temperature() } else { initial_temperature(&scene) };
         let plan = Plan::new(&scene, t0)?;
@@ -215,6 +234,23 @@ impl Simulation {
     /// The index of dispersion of the current positions (docs/model.md 7).
     pub fn dispersion(&self) -> Result<Dispersion> {
         self.boxes.dispersion(&self.particles.x, &self.particles.y, self.particles.length)
+    }
+    /// Total momentum sum m v (m = 1 for a scene of one kind), summed species by species in
+    /// slot order; `None` for tracers.
+    pub fn momentum(&self) -> Option<[f64; 2]> {
+        let p = &self.particles;
+        if p.vx.is_empty() {
+            return None;
+        }
+        if !self.scene.is_mixture() {
+            return Some(p.momentum());
+        }
+        let mut sum = [0.0; 2];
+        for (_, r, m) in self.species_slots() {
+            sum[0] += m * p.vx[r.clone()].iter().sum::<f64>();
+            sum[1] += m * p.vy[r].iter().sum::<f64>();
+        }
+        Some(sum)
     }
     /// Memory held by the engine (state and work buffers), in bytes.
     pub fn bytes(&self) -> usize {
@@ -353,6 +389,21 @@ impl Simulation {
                 .map_or(f64::NAN, |d| d.d);
             for (q, v) in SPECIES_QUANTITIES.iter().zip([e, t, d]) {
                 out.push((format!("{q}.{name}"), v));
+            }
+            // The clustering columns the scene records, per species, in the order of
+            // `species_columns` (RecordMeasure::ALL).
+            let asked: Vec<RecordMeasure> =
+                RecordMeasure::ALL.into_iter().filter(|m| self.scene.analysis.record.contains(m)).collect();
+            if !asked.is_empty() {
+                let values = crate::analysis::clustering::measure_values(
+                    &p.x[r.clone()],
+                    &p.y[r.clone()],
+                    p.length,
+                    &asked,
+                );
+                for (q, v) in values {
+                    out.push((format!("{q}.{name}"), v));
+                }
             }
         }
         out

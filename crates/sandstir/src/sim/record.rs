@@ -64,9 +64,16 @@ pub struct Series {
     pub species: Vec<(String, Vec<f64>)>,
 }
 
-/// The per-species column names of a mixture, in the order [`Series::species`] holds them.
+/// Every per-species column a mixture of these species can have, in the order
+/// [`Series::species`] holds them: per species, the [`SPECIES_QUANTITIES`] and then the
+/// clustering columns (`voronoi_sd.NAME`, `d2.NAME`) that exist when `analysis.record` asks.
 pub fn species_columns(names: &[&str]) -> Vec<String> {
-    names.iter().flat_map(|n| SPECIES_QUANTITIES.iter().map(move |q| format!("{q}.{n}"))).collect()
+    let quantities: Vec<&str> = SPECIES_QUANTITIES
+        .iter()
+        .copied()
+        .chain(crate::scene::RecordMeasure::ALL.iter().map(|m| m.column()))
+        .collect();
+    names.iter().flat_map(|n| quantities.iter().map(move |q| format!("{q}.{n}"))).collect()
 }
 
 /// The quantities recorded per species.

@@ -45,14 +45,25 @@ pub fn positions_by_id(p: &Particles) -> (Vec<f64>, Vec<f64>) {
 /// no value (D2 refused, or too few particles).
 pub fn record_values(p: &Particles, asked: &[RecordMeasure]) -> Vec<(&'static str, f64)> {
     let (x, y) = positions_by_id(p);
+    measure_values(&x, &y, p.length, asked)
+}
+
+/// [`record_values`] of bare positions in a box of side `length` (one species of a mixture).
+pub fn measure_values(
+    x: &[f64],
+    y: &[f64],
+    length: f64,
+    asked: &[RecordMeasure],
+) -> Vec<(&'static str, f64)> {
+    let p = Particles { length, ..Default::default() };
     asked
         .iter()
         .map(|&m| {
             let v = match m {
                 RecordMeasure::VoronoiSd => {
-                    VoronoiAreas::measure(&x, &y, p.length).map(|v| v.normalised_sd()).unwrap_or(f64::NAN)
+                    VoronoiAreas::measure(x, y, p.length).map(|v| v.normalised_sd()).unwrap_or(f64::NAN)
                 }
-                RecordMeasure::D2 => CorrelationDimension::measure(&x, &y, p.length, None)
+                RecordMeasure::D2 => CorrelationDimension::measure(x, y, p.length, None)
                     .ok()
                     .and_then(|c| c.fit)
                     .map_or(f64::NAN, |f| f.d2),

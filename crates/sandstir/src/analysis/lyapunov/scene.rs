@@ -55,6 +55,14 @@ pub struct Exponent {
 /// (drag.tau = 0), the largest of the 4-D inertial spectrum otherwise. `scene.collisions` is
 /// ignored; `scene.run.t_end` is set to the measured span when the automatic dt is used.
 pub fn scene_exponent(scene: &Scene, req: &Request) -> Result<Exponent> {
+    if scene.is_mixture() {
+        return Err(Error::param(
+            "species",
+            scene.species.len(),
+            "lyapunov measures one kind of particle: give the species' tau and beta in [drag] \
+             (the exponent does not depend on collisions or on the other species)",
+        ));
+    }
     let period = match &scene.flow {
         FlowSpec::Sine { period, .. } => *period,
         FlowSpec::Cellular { omega, .. } if *omega > 0.0 => 2.0 * std::f64::consts::PI / omega,
