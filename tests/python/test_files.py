@@ -54,6 +54,20 @@ SCENES = {
     "paper": small_scene(),
     "tc": small_scene(collisions={"model": "paper", "tau_c": 0.05, "restitution": 0.5, "tc": 0.01}),
     "tracers": small_scene(drag={"tau": 0.0}, collisions={"model": "none"}),
+    # A mixture (docs/model.md 3.8): the species' slots, their reorder within each species and
+    # the per-species series columns survive the file.
+    "mixture": small_scene(
+        particles={"count": 300},
+        species=[
+            {"name": "fine", "count": 200},
+            {"name": "coarse", "count": 100, "tau": 0.4, "mass": 8.0, "beta": 0.2, "restitution": [0.9, 0.7]},
+        ],
+    ),
+    "mixture-ntc": small_scene(
+        particles={"count": 300},
+        collisions={"model": "hard-disk", "diameter": 0.002, "restitution": 0.8, "cells": 4},
+        species=[{"name": "a", "count": 150}, {"name": "b", "count": 150, "mass": 2.0, "diameter": 0.004}],
+    ),
 }
 
 
