@@ -39,6 +39,7 @@ def test_examples_folder_is_covered() -> None:
         "plot_haff_cells.py",
         "peer_check.py",
         "maxey_riley.py",
+        "mixture.py",
     }
 
 
@@ -48,6 +49,14 @@ def test_maxey_riley_pictures(tmp_path: pathlib.Path) -> None:
     assert "maxey-riley/bubbles: <|omega|>" in out and "maxey-riley/settling: <v_y>" in out
     for name in ("sorting.png", "settling.png"):
         assert (tmp_path / name).stat().st_size > 1000
+
+
+def test_mixture_picture(tmp_path: pathlib.Path) -> None:
+    # The picture of docs/mixtures.md from a shortened run of mixture/bidisperse (a quarter of
+    # the grains, a tenth of the time).
+    out = run([str(EXAMPLES / "mixture.py"), "--out", str(tmp_path), "--t-end", "20", "--scale", "0.25"], tmp_path)
+    assert "mixture/bidisperse: D all = " in out and "D coarse = " in out
+    assert (tmp_path / "bidisperse.png").stat().st_size > 1000
 
 
 def test_plot_haff_cells(tmp_path: pathlib.Path) -> None:

@@ -6,8 +6,10 @@
 //! Two reductions of `ntc` time the parts of its step that do not depend on the collisions:
 //! `ntc-floor` shrinks the disks 1e12-fold (tau_c x 1e12), so the step does everything but
 //! draw candidates (flight, cell index, reorder, per-cell velocity bounds); `ntc-flight` has
-//! no collisions at all (the flight alone).
-use sandstir::scene::{CollisionSpec, benchmark_scene};
+//! no collisions at all (the flight alone). `paper-mix` and `ntc-mix` split the scene into two
+//! identical species (the cost of a mixture's machinery); `paper-bidisperse` gives the second
+//! half tau x 4 and mass x 8.
+use sandstir::scene::{CollisionSpec, SpeciesSpec, benchmark_scene};
 use sandstir::sim::Simulation;
 
 fn main() -> sandstir::Result<()> {
@@ -17,15 +19,37 @@ fn main() -> sandstir::Result<()> {
     let kind = args.get(3).map(String::as_str).unwrap_or("paper");
     let (base, variant) = kind.split_once('-').unwrap_or((kind, ""));
     let mut scene = benchmark_scene(base, n)?;
+    // A mixture of two species (docs/model.md 3.8): `mix`, two halves identical to the scene
+    // (the cost of the mixture's machinery alone), or `bidisperse`, the second half with
+    // tau x 4 and mass x 8 (as `mixture/bidisperse`).
+    let half = |name: &str, tau: Option<f64>, mass: f64| SpeciesSpec {
+        name: name.into(),
+        count: n / 2,
+        tau,
+        beta: None,
+        density_ratio: None,
+        mass,
+        diameter: None,
+        temperature: None,
+        restitution: None,
+    };
+    let tau = scene.drag.tau;
     match (variant, &mut scene.collisions) {
         ("", _) => {}
         ("floor", CollisionSpec::HardDisk { tau_c: Some(tau_c), .. }) => *tau_c *= 1e12,
         ("flight", _) => scene.collisions = CollisionSpec::None {},
+        ("mix", _) => scene.species = vec![half("a", None, 1.0), half("b", None, 1.0)],
+        ("bidisperse", _) => scene.species = vec![half("fine", None, 1.0), half("coarse", Some(4.0 * tau), 8.0)],
         _ => {
-            eprintln!("unknown kind {kind:?}: give paper, ntc, ntc-floor or ntc-flight");
+            eprintln!("unknown kind {kind:?}: give paper, ntc, ntc-floor, ntc-flight, paper-mix or paper-bidisperse");
             std::process::exit(2);
         }
     }
+    if !scene.species.is_empty() {
+        scene.particles.count = 2 * (n / 2);
+        scene.validate()?;
+    }
+    let n = scene.particles.count;
     let mut sim = Simulation::new(scene)?;
     for _ in 0..10 {
         sim.step()?; // warm-up: the first sort starts from the unsorted initial state

@@ -337,7 +337,12 @@ impl ModelPlan {
                 Ok(fixed_rate(*tau_c, radius.value(), &inputs, warnings))
             }
             CollisionSpec::HardDisk { tau_c, diameter, reference_temperature, cells, .. } => {
-                hard_disk(*tau_c, *diameter, *reference_temperature, cells.value(), &inputs, warnings)
+                // A mixture's species may have larger disks than the model's: the rate bound
+                // and the mean free path of the automatic cells use the largest.
+                let largest = scene.species.iter().filter_map(|s| s.diameter).fold(None, |m: Option<f64>, d| {
+                    Some(m.map_or(d, |m| m.max(d)))
+                });
+                hard_disk(*tau_c, *diameter, *reference_temperature, cells.value(), largest, &inputs, warnings)
             }
             CollisionSpec::Maxwell { tau_c, cells, .. } => {
                 Ok(maxwell(*tau_c, cells.value(), &inputs, warnings))
@@ -367,12 +372,17 @@ fn fixed_rate(tc: f64, radius: Option<f64>, inputs: &ModelInputs, warnings: &mut
 }
 
 /// NTC for hard disks: the diameter given, or from tau_c at the reference temperature
-/// (default: the initial one); nu = 2 n' sigma sqrt(pi T) sets the limit nu dt = 0.02.
+/// (default: the initial one); nu = 2 n' sigma sqrt(pi T) sets the limit nu dt = 0.02. In a
+/// mixture whose species have their own diameters, the largest (`largest`, when it exceeds
+/// the model's) bounds the rate and the mean free path: a particle meets no partner faster
+/// than one of all-largest disks would.
+#[allow(clippy::too_many_arguments)] // the model's keys, the mixture's largest disk and the inputs
 fn hard_disk(
     tc: Option<f64>,
     d: Option<f64>,
     tr: Option<f64>,
     c: Option<usize>,
+    largest: Option<f64>,
     inputs: &ModelInputs,
     warnings: &mut Vec<String>,
 ) -> Result<ModelPlan> {
@@ -401,13 +411,16 @@ fn hard_disk(
     // nu = 2 n' sigma sqrt(pi T) (docs/model.md 3.3) at the temperature scale.
     let nu = 2.0 * partner_density * sigma * (PI * t_scale).sqrt();
     let tc_eff = if nu > 0.0 { 1.0 / nu } else { f64::INFINITY };
+    let sigma_model = sigma;
+    let sigma = largest.map_or(sigma, |d| d.max(sigma));
+    let nu = 2.0 * partner_density * sigma * (PI * t_scale).sqrt();
     let limit = (nu > 0.0).then(|| (0.02 / nu, "nu dt = 0.02 (docs/model.md 3.5)".into()));
     // l = 1/(2 sqrt(2) n' sigma) (docs/model.md 3.3), whatever the temperature; infinite for
     // point disks, which never collide.
     let mfp = 1.0 / (2.0 * 2f64.sqrt() * partner_density * sigma);
     let (cells, repeat_index) = ntc_cells(c, mfp.is_finite().then_some(mfp), inputs, warnings);
     Ok(ModelPlan {
-        collisions: CollisionPlan::HardDisk { diameter: sigma, cells, reference_temperature, repeat_index },
+        collisions: CollisionPlan::HardDisk { diameter: sigma_model, cells, reference_temperature, repeat_index },
         tau_c: Some(tc.unwrap_or(tc_eff)),
         limit,
     })
