@@ -317,3 +317,37 @@ fn mixtures_refuse_bad_species_by_name() {
     let again = Scene::from_toml(&ok.to_toml()).expect("the written scene reads back");
     assert_eq!(again, ok);
 }
+
+#[test]
+fn mixtures_are_bit_identical_for_any_thread_count() {
+    // The same mixture and seed give the same bits on 1, 2 and 4 threads, in both collision
+    // models: 40000 particles, above every parallel threshold (flight per species, the
+    // species-partitioned reorder at steps 0, 8, 16 and 24, the collision sweeps).
+    let species = species_table("fine", 24_000, "tau = 0.1")
+        + &species_table("coarse", 16_000, "tau = 0.4\nmass = 8.0\nbeta = 0.3\nrestitution = [0.7, 0.5]");
+    for model in [
+        "model = \"paper\"\ntau_c = 0.01\nrestitution = 0.6",
+        "model = \"hard-disk\"\ntau_c = 0.01\nrestitution = 0.6",
+    ] {
+        let scene = Scene::from_toml(&format!(
+            "[flow]\nkind = \"sine\"\nalpha = 10.0\nperiod = 10.0\n[collisions]\n{model}\n[run]\nt_end = 1.0\n{species}"
+        ))
+        .expect("scene");
+        let steps = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+            pool.install(|| {
+                let mut sim = Simulation::new(scene.clone()).expect("builds");
+                sim.run_steps(30, &mut |_, _| ControlFlow::Continue(())).expect("runs");
+                sim
+            })
+        };
+        let reference = steps(1);
+        assert!(reference.totals().collisions > 0, "{model}");
+        for threads in [2, 4] {
+            let other = steps(threads);
+            assert_eq!(reference.particles(), other.particles(), "{model}: {threads} threads");
+            assert_eq!(reference.totals(), other.totals(), "{model}");
+            assert_eq!(reference.series(), other.series(), "{model}");
+        }
+    }
+}

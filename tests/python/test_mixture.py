@@ -117,3 +117,25 @@ def test_plots_colour_the_species(tmp_path: pathlib.Path) -> None:
     film = plot.animate(sim, frames=3)
     assert film.species is not None and film.species[0] == ["light", "heavy"]
     assert all(k.shape == (4000,) for k in film.species[1])
+
+
+def test_recorded_clustering_columns_are_per_species_too(tmp_path: pathlib.Path) -> None:
+    # analysis.record = ["voronoi_sd"] adds voronoi_sd.NAME per species: at the last record it
+    # is the Voronoi sd of that species' own positions, computed here independently through
+    # sandstir.clustering on the slots whose ids belong to the species (the same geometry, so
+    # equal to rounding of the area sums: 1e-12).
+    scene = gas()
+    scene["analysis"] = {"record": ["voronoi_sd"]}
+    sim = sandstir.Simulation(scene)
+    sim.run()
+    s = sim.series
+    ids = np.asarray(sim.ids)
+    x, y = np.asarray(sim.x), np.asarray(sim.y)
+    for sp in sim.species:
+        sel = (ids >= sp["first"]) & (ids < sp["stop"])
+        want = sandstir.clustering.voronoi_areas(x[sel], y[sel], 1.0)["sd"]
+        got = s[f"voronoi_sd.{sp['name']}"][-1]
+        assert abs(got - want) < 1e-12, (sp["name"], got, want)
+    path = tmp_path / "v.h5"
+    sim.save(path)
+    np.testing.assert_array_equal(sandstir.open(path).series["voronoi_sd.heavy"], s["voronoi_sd.heavy"])

@@ -347,6 +347,36 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
             Some((name.clone(), SPECIES[k % SPECIES.len()], &col.1))
         })
         .collect();
+    // The species' E lines and their legend, on either axis (log or linear).
+    macro_rules! draw_species_energy {
+        ($chart:ident) => {
+            for (name, colour, e) in &species_e {
+                let points =
+                    s.t.iter()
+                        .zip(e.iter())
+                        .filter(|(_, e)| **e > 0.0 && e.is_finite())
+                        .map(|(t, e)| (*t, *e));
+                let colour = *colour;
+                $chart
+                    .draw_series(LineSeries::new(points, colour.stroke_width(1)))
+                    .map_err(pe)?
+                    .label(name.as_str())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                    });
+            }
+            if !species_e.is_empty() {
+                $chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .label_font((FAMILY, 13))
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()
+                    .map_err(pe)?;
+            }
+        };
+    }
     let pos: Vec<f64> = s
         .energy
         .iter()
@@ -377,26 +407,7 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
             .draw()
             .map_err(pe)?;
         chart.draw_series(LineSeries::new(e_points, BLUE.stroke_width(2))).map_err(pe)?;
-        for (name, colour, e) in &species_e {
-            let points =
-                s.t.iter().zip(e.iter()).filter(|(_, e)| **e > 0.0 && e.is_finite()).map(|(t, e)| (*t, *e));
-            let colour = *colour;
-            chart
-                .draw_series(LineSeries::new(points, colour.stroke_width(1)))
-                .map_err(pe)?
-                .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
-        }
-        if !species_e.is_empty() {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 13))
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(pe)?;
-        }
+        draw_species_energy!(chart);
     } else {
         let hi = if emax > 0.0 { emax * 1.1 } else { 1.0 };
         let lo = if emin.is_finite() && emin < emax { (emin - 0.1 * (emax - emin)).max(0.0) } else { 0.0 };
@@ -419,26 +430,7 @@ fn series(rf: &RunFile, title: &str, path: &Path) -> CliResult<()> {
             .draw()
             .map_err(pe)?;
         chart.draw_series(LineSeries::new(e_points, BLUE.stroke_width(2))).map_err(pe)?;
-        for (name, colour, e) in &species_e {
-            let points =
-                s.t.iter().zip(e.iter()).filter(|(_, e)| **e > 0.0 && e.is_finite()).map(|(t, e)| (*t, *e));
-            let colour = *colour;
-            chart
-                .draw_series(LineSeries::new(points, colour.stroke_width(1)))
-                .map_err(pe)?
-                .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
-        }
-        if !species_e.is_empty() {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 13))
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(pe)?;
-        }
+        draw_species_energy!(chart);
     }
     let dmax = s
         .dispersion

@@ -39,9 +39,13 @@ fn main() -> sandstir::Result<()> {
         ("floor", CollisionSpec::HardDisk { tau_c: Some(tau_c), .. }) => *tau_c *= 1e12,
         ("flight", _) => scene.collisions = CollisionSpec::None {},
         ("mix", _) => scene.species = vec![half("a", None, 1.0), half("b", None, 1.0)],
-        ("bidisperse", _) => scene.species = vec![half("fine", None, 1.0), half("coarse", Some(4.0 * tau), 8.0)],
+        ("bidisperse", _) => {
+            scene.species = vec![half("fine", None, 1.0), half("coarse", Some(4.0 * tau), 8.0)]
+        }
         _ => {
-            eprintln!("unknown kind {kind:?}: give paper, ntc, ntc-floor, ntc-flight, paper-mix or paper-bidisperse");
+            eprintln!(
+                "unknown kind {kind:?}: give paper, ntc, ntc-floor, ntc-flight, paper-mix or paper-bidisperse"
+            );
             std::process::exit(2);
         }
     }

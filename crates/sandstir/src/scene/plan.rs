@@ -339,10 +339,20 @@ impl ModelPlan {
             CollisionSpec::HardDisk { tau_c, diameter, reference_temperature, cells, .. } => {
                 // A mixture's species may have larger disks than the model's: the rate bound
                 // and the mean free path of the automatic cells use the largest.
-                let largest = scene.species.iter().filter_map(|s| s.diameter).fold(None, |m: Option<f64>, d| {
-                    Some(m.map_or(d, |m| m.max(d)))
-                });
-                hard_disk(*tau_c, *diameter, *reference_temperature, cells.value(), largest, &inputs, warnings)
+                let largest = scene
+                    .species
+                    .iter()
+                    .filter_map(|s| s.diameter)
+                    .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.max(d))));
+                hard_disk(
+                    *tau_c,
+                    *diameter,
+                    *reference_temperature,
+                    cells.value(),
+                    largest,
+                    &inputs,
+                    warnings,
+                )
             }
             CollisionSpec::Maxwell { tau_c, cells, .. } => {
                 Ok(maxwell(*tau_c, cells.value(), &inputs, warnings))
@@ -420,7 +430,12 @@ fn hard_disk(
     let mfp = 1.0 / (2.0 * 2f64.sqrt() * partner_density * sigma);
     let (cells, repeat_index) = ntc_cells(c, mfp.is_finite().then_some(mfp), inputs, warnings);
     Ok(ModelPlan {
-        collisions: CollisionPlan::HardDisk { diameter: sigma_model, cells, reference_temperature, repeat_index },
+        collisions: CollisionPlan::HardDisk {
+            diameter: sigma_model,
+            cells,
+            reference_temperature,
+            repeat_index,
+        },
         tau_c: Some(tc.unwrap_or(tc_eff)),
         limit,
     })

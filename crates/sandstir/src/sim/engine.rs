@@ -41,6 +41,25 @@ enum Collider {
     Ntc(Box<Ntc>),
 }
 
+impl Collider {
+    /// Whether the model resolves neighbourhoods finer than the box.
+    fn resolves_neighbourhoods(&self) -> bool {
+        match self {
+            Collider::None => false,
+            Collider::FixedRate(c) => c.grid().n() >= 3,
+            Collider::Ntc(c) => c.grid().n() > 1,
+        }
+    }
+    /// Work-buffer memory, in bytes.
+    fn bytes(&self) -> usize {
+        match self {
+            Collider::None => 0,
+            Collider::FixedRate(c) => c.bytes(),
+            Collider::Ntc(c) => c.bytes(),
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 struct Engine<F: Flow + Clone + std::fmt::Debug> {
     flow: F,
@@ -84,18 +103,10 @@ impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
         self.flow.added_mass() != 0.0 && matches!(self.drag, Drag::Stokes(_)) && self.flow.jump(0.0).is_some()
     }
     fn resolves_neighbourhoods(&self) -> bool {
-        match &self.collider {
-            Collider::None => false,
-            Collider::FixedRate(c) => c.grid().n() >= 3,
-            Collider::Ntc(c) => c.grid().n() > 1,
-        }
+        self.collider.resolves_neighbourhoods()
     }
     fn bytes(&self) -> usize {
-        match &self.collider {
-            Collider::None => 0,
-            Collider::FixedRate(c) => c.bytes(),
-            Collider::Ntc(c) => c.bytes(),
-        }
+        self.collider.bytes()
     }
     fn clone_box(&self) -> Box<dyn Stepper> {
         Box::new(self.clone())
@@ -174,18 +185,10 @@ impl Stepper for Mixture {
         self.flights.iter().find(|(r, _)| r.contains(&slot)).is_some_and(|(_, f)| f.kicks())
     }
     fn resolves_neighbourhoods(&self) -> bool {
-        match &self.collider {
-            Collider::None => false,
-            Collider::FixedRate(c) => c.grid().n() >= 3,
-            Collider::Ntc(c) => c.grid().n() > 1,
-        }
+        self.collider.resolves_neighbourhoods()
     }
     fn bytes(&self) -> usize {
-        match &self.collider {
-            Collider::None => 0,
-            Collider::FixedRate(c) => c.bytes(),
-            Collider::Ntc(c) => c.bytes(),
-        }
+        self.collider.bytes()
     }
     fn clone_box(&self) -> Box<dyn Stepper> {
         Box::new(Mixture {

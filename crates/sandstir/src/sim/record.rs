@@ -58,8 +58,8 @@ pub struct Series {
     /// column name, in the scene's order; empty when it asks for none.
     pub clustering: Vec<(String, Vec<f64>)>,
     /// Per species of a mixture (docs/model.md 3.8), species by species in the scene's order:
-    /// `energy.NAME` (<|v|^2> of the species), `temperature.NAME` (m <|v - <v>|^2>/2 with the
-    /// species' mean and mass) and `dispersion.NAME` (D of the species' positions); empty for
+    /// `energy.NAME` (`<|v|^2>` of the species), `temperature.NAME` (`m <|v - <v>|^2>/2` with
+    /// the species' mean and mass) and `dispersion.NAME` (D of the species' positions); empty for
     /// a scene of one kind.
     pub species: Vec<(String, Vec<f64>)>,
 }
