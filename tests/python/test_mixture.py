@@ -139,3 +139,10 @@ def test_recorded_clustering_columns_are_per_species_too(tmp_path: pathlib.Path)
     path = tmp_path / "v.h5"
     sim.save(path)
     np.testing.assert_array_equal(sandstir.open(path).series["voronoi_sd.heavy"], s["voronoi_sd.heavy"])
+
+
+def test_overrides_reach_a_species_by_name_or_index() -> None:
+    sim = sandstir.Simulation("mixture/bidisperse", species__coarse__tau=0.5, species__0__mass=2.0)
+    assert sim.species[1]["tau"] == 0.5 and sim.species[0]["mass"] == 2.0
+    with pytest.raises(sandstir.SceneError, match="no entry `sand`"):
+        sandstir.Simulation("mixture/bidisperse", species__sand__tau=0.5)

@@ -9,7 +9,9 @@ pub fn parse_toml(text: &str) -> Result<toml::Table> {
 
 /// Sets the dotted `key` (e.g. `collisions.restitution`) in `table` to `value`, which is read
 /// as a TOML value (`0.8`, `"paper"`, `inf`, `[0.1, 0.2]`) or, failing that, as a bare string
-/// (`paper`). Intermediate tables are created as needed.
+/// (`paper`). Intermediate tables are created as needed. An array of tables is entered by
+/// index or by the `name` of an entry: `species.1.tau` and `species.coarse.tau` set the same
+/// field of a mixture's second species (docs/scenes.md).
 pub fn apply_override(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     let parts: Vec<&str> = key.split('.').map(str::trim).collect();
     if parts.iter().any(|p| p.is_empty()) {
@@ -22,12 +24,43 @@ pub fn apply_override(table: &mut toml::Table, key: &str, value: &str) -> Result
     let (last, path) = parts.split_last().ok_or_else(|| Error::Scene("empty override key".into()))?;
     let mut cur = table;
     let mut walked = String::new();
-    for p in path {
+    let mut steps = path.iter();
+    while let Some(p) = steps.next() {
         if !walked.is_empty() {
             walked.push('.');
         }
         walked.push_str(p);
         let entry = cur.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let tables = matches!(&*entry, toml::Value::Array(items) if items.iter().all(toml::Value::is_table));
+        if tables {
+            // An array of tables: the next part names an entry, by index or by `name`. (Checked
+            // first and entered here, so that the borrow ends with this branch.)
+            let toml::Value::Array(items) = entry else {
+                return Err(Error::Scene(format!("cannot set `{key}`: `{walked}` changed while read")));
+            };
+            let Some(which) = steps.next() else {
+                return Err(Error::Scene(format!(
+                    "cannot set `{key}`: `{walked}` is a list of tables; name one entry by index or \
+                     name (`{walked}.0.FIELD`)"
+                )));
+            };
+            let names: Vec<String> = items
+                .iter()
+                .map(|t| t.get("name").and_then(toml::Value::as_str).unwrap_or("").to_owned())
+                .collect();
+            let k = which.parse::<usize>().ok().or_else(|| names.iter().position(|n| n == which));
+            let Some(toml::Value::Table(t)) = k.and_then(|k| items.get_mut(k)) else {
+                return Err(Error::Scene(format!(
+                    "cannot set `{key}`: `{walked}` has no entry `{which}` (indices 0..{}, names {})",
+                    names.len().saturating_sub(1),
+                    names.join(", ")
+                )));
+            };
+            walked.push('.');
+            walked.push_str(which);
+            cur = t;
+            continue;
+        }
         cur = match entry {
             toml::Value::Table(t) => t,
             other => {
@@ -79,6 +112,21 @@ fn edit_distance(a: &str, b: &str) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn arrays_of_tables_are_entered_by_index_or_name() {
+        let text = "[[species]]\nname = \"fine\"\ncount = 10\n[[species]]\nname = \"coarse\"\ncount = 5\n";
+        let mut t = parse_toml(text).expect("toml");
+        apply_override(&mut t, "species.1.tau", "0.4").expect("by index");
+        apply_override(&mut t, "species.fine.mass", "2.0").expect("by name");
+        let sp = t["species"].as_array().expect("array");
+        assert_eq!(sp[1]["tau"].as_float(), Some(0.4));
+        assert_eq!(sp[0]["mass"].as_float(), Some(2.0));
+        let err = apply_override(&mut t, "species.sand.tau", "1").expect_err("no such entry").to_string();
+        assert!(err.contains("no entry `sand`") && err.contains("fine, coarse"), "{err}");
+        let err = apply_override(&mut t, "species.tau", "1").expect_err("no entry named").to_string();
+        assert!(err.contains("list of tables"), "{err}");
+    }
 
     #[test]
     fn overrides_parse_values_and_create_sections() {
