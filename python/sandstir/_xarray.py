@@ -46,7 +46,8 @@ def _clustering(snaps: list[Any], n: int) -> dict[str, Any]:
     k = len(snaps)
     for measure in names:
         per = [s.clustering.get(measure) for s in snaps]
-        bin_name = _BINS.get(measure)
+        # A mixture's per-species measures are NAME.SPECIES, binned as NAME.
+        bin_name = _BINS.get(measure.split(".")[0])
         cols = sorted({c for d in per if d for c, v in d.items() if isinstance(v, np.ndarray)})
         scalars = sorted({c for d in per if d for c, v in d.items() if isinstance(v, float)})
         dim = f"{measure}_{bin_name}" if bin_name else "particle"

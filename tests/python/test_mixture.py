@@ -146,3 +146,21 @@ def test_overrides_reach_a_species_by_name_or_index() -> None:
     assert sim.species[1]["tau"] == 0.5 and sim.species[0]["mass"] == 2.0
     with pytest.raises(sandstir.SceneError, match="no entry `sand`"):
         sandstir.Simulation("mixture/bidisperse", species__sand__tau=0.5)
+
+
+def test_snapshot_measures_are_stored_per_species(tmp_path: pathlib.Path) -> None:
+    # analysis.snapshots = ["voronoi"] in a mixture stores voronoi.NAME per species beside the
+    # measure of all particles: the areas of one species' own cells, which tile the box, so
+    # they sum to L^2 = 1 (to the rounding of 3000 additions, 1e-12).
+    scene = gas()
+    scene["analysis"] = {"snapshots": ["voronoi"]}
+    sim = sandstir.Simulation(scene)
+    sim.run()
+    path = tmp_path / "s.h5"
+    sim.save(path)
+    f = sandstir.open(path)
+    c = f.snapshot(len(f.snapshot_times) - 1).clustering
+    assert {"voronoi", "voronoi.light", "voronoi.heavy"} <= set(c)
+    assert len(c["voronoi.light"]["areas"]) == 3000 and len(c["voronoi.heavy"]["areas"]) == 1000
+    for name in ["voronoi", "voronoi.light", "voronoi.heavy"]:
+        assert abs(c[name]["areas"].sum() - 1.0) < 1e-12, name

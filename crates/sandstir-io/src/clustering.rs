@@ -20,16 +20,36 @@ pub fn measure(sim: &Simulation, asked: &[SnapshotMeasure]) -> Vec<Stored> {
     let p = sim.particles();
     let spec = &sim.scene().analysis;
     let (x, y) = positions_by_id(p);
-    let l = p.length;
+    let mut out = measure_points(&x, &y, p.length, spec, asked, "");
+    if sim.scene().is_mixture() {
+        // Each species' own measures, `NAME.SPECIES` (docs/output.md): ids, and so the rows of
+        // the id-ordered positions, run species by species.
+        for (name, r, _) in sim.species_slots() {
+            out.extend(measure_points(&x[r.clone()], &y[r], p.length, spec, asked, &format!(".{name}")));
+        }
+    }
+    out
+}
+
+/// The measures `asked` of the points (x, y) in the box of side `l`, each stored under its
+/// name followed by `suffix`.
+fn measure_points(
+    x: &[f64],
+    y: &[f64],
+    l: f64,
+    spec: &sandstir::scene::AnalysisSpec,
+    asked: &[SnapshotMeasure],
+    suffix: &str,
+) -> Vec<Stored> {
     asked
         .iter()
         .map(|&m| {
-            let mut out = Stored { name: m.name().to_owned(), ..Stored::default() };
+            let mut out = Stored { name: format!("{}{suffix}", m.name()), ..Stored::default() };
             let fail = |out: &mut Stored, e: sandstir::Error| out.note = Some(e.to_string());
             match m {
                 SnapshotMeasure::Scales => {
                     let req = ScaleRequest { per_octave: spec.scales_per_octave, histograms: false };
-                    match Scales::measure(&x, &y, l, &req) {
+                    match Scales::measure(x, y, l, &req) {
                         Ok(s) => {
                             let col = |f: &dyn Fn(&sandstir::analysis::clustering::Scale) -> f64| {
                                 s.scales.iter().map(f).collect::<Vec<f64>>()
@@ -46,7 +66,7 @@ pub fn measure(sim: &Simulation, asked: &[SnapshotMeasure]) -> Vec<Stored> {
                     }
                 }
                 SnapshotMeasure::PairCorrelation => {
-                    match PairCorrelation::measure(&x, &y, l, &pair_request(spec, x.len(), l)) {
+                    match PairCorrelation::measure(x, y, l, &pair_request(spec, x.len(), l)) {
                         Ok(g) => {
                             out.columns = named(vec![
                                 ("r", g.centres()),
@@ -58,8 +78,7 @@ pub fn measure(sim: &Simulation, asked: &[SnapshotMeasure]) -> Vec<Stored> {
                         Err(e) => fail(&mut out, e),
                     }
                 }
-                SnapshotMeasure::CorrelationDimension => match CorrelationDimension::measure(&x, &y, l, None)
-                {
+                SnapshotMeasure::CorrelationDimension => match CorrelationDimension::measure(x, y, l, None) {
                     Ok(c) => {
                         let fit = c.fit.as_ref();
                         let nan = f64::NAN;
@@ -76,11 +95,11 @@ pub fn measure(sim: &Simulation, asked: &[SnapshotMeasure]) -> Vec<Stored> {
                     }
                     Err(e) => fail(&mut out, e),
                 },
-                SnapshotMeasure::Voronoi => match VoronoiAreas::measure(&x, &y, l) {
+                SnapshotMeasure::Voronoi => match VoronoiAreas::measure(x, y, l) {
                     Ok(v) => {
                         out.scalars = named(vec![
                             ("sd", v.normalised_sd()),
-                            ("sd_error", v.normalised_sd_error(&x, &y)),
+                            ("sd_error", v.normalised_sd_error(x, y)),
                             ("sd_random", POISSON_VORONOI_VARIANCE.sqrt()),
                             ("coincident", v.coincident as f64),
                         ]);
