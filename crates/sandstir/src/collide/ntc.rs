@@ -268,22 +268,16 @@ impl CellCtx<'_> {
             let g = [vi[0] - vj[0], vi[1] - vj[1]];
             let gn = norm(g);
             let (si, sj) = (slots[i] as usize, slots[j] as usize);
-            let pair = self.mix.map(|m| m.pair(si, sj));
+            let pair = self.mix.map(|m| (m, m.pair(si, sj)));
             if let Kernel::HardDisk { .. } = self.params.kernel {
-                let sigma = match (self.mix, pair) {
-                    (Some(m), Some((ij, _))) => m.cross(ij),
-                    _ => sigma_t,
-                };
+                let sigma = pair.map_or(sigma_t, |(m, (ij, _))| m.cross(ij));
                 if rng.uniform() * w_bound >= sigma * gn {
                     continue;
                 }
             }
             st.max_g = st.max_g.max(gn);
             let nrm = sample_normal_with_norm(rng, g, gn, self.params.normal);
-            let mut r = match (self.mix, pair) {
-                (Some(m), Some((ij, _))) => m.restitution(ij),
-                _ => r0,
-            };
+            let mut r = pair.map_or(r0, |(m, (ij, _))| m.restitution(ij));
             if let Some(last) = self.last {
                 let last = last.get();
                 // SAFETY: see above.
@@ -292,9 +286,9 @@ impl CellCtx<'_> {
                 (r, elastic) = self.params.restitution.tc_guarded_pair(r, self.t, li, lj);
                 st.tc_elastic += u64::from(elastic);
             }
-            st.dissipated += match (self.mix, pair) {
-                (Some(m), Some(pair)) => m.collide(pair, &mut vi, &mut vj, nrm, r),
-                _ => collide(&mut vi, &mut vj, nrm, r),
+            st.dissipated += match pair {
+                Some((m, pair)) => m.collide(pair, &mut vi, &mut vj, nrm, r),
+                None => collide(&mut vi, &mut vj, nrm, r),
             };
             st.collisions += 1;
             // SAFETY: see above.

@@ -18,9 +18,10 @@ pub(crate) trait Stepper: Send + Sync + std::fmt::Debug {
     /// Fluid velocity at (x, y) and time t, in the phase of a switching flow that holds at
     /// `phase_time` (t itself, or a time just before t for the phase that ends at t).
     fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2];
-    /// Whether the velocity of the particle in `slot` jumps at the flow's switches (added mass
-    /// in a switching flow): then a state at a switch holds the velocity just after it.
-    fn kicks(&self, slot: usize) -> bool;
+    /// The slot ranges of `n` particles and whether their velocities jump at the flow's
+    /// switches (added mass in a switching flow): then a state at a switch holds the velocity
+    /// just after it. One range for a scene of one kind, one per species of a mixture.
+    fn kicks(&self, n: usize) -> Vec<(std::ops::Range<usize>, bool)>;
     /// Whether the collision model resolves neighbourhoods finer than the box (for the
     /// crowding diagnostic).
     fn resolves_neighbourhoods(&self) -> bool;
@@ -99,8 +100,11 @@ impl<F: Flow + Clone + std::fmt::Debug + 'static> Stepper for Engine<F> {
     fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2] {
         self.flow.field(t, phase_time).fluid_velocity(x, y)
     }
-    fn kicks(&self, _slot: usize) -> bool {
-        self.flow.added_mass() != 0.0 && matches!(self.drag, Drag::Stokes(_)) && self.flow.jump(0.0).is_some()
+    fn kicks(&self, n: usize) -> Vec<(std::ops::Range<usize>, bool)> {
+        let kicks = self.flow.added_mass() != 0.0
+            && matches!(self.drag, Drag::Stokes(_))
+            && self.flow.jump(0.0).is_some();
+        vec![(0..n, kicks)]
     }
     fn resolves_neighbourhoods(&self) -> bool {
         self.collider.resolves_neighbourhoods()
@@ -181,8 +185,8 @@ impl Stepper for Mixture {
     fn fluid_velocity(&self, x: f64, y: f64, t: f64, phase_time: f64) -> [f64; 2] {
         self.flights[0].1.fluid_velocity(x, y, t, phase_time)
     }
-    fn kicks(&self, slot: usize) -> bool {
-        self.flights.iter().find(|(r, _)| r.contains(&slot)).is_some_and(|(_, f)| f.kicks())
+    fn kicks(&self, _n: usize) -> Vec<(std::ops::Range<usize>, bool)> {
+        self.flights.iter().map(|(r, f)| (r.clone(), f.kicks())).collect()
     }
     fn resolves_neighbourhoods(&self) -> bool {
         self.collider.resolves_neighbourhoods()

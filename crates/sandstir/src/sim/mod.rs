@@ -222,11 +222,17 @@ impl Simulation {
         let t = self.time();
         let half = 0.5 * self.plan.dt;
         // After a kick at a switch the velocities belong to the phase that starts there.
-        let phase_time = |i: usize| if self.step > 0 && !self.stepper.kicks(i) { t - half } else { t + half };
-        let s: f64 = (0..p.len())
-            .map(|i| {
-                let u = self.stepper.fluid_velocity(p.x[i], p.y[i], t, phase_time(i));
-                (p.vx[i] - u[0]).powi(2) + (p.vy[i] - u[1]).powi(2)
+        // One summation over the slots in order, each species' range with its own phase.
+        let s: f64 = self
+            .stepper
+            .kicks(p.len())
+            .into_iter()
+            .flat_map(|(slots, kicks)| {
+                let phase_time = if self.step > 0 && !kicks { t - half } else { t + half };
+                slots.map(move |i| {
+                    let u = self.stepper.fluid_velocity(p.x[i], p.y[i], t, phase_time);
+                    (p.vx[i] - u[0]).powi(2) + (p.vy[i] - u[1]).powi(2)
+                })
             })
             .sum();
         0.5 * s / p.len() as f64
