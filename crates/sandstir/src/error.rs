@@ -36,6 +36,10 @@ pub enum Error {
         /// Which limit, by how much, and what to do.
         limit: String,
     },
+    /// A gridded flow's data is unusable (shapes, values, grid, frame times), or its file
+    /// cannot be read; the message names the source and what is wrong where.
+    #[error("flow field {0}")]
+    Field(String),
     /// The state handed to the engine is unusable (wrong length, NaN, outside the box).
     #[error("state: {0}")]
     State(String),

@@ -6,19 +6,21 @@
 //! multi-stage scheme sees the same phase.
 
 mod cellular;
+pub mod gridded;
 mod maxey_riley;
 mod sine;
 mod still;
 mod uniform;
 
 pub use cellular::Cellular;
+pub use gridded::{Gridded, GriddedField};
 pub use maxey_riley::{MaxeyRiley, Target};
 pub use sine::{Amplitude, Sine, SineField};
 pub use still::Still;
 pub use uniform::Uniform;
 
 /// A velocity field frozen at one time and phase.
-pub trait Field: Copy + Send + Sync {
+pub trait Field: Clone + Send + Sync {
     /// Fluid velocity at (x, y).
     fn velocity(&self, x: f64, y: f64) -> [f64; 2];
     /// Velocity gradient `g[i][j] = d u_i / d x_j` at (x, y).
