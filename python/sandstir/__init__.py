@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from sandstir.exceptions import (
     CollapseError,
+    FieldError,
     InconsistentError,
     ParameterError,
     RunFileError,
@@ -70,6 +71,7 @@ __all__ = [
     "TimeStepError",
     "StateError",
     "CollapseError",
+    "FieldError",
     "RunFileError",
     "RunFileNotFoundError",
     "RunFileExistsError",

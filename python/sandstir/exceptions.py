@@ -23,6 +23,7 @@ __all__ = [
     "TimeStepError",
     "StateError",
     "CollapseError",
+    "FieldError",
     "RunFileError",
     "RunFileNotFoundError",
     "RunFileExistsError",
@@ -59,6 +60,13 @@ class TimeStepError(ParameterError):
 
 class StateError(SandstirError, ValueError):
     """A particle state that the engine cannot use (wrong length, NaN, outside the box)."""
+
+
+class FieldError(SandstirError, ValueError):
+    """A gridded flow's data that sandstir cannot use: a field file that cannot be read or does
+    not have the expected layout, wrong shapes, a NaN, non-uniform coordinates, frames out of
+    order, a grid that does not fit the box, or a checksum that does not match. The message
+    names the file or arrays and what is wrong where."""
 
 
 class CollapseError(SandstirError, RuntimeError):

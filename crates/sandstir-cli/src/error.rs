@@ -53,7 +53,9 @@ impl From<sandstir::Error> for Fail {
         use sandstir::Error as E;
         let msg = e.to_string();
         match e {
-            E::Parameter { .. } | E::Inconsistent(_) | E::Scene(_) | E::TimeStep { .. } => Fail::Input(msg),
+            E::Parameter { .. } | E::Inconsistent(_) | E::Scene(_) | E::TimeStep { .. } | E::Field(_) => {
+                Fail::Input(msg)
+            }
             E::State(_) | E::Collapse { .. } => Fail::Runtime(msg),
         }
     }

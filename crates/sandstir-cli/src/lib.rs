@@ -71,6 +71,8 @@ where
     T: Into<OsString> + Clone,
 {
     let args: Vec<OsString> = args.into_iter().map(Into::into).collect();
+    // Gridded flows read their field files through sandstir-io.
+    sandstir_io::field::install();
     let command_line = args.iter().map(|a| a.to_string_lossy()).collect::<Vec<_>>().join(" ");
     // A bug must not print a backtrace at the user: one line, and the place to report it. The
     // caller's hook is put back afterwards.

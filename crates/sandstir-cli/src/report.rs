@@ -116,6 +116,16 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
     let _ =
         writeln!(o, "  tau_c      {:<12} mean time between two collisions of one particle", opt(ts.tau_c));
     let _ = writeln!(o, "  T          {:<12} flow period", opt(ts.period));
+    if let Some(d) = ts.frame_interval {
+        let _ = writeln!(o, "  frames     {:<12} shortest interval between the field's frames", num(d));
+    }
+    if matches!(scene.flow, sandstir::scene::FlowSpec::Gridded { .. }) {
+        let strain = if ts.max_gradient > 0.0 { num(1.0 / ts.max_gradient) } else { "-".into() };
+        let _ = writeln!(
+            o,
+            "  1/|grad u| {strain:<12} strain time of the field (largest gradient entry at the nodes)"
+        );
+    }
     let _ = writeln!(
         o,
         "  1/lambda   {:<12} Lyapunov time of the flow (fit lambda T = 1.96 ln(3.35 alpha'))",

@@ -23,6 +23,8 @@ pub fn scene_text(spec: &str) -> CliResult<(String, String)> {
         Some(scene::SceneSource::File(path)) => {
             let text = std::fs::read_to_string(&path)
                 .map_err(|e| input(format!("cannot read scene file `{spec}`: {e}")))?;
+            let base = path.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+            let text = scene::anchor_text(&text, &base);
             let stem =
                 path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
             Ok((text, stem))

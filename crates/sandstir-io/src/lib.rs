@@ -12,6 +12,7 @@
 pub mod clustering;
 pub mod dims;
 pub mod error;
+pub mod field;
 pub mod read;
 pub mod resume;
 pub mod swap;

@@ -38,6 +38,7 @@ pub fn continuation<E: From<Error>>(
     overridden: &[&str],
     edit: impl FnOnce(&mut toml::Table) -> std::result::Result<(), E>,
 ) -> std::result::Result<Continuation, E> {
+    crate::field::install();
     let from = rf.path().display().to_string();
     let fin = rf.final_state()?;
     let text = rf.str_attr("scene_toml")?;
@@ -52,6 +53,8 @@ pub fn continuation<E: From<Error>>(
         ("output.every", every("record_every")),
         ("output.snapshot_every", every("snapshot_every")),
         ("output.phase_align", written_unaligned.then(|| "false".to_owned())),
+        // A gridded flow continues only with the field it started with.
+        ("flow.checksum", rf.str_attr("flow_checksum").ok().map(|c| format!("{c:?}"))),
     ] {
         if let Some(v) = value.filter(|_| !overridden.contains(&key)) {
             scene::apply_override(&mut table, key, &v).map_err(|e| Error::from(e).context(&from))?;

@@ -80,7 +80,7 @@ impl Drop for RemoveOnDrop {
 }
 
 /// `.NAME.SUFFIX.tmp` beside `target`.
-fn beside(target: &Path, suffix: &str) -> PathBuf {
+pub(crate) fn beside(target: &Path, suffix: &str) -> PathBuf {
     beside_with(target, &format!("{suffix}.tmp"))
 }
 

@@ -274,6 +274,16 @@ impl Writer {
             _ => "",
         };
         set_str(root, "amplitude", amplitude)?;
+        if let Ok(Some(grid)) = scene.flow_grid() {
+            // Which field stirred this run: the file (or "arrays") and the data's checksum,
+            // which a continuation checks (docs/output.md).
+            let file = match &scene.flow {
+                sandstir::scene::FlowSpec::Gridded { file, .. } => file.as_str(),
+                _ => "",
+            };
+            set_str(root, "flow_file", file)?;
+            set_str(root, "flow_checksum", grid.checksum())?;
+        }
         set_attr(root, "fluid_speed", &ts.max_speed)?;
         let nan = f64::NAN;
         set_attr(root, "radius", &plan.radius().unwrap_or(nan))?;

@@ -16,6 +16,7 @@ pyo3::import_exception!(sandstir.exceptions, InconsistentError);
 pyo3::import_exception!(sandstir.exceptions, TimeStepError);
 pyo3::import_exception!(sandstir.exceptions, StateError);
 pyo3::import_exception!(sandstir.exceptions, CollapseError);
+pyo3::import_exception!(sandstir.exceptions, FieldError);
 pyo3::import_exception!(sandstir.exceptions, SandstirWarning);
 pyo3::import_exception!(sandstir.exceptions, RunFileError);
 pyo3::import_exception!(sandstir.exceptions, RunFileNotFoundError);
@@ -32,6 +33,7 @@ pub fn to_py(e: sandstir::Error) -> PyErr {
         E::TimeStep { .. } => TimeStepError::new_err(msg),
         E::State(_) => StateError::new_err(msg),
         E::Collapse { .. } => CollapseError::new_err(msg),
+        E::Field(_) => FieldError::new_err(msg),
     }
 }
 

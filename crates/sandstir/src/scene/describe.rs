@@ -4,6 +4,7 @@
 
 use super::{Auto, CollisionSpec, FlowSpec, Plan, Scene};
 use crate::flow::Amplitude;
+use crate::flow::gridded::{Interpolation, TimeInterpolation};
 
 /// A number with about four significant digits, without trailing noise.
 pub fn num(x: f64) -> String {
@@ -43,6 +44,54 @@ pub fn flow_line(scene: &Scene, plan: &Plan) -> String {
         FlowSpec::Uniform { velocity } => {
             format!("uniform, u = ({}, {})", num(velocity[0]), num(velocity[1]))
         }
+        FlowSpec::Gridded { .. } => gridded_line(scene, plan),
+    }
+}
+
+/// A gridded flow: its source, grid, frames and interpolation, and the scales the plan took
+/// from it.
+fn gridded_line(scene: &Scene, plan: &Plan) -> String {
+    let FlowSpec::Gridded { file, interpolation, time_interpolation, period, .. } = &scene.flow else {
+        return String::new();
+    };
+    let Ok(Some(g)) = scene.flow_grid() else {
+        return format!("gridded, {file} (not readable)");
+    };
+    let (nx, ny) = g.shape();
+    let what = match (g.from_streamfunction(), interpolation) {
+        (true, _) => "streamfunction, bicubic spline (divergence-free)",
+        (false, Interpolation::Spline) => "velocity, bicubic spline",
+        (false, Interpolation::Linear) => "velocity, bilinear (C0)",
+    };
+    let frames = match (g.frames(), plan.timescales.frame_interval, period) {
+        (1, _, _) => "steady".to_owned(),
+        (n, Some(d), Some(p)) => format!(
+            "{n} frames, shortest interval {}, periodic with period {}, {} in time",
+            num(d),
+            num(*p),
+            time_name(*time_interpolation)
+        ),
+        (n, d, None) => format!(
+            "{n} frames to t = {}, shortest interval {}, {} in time",
+            num(g.time_span()),
+            d.map(num).unwrap_or_default(),
+            time_name(*time_interpolation)
+        ),
+        (n, None, Some(_)) => format!("{n} frames"),
+    };
+    format!(
+        "gridded, {} ({nx} x {ny} nodes, {what}; {frames}), max |u| = {}, max |grad u| = {}, checksum {}",
+        g.source(),
+        num(plan.timescales.max_speed),
+        num(plan.timescales.max_gradient),
+        g.checksum()
+    )
+}
+
+fn time_name(t: TimeInterpolation) -> &'static str {
+    match t {
+        TimeInterpolation::Linear => "linear",
+        TimeInterpolation::Hermite => "cubic Hermite",
     }
 }
 
@@ -165,6 +214,13 @@ pub fn flow_brief(scene: &Scene) -> String {
         ),
         FlowSpec::Still {} => "still".into(),
         FlowSpec::Uniform { velocity } => format!("uniform({}, {})", num(velocity[0]), num(velocity[1])),
+        FlowSpec::Gridded { file, checksum, .. } if file.is_empty() => {
+            format!("gridded(arrays {})", checksum.as_deref().unwrap_or(""))
+        }
+        FlowSpec::Gridded { file, .. } => {
+            let name = std::path::Path::new(file).file_name().map(|f| f.to_string_lossy().into_owned());
+            format!("gridded({})", name.unwrap_or_else(|| file.clone()))
+        }
     }
 }
 

@@ -30,6 +30,38 @@ pub fn find(spec: &str) -> Option<SceneSource> {
         .and_then(|(n, _)| bundled_text(n).ok().map(|t| SceneSource::Bundled(n, t)))
 }
 
+/// Makes a gridded flow's relative `flow.file` relative to `base`, the folder of the scene file
+/// it was written in (a scene names its field file as an include names a file: from where the
+/// scene lives, not from where the command runs). Other scenes are left as they are.
+pub fn anchor_paths(table: &mut toml::Table, base: &Path) {
+    let Some(flow) = table.get_mut("flow").and_then(|f| f.as_table_mut()) else { return };
+    if flow.get("kind").and_then(|k| k.as_str()) != Some("gridded") {
+        return;
+    }
+    if let Some(toml::Value::String(file)) = flow.get_mut("file")
+        && !file.is_empty()
+        && Path::new(file.as_str()).is_relative()
+    {
+        let joined = base.join(file.as_str());
+        // Absolute, so that a run continued from another folder finds the same file.
+        let path = std::path::absolute(&joined).unwrap_or(joined);
+        *file = path.to_string_lossy().into_owned();
+    }
+}
+
+/// [`anchor_paths`] on scene text: the text unchanged when it names no relative field file (or
+/// does not parse, which the caller reports).
+pub fn anchor_text(text: &str, base: &Path) -> String {
+    let Ok(mut table) = text.parse::<toml::Table>() else { return text.to_owned() };
+    let before = table.clone();
+    anchor_paths(&mut table, base);
+    if table == before {
+        text.to_owned()
+    } else {
+        toml::to_string(&table).unwrap_or_else(|_| text.to_owned())
+    }
+}
+
 /// The message for a scene argument that is neither a file nor a bundled name.
 pub fn not_found(spec: &str) -> String {
     let names: Vec<&str> = BUNDLED.iter().map(|(n, _)| *n).collect();

@@ -14,13 +14,14 @@ mod plan;
 mod validate;
 
 pub use bundled::{BUNDLED, benchmark_scene, bundled, bundled_text};
-pub use load::{SceneSource, find, not_found};
+pub use load::{SceneSource, anchor_paths, anchor_text, find, not_found};
 pub use overrides::{apply_override, parse_toml};
 pub use plan::{CollisionPlan, Plan, REPEAT_INDEX_MAX, TimeScales, repeat_index, steps_per, steps_to};
 
 use crate::collide::Normal;
 use crate::flight::Scheme;
 use crate::flow::Amplitude;
+use crate::flow::gridded::{Interpolation, TimeInterpolation};
 use serde::{Deserialize, Serialize};
 
 /// The keyword `"auto"`, for fields the engine can derive.
@@ -205,6 +206,30 @@ pub enum FlowSpec {
         #[serde(default = "two_f")]
         omega: f64,
     },
+    /// A field from data on a regular grid of the box, steady or in frames (docs/model.md 1.8,
+    /// docs/gridded.md).
+    Gridded {
+        /// The field file: HDF5 or NetCDF-4 with variables `psi` or `u` and `v` of dimensions
+        /// (time, y, x) or (y, x) and coordinate variables. A relative path is relative to
+        /// the scene file's folder. Empty for a field handed over from Python.
+        #[serde(default)]
+        file: String,
+        /// In space: "spline" (periodic bicubic B-spline, default) or "linear" (bilinear
+        /// velocity).
+        #[serde(default)]
+        interpolation: Interpolation,
+        /// Between frames: "linear" (default) or "hermite" (cubic, three-point slopes).
+        #[serde(default)]
+        time_interpolation: TimeInterpolation,
+        /// The period of the frame sequence (time), when it repeats: the frame after the last
+        /// is the first, a period after it.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        period: Option<f64>,
+        /// The field's checksum (16 hex digits of `sandstir info`); the data must match when
+        /// given. It names a field handed over in memory when `file` is empty.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        checksum: Option<String>,
+    },
     /// Fluid at rest.
     Still {},
     /// Spatially uniform flow (tests).
@@ -310,6 +335,25 @@ impl DragSpec {
 }
 
 impl Scene {
+    /// The prepared grid of a gridded flow (read, or found in memory, once and then shared by
+    /// the plan and the engine); `None` for the analytic flows.
+    pub fn flow_grid(&self) -> crate::Result<Option<std::sync::Arc<crate::flow::gridded::Grid>>> {
+        match &self.flow {
+            FlowSpec::Gridded { file, interpolation, time_interpolation, period, checksum } => {
+                crate::flow::gridded::grid(&crate::flow::gridded::Request {
+                    file,
+                    checksum: checksum.as_deref(),
+                    length: self.domain.length,
+                    interpolation: *interpolation,
+                    time: *time_interpolation,
+                    period: *period,
+                })
+                .map(Some)
+            }
+            _ => Ok(None),
+        }
+    }
+
     /// Whether the scene is a mixture of two or more species (`[[species]]` tables).
     pub fn is_mixture(&self) -> bool {
         !self.species.is_empty()

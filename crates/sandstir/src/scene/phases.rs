@@ -62,6 +62,7 @@ pub fn forcing_period(scene: &Scene) -> Option<f64> {
         FlowSpec::Cellular { omega, oscillation, .. } if *omega > 0.0 && *oscillation != 0.0 => {
             Some(2.0 * PI / omega)
         }
+        FlowSpec::Gridded { period, .. } => *period,
         _ => None,
     }
 }
@@ -149,7 +150,9 @@ fn requests(scene: &Scene, period: f64) -> [Request; 2] {
 }
 
 /// The automatic dt on the phase grid: P steps per period, P >= `p_min`, with both cadences.
-/// `sine` adds the factor 2 (T/2 in whole steps). Warnings go to `warnings`.
+/// `multiple` is the factor the steps per period must have: 2 for the sine flow (T/2 in whole
+/// steps), the number of frames of a gridded flow whose frames are evenly spaced (every frame
+/// time on the step grid), 1 otherwise. Warnings go to `warnings`.
 ///
 /// Given intervals are placed first (records before snapshots): each is taken as asked if
 /// the period grows by at most `GIVEN_GROWTH` for it; an automatic one then takes a round
@@ -160,11 +163,11 @@ pub fn auto_grid(
     scene: &Scene,
     period: f64,
     p_min: u64,
-    sine: bool,
+    multiple: u64,
     warnings: &mut Vec<String>,
 ) -> PhaseGrid {
     let reqs = requests(scene, period);
-    let mut q: u64 = if sine { 2 } else { 1 };
+    let mut q: u64 = multiple.max(1);
     // p_min <= MAX_STEPS_PER_PERIOD (the caller's check), so this cannot overflow.
     let base = round_up(p_min, q).unwrap_or(p_min);
     let mut p = base;

@@ -40,6 +40,9 @@ pub struct TimeScales {
     pub max_speed: f64,
     /// Largest velocity-gradient entry of the flow.
     pub max_gradient: f64,
+    /// A gridded flow's shortest interval between frames (`None` for the other flows and for
+    /// a steady field).
+    pub frame_interval: Option<f64>,
     /// Initial granular temperature `T0 = <|v - <v>|^2>/2`.
     pub initial_temperature: f64,
 }
@@ -191,7 +194,7 @@ impl Plan {
     /// the flow's scales, the collision model's constants and its limit on dt, the other limits,
     /// the time step and its reason, the hard limits on that step, and the step counts.
     pub fn new(scene: &Scene, t0: f64) -> Result<Plan> {
-        let flow = FlowScales::of(scene);
+        let flow = FlowScales::of(scene)?;
         let mut warnings = Vec::new();
         let model = ModelPlan::of(scene, t0, &flow, &mut warnings)?;
         let limits = if scene.is_mixture() {
@@ -207,9 +210,9 @@ impl Plan {
         } else {
             dt_limits(scene, &flow, model.limit)
         };
-        let half = sine_half_period(scene);
+        let half = step_grid(scene, &flow);
         let (dt, dt_reason, grid) = match phase_period(scene) {
-            Some(period) => aligned_time_step(scene, &limits, period, half.is_some(), &mut warnings),
+            Some(period) => aligned_time_step(scene, &limits, period, half, flow.multiple, &mut warnings),
             None => {
                 let (dt, why) = time_step(scene, &limits, half);
                 (dt, why, None)
@@ -233,6 +236,7 @@ impl Plan {
         check_half_period(half, dt, &mut warnings)?;
         check_step_count(scene, dt, &dt_reason)?;
         let cadence = Cadence::of(scene, dt, grid);
+        check_frame_span(scene, &flow, cadence.steps as f64 * dt)?;
 
         Ok(Plan {
             dt,
@@ -251,6 +255,7 @@ impl Plan {
                 lyapunov: flow.lyapunov,
                 max_speed: flow.max_speed,
                 max_gradient: flow.max_gradient,
+                frame_interval: flow.frame_interval,
                 initial_temperature: t0,
             },
             warnings,
@@ -262,16 +267,48 @@ impl Plan {
 type Limit = (f64, String);
 
 /// What the flow alone sets: its speed and gradient scales, its period and, for the sine flow,
-/// the Lyapunov exponent of the paper's fit.
+/// the Lyapunov exponent of the paper's fit; for a gridded flow its frames.
 struct FlowScales {
     max_speed: f64,
     max_gradient: f64,
     period: Option<f64>,
     lyapunov: Option<f64>,
+    /// The shortest interval between frames of a gridded flow.
+    frame_interval: Option<f64>,
+    /// The interval of evenly spaced frames (every interval, the periodic wrap included, the
+    /// same to 1e-9): the automatic dt divides it, so that steps end on frame times.
+    even_frames: Option<f64>,
+    /// The factor of the steps per period of a phase-aligned grid (2 for the sine flow, the
+    /// frame count of evenly spaced periodic frames, else 1).
+    multiple: u64,
+    /// The time the frames cover from the first (infinite for steady and periodic fields).
+    span: f64,
 }
 
 impl FlowScales {
-    fn of(scene: &Scene) -> FlowScales {
+    fn of(scene: &Scene) -> Result<FlowScales> {
+        if let Some(g) = scene.flow_grid()? {
+            let interval = g.frame_interval();
+            let even = interval.filter(|&d| g.evenly_spaced(d));
+            let multiple = match (&scene.flow, even) {
+                (FlowSpec::Gridded { period: Some(_), .. }, Some(_)) => g.frames() as u64,
+                _ => 1,
+            };
+            let period = match &scene.flow {
+                FlowSpec::Gridded { period, .. } => *period,
+                _ => None,
+            };
+            return Ok(FlowScales {
+                max_speed: g.max_speed(),
+                max_gradient: g.max_gradient(),
+                period,
+                lyapunov: None,
+                frame_interval: interval,
+                even_frames: even,
+                multiple,
+                span: g.time_span(),
+            });
+        }
         let l = scene.domain.length;
         let (max_speed, max_gradient, period, lyapunov) = match &scene.flow {
             FlowSpec::Sine { alpha, period, amplitude } => {
@@ -290,8 +327,19 @@ impl FlowScales {
             }
             FlowSpec::Still {} => (0.0, 0.0, None, None),
             FlowSpec::Uniform { velocity } => (velocity[0].hypot(velocity[1]), 0.0, None, None),
+            FlowSpec::Gridded { .. } => unreachable!("a gridded flow has a grid (returned above)"),
         };
-        FlowScales { max_speed, max_gradient, period, lyapunov }
+        let multiple = if matches!(scene.flow, FlowSpec::Sine { .. }) { 2 } else { 1 };
+        Ok(FlowScales {
+            max_speed,
+            max_gradient,
+            period,
+            lyapunov,
+            frame_interval: None,
+            even_frames: None,
+            multiple,
+            span: f64::INFINITY,
+        })
     }
 }
 
@@ -571,6 +619,9 @@ fn dt_limits(scene: &Scene, flow: &FlowScales, collision: Option<Limit>) -> Vec<
     if let Some(p) = flow.period {
         limits.push((p / 40.0, "20 steps per half period of the flow (T/40)".into()));
     }
+    if let Some(d) = flow.frame_interval {
+        limits.push((d, "a step crosses at most one frame time (the shortest frame interval)".into()));
+    }
     if tau > 0.0 && tau.is_finite() && (scene.has_collisions() || is_explicit(scene)) {
         limits.push((tau / 2.0, "drag relaxation resolved (tau/2)".into()));
     }
@@ -579,12 +630,49 @@ fn dt_limits(scene: &Scene, flow: &FlowScales, collision: Option<Limit>) -> Vec<
     limits
 }
 
-/// T/2 for the sine flow: the grid of the automatic dt and the longest step allowed.
-fn sine_half_period(scene: &Scene) -> Option<f64> {
-    match &scene.flow {
-        FlowSpec::Sine { period, .. } => Some(0.5 * period),
-        _ => None,
+/// The grid of the automatic dt besides t_end: T/2 for the sine flow (also the longest step
+/// allowed), the frame interval of a gridded flow whose frames are evenly spaced.
+#[derive(Clone, Copy, Debug)]
+enum StepGrid {
+    HalfPeriod(f64),
+    Frames(f64),
+}
+
+impl StepGrid {
+    fn length(self) -> f64 {
+        match self {
+            StepGrid::HalfPeriod(h) | StepGrid::Frames(h) => h,
+        }
     }
+    fn name(self) -> &'static str {
+        match self {
+            StepGrid::HalfPeriod(_) => "T/2",
+            StepGrid::Frames(_) => "the frame interval",
+        }
+    }
+}
+
+fn step_grid(scene: &Scene, flow: &FlowScales) -> Option<StepGrid> {
+    match &scene.flow {
+        FlowSpec::Sine { period, .. } => Some(StepGrid::HalfPeriod(0.5 * period)),
+        _ => flow.even_frames.map(StepGrid::Frames),
+    }
+}
+
+/// A gridded flow whose frames do not repeat ends at its last frame: a run must not go past it.
+fn check_frame_span(scene: &Scene, flow: &FlowScales, end: f64) -> Result<()> {
+    if end > flow.span * (1.0 + 1e-9) {
+        return Err(Error::param(
+            "run.t_end",
+            scene.run.t_end,
+            format!(
+                "the run reaches t = {end} ({} steps of dt), past the field's last frame at t = {}                  (time from the first frame): shorten the run, or give flow.period if the frames                  repeat",
+                (end / scene.run.dt.value().unwrap_or(end)).round(),
+                flow.span
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The smallest limit (the first on a tie) and its reason.
@@ -605,7 +693,8 @@ fn aligned_time_step(
     scene: &Scene,
     limits: &[Limit],
     period: f64,
-    sine: bool,
+    half: Option<StepGrid>,
+    multiple: u64,
     warnings: &mut Vec<String>,
 ) -> (f64, String, Option<PhaseGrid>) {
     match scene.run.dt.value() {
@@ -619,11 +708,10 @@ fn aligned_time_step(
                      not aligned with its phases (at most {} steps per period are)",
                     phases::MAX_STEPS_PER_PERIOD
                 ));
-                let half = sine.then_some(period / 2.0);
                 let (dt, why) = time_step(scene, limits, half);
                 return (dt, why, None);
             }
-            let grid = phases::auto_grid(scene, period, p_min as u64, sine, warnings);
+            let grid = phases::auto_grid(scene, period, p_min as u64, multiple, warnings);
             let p = grid.steps_per_period;
             (
                 period / p as f64,
@@ -635,18 +723,15 @@ fn aligned_time_step(
 }
 
 /// The user's dt, or the smallest limit shortened onto the grid T/2 (sine flow) or t_end.
-fn time_step(scene: &Scene, limits: &[Limit], half: Option<f64>) -> (f64, String) {
+fn time_step(scene: &Scene, limits: &[Limit], half: Option<StepGrid>) -> (f64, String) {
     let t_end = scene.run.t_end;
     match scene.run.dt.value() {
         Some(dt) => (dt, "given by run.dt".to_owned()),
         None => {
             let (raw, why) = smallest(limits, t_end);
-            let grid = half.unwrap_or(t_end);
+            let grid = half.map_or(t_end, StepGrid::length);
             let k = (grid / raw * (1.0 - 1e-12)).ceil().max(1.0);
-            (
-                grid / k,
-                format!("auto: {why}, on the grid {} / {k}", if half.is_some() { "T/2" } else { "t_end" }),
-            )
+            (grid / k, format!("auto: {why}, on the grid {} / {k}", half.map_or("t_end", StepGrid::name)))
         }
     }
 }
@@ -726,8 +811,18 @@ fn check_drag_stability(scene: &Scene, dt: f64) -> Result<()> {
 }
 
 /// Sine flow: no step longer than T/2, and a warning when dt does not divide it.
-fn check_half_period(half: Option<f64>, dt: f64, warnings: &mut Vec<String>) -> Result<()> {
-    if let Some(h) = half {
+fn check_half_period(half: Option<StepGrid>, dt: f64, warnings: &mut Vec<String>) -> Result<()> {
+    if let Some(StepGrid::Frames(d)) = half {
+        let k = d / dt;
+        if k >= 1.0 && (k - k.round()).abs() > 1e-9 * k {
+            warnings.push(format!(
+                "dt does not divide the frame interval {d}: free flight is split exactly at each \
+                 frame time, which costs a second pass over the particles in those steps"
+            ));
+        }
+        return Ok(());
+    }
+    if let Some(h) = half.map(StepGrid::length) {
         if dt > h * (1.0 + 1e-12) {
             return Err(Error::TimeStep {
                 dt,

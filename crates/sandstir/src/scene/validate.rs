@@ -56,6 +56,28 @@ impl Scene {
                 finite("flow.oscillation", *oscillation)?;
                 non_negative("flow.omega", *omega)?;
             }
+            FlowSpec::Gridded { file, period, checksum, .. } => {
+                if let Some(p) = period {
+                    positive("flow.period", *p)?;
+                }
+                if let Some(c) = checksum
+                    && (c.len() != 16 || !c.chars().all(|ch| ch.is_ascii_hexdigit()))
+                {
+                    return Err(Error::param(
+                        "flow.checksum",
+                        format!("\"{c}\""),
+                        "must be the 16 hex digits of the field's checksum (sandstir info FILE)",
+                    ));
+                }
+                if file.is_empty() && checksum.is_none() {
+                    return Err(Error::param(
+                        "flow.file",
+                        "\"\"",
+                        "a gridded flow needs a field file (HDF5 or NetCDF-4, docs/gridded.md), or \
+                         from Python a sandstir.GriddedFlow handed to the simulation",
+                    ));
+                }
+            }
             FlowSpec::Still {} => {}
             FlowSpec::Uniform { velocity } => {
                 finite("flow.velocity[0]", velocity[0])?;

@@ -7,7 +7,7 @@ use crate::collide::ntc::{Kernel, Ntc, NtcParams};
 use crate::collide::{CollisionStats, Restitution};
 use crate::error::Result;
 use crate::flight::{self, Drag, Scheme};
-use crate::flow::{Cellular, Field, Flow, MaxeyRiley, Sine, Still, Uniform};
+use crate::flow::{Cellular, Field, Flow, Gridded, MaxeyRiley, Sine, Still, Uniform};
 use crate::particles::Particles;
 use crate::scene::{CollisionPlan, FlowSpec, Plan, Scene};
 
@@ -225,9 +225,12 @@ fn mixture_tables(scene: &Scene, plan: &Plan, r: f64) -> Mix {
 }
 
 /// The scene's flow as its concrete type (for drivers generic over the flow).
-pub(crate) fn make_flow(scene: &Scene) -> AnyFlow {
+pub(crate) fn make_flow(scene: &Scene) -> Result<AnyFlow> {
     let l = scene.domain.length;
-    match &scene.flow {
+    if let Some(grid) = scene.flow_grid()? {
+        return Ok(AnyFlow::Gridded(Gridded::new(grid)));
+    }
+    Ok(match &scene.flow {
         FlowSpec::Sine { alpha, period, amplitude } => {
             AnyFlow::Sine(Sine::new(*alpha, *period, l, *amplitude))
         }
@@ -240,7 +243,8 @@ pub(crate) fn make_flow(scene: &Scene) -> AnyFlow {
         }),
         FlowSpec::Still {} => AnyFlow::Still(Still),
         FlowSpec::Uniform { velocity } => AnyFlow::Uniform(Uniform { velocity: *velocity }),
-    }
+        FlowSpec::Gridded { .. } => unreachable!("a gridded flow has a grid (returned above)"),
+    })
 }
 
 /// Any of the core's flows.
@@ -249,6 +253,7 @@ pub(crate) enum AnyFlow {
     Cellular(Cellular),
     Still(Still),
     Uniform(Uniform),
+    Gridded(Gridded),
 }
 
 /// Runs `$body` with `$f` bound to the scene's flow as its concrete type: the bare flow, or,
@@ -269,11 +274,12 @@ macro_rules! with_flow {
                 }
             };
         }
-        match make_flow(scene) {
+        match make_flow(scene)? {
             AnyFlow::Sine(flow) => arm!(flow),
             AnyFlow::Cellular(flow) => arm!(flow),
             AnyFlow::Still(flow) => arm!(flow),
             AnyFlow::Uniform(flow) => arm!(flow),
+            AnyFlow::Gridded(flow) => arm!(flow),
         }
     }};
 }
@@ -283,13 +289,18 @@ pub(crate) use with_flow;
 pub(crate) type FluidState = Box<dyn Fn(f64, f64) -> ([f64; 2], [f64; 2])>;
 
 /// The fluid velocity and Du/Dt at t = 0 (in the first step's phase), for initial states.
-pub(crate) fn fluid_state_fn(scene: &Scene) -> FluidState {
-    match make_flow(scene) {
+pub(crate) fn fluid_state_fn(scene: &Scene) -> Result<FluidState> {
+    Ok(match make_flow(scene)? {
         AnyFlow::Sine(f) => Box::new(move |x, y| f.field(0.0, 0.0).velocity_and_acceleration(x, y)),
         AnyFlow::Cellular(f) => Box::new(move |x, y| f.field(0.0, 0.0).velocity_and_acceleration(x, y)),
         AnyFlow::Still(_) => Box::new(|_, _| ([0.0, 0.0], [0.0, 0.0])),
         AnyFlow::Uniform(f) => Box::new(move |_, _| (f.velocity, [0.0, 0.0])),
-    }
+        AnyFlow::Gridded(f) => {
+            // The first step's frames: a phase time just after 0.
+            let field = f.field(0.0, 0.0);
+            Box::new(move |x, y| field.velocity_and_acceleration(x, y))
+        }
+    })
 }
 
 /// Builds the engine for a validated scene and its plan.
@@ -334,9 +345,9 @@ pub(crate) fn build(scene: &Scene, plan: &Plan) -> Result<Box<dyn Stepper>> {
                 let drag = Drag::from_tau(view.drag.tau);
                 let f = with_flow!(&view, |flow| Box::new(Flyer { flow, drag, scheme })
                     as Box<dyn SpeciesFlight>);
-                (range, f)
+                Ok((range, f))
             })
-            .collect();
+            .collect::<Result<_>>()?;
         return Ok(Box::new(Mixture { flights, collider }));
     }
     let drag = Drag::from_tau(scene.drag.tau);

@@ -14,11 +14,11 @@ const INIT_CHUNK: usize = 4096;
 /// Calls `each(x, y, v)` for every particle of the initial state in order: uniform positions
 /// and velocities from `particles.init` (`v` is unused for tracers, whose streams draw no
 /// velocities). Stream (seed, Init, 0, chunk) serves particles chunk*4096 .. +4096.
-fn draw(scene: &Scene, mut each: impl FnMut(f64, f64, [f64; 2])) {
+fn draw(scene: &Scene, mut each: impl FnMut(f64, f64, [f64; 2])) -> Result<()> {
     let n = scene.particles.count;
     let l = scene.domain.length;
     let tracer = scene.tracers();
-    let fluid = engine::fluid_state_fn(scene);
+    let fluid = engine::fluid_state_fn(scene)?;
     let g = scene.forces.gravity();
     // Per species (one for a plain scene): the last slot + 1, tau, beta and the sd of a
     // velocity component in the "maxwell" state, sqrt(T / m). Particles are numbered species
@@ -65,6 +65,7 @@ fn draw(scene: &Scene, mut each: impl FnMut(f64, f64, [f64; 2])) {
             each(if x < l { x } else { 0.0 }, if y < l { y } else { 0.0 }, v);
         }
     }
+    Ok(())
 }
 
 /// Draws the scene's initial state (docs/model.md Decision 5). Refuses, before allocating, a
@@ -105,35 +106,35 @@ pub fn initial_state(scene: &Scene) -> Result<Particles> {
             p.vx.push(v[0]);
             p.vy.push(v[1]);
         }
-    });
+    })?;
     Ok(p)
 }
 
 /// The granular temperature of the initial state, `initial_state(scene)?.temperature()` bit for
 /// bit, in O(1) memory: the state is drawn twice, once for the mean velocity and once for the
 /// spread about it, with the sums in the same order as [`Particles::temperature`].
-pub fn initial_temperature(scene: &Scene) -> f64 {
+pub fn initial_temperature(scene: &Scene) -> Result<f64> {
     let n = scene.particles.count;
     if n == 0 || scene.tracers() || scene.particles.init == Init::Rest {
         // No velocities, or all zero: Particles::temperature gives exactly 0.
-        return 0.0;
+        return Ok(0.0);
     }
     let (mut px, mut py) = (0.0, 0.0);
     draw(scene, |_, _, v| {
         px += v[0];
         py += v[1];
-    });
+    })?;
     let (mx, my) = (px / n as f64, py / n as f64);
     let mut s = 0.0;
-    draw(scene, |_, _, v| s += (v[0] - mx).powi(2) + (v[1] - my).powi(2));
-    0.5 * s / n as f64
+    draw(scene, |_, _, v| s += (v[0] - mx).powi(2) + (v[1] - my).powi(2))?;
+    Ok(0.5 * s / n as f64)
 }
 
 /// The plan that `Simulation::new(scene)` runs with, derived without building the state (the
 /// plan depends on the initial temperature, see [`initial_temperature`]).
 pub fn plan_of(scene: &Scene) -> Result<Plan> {
     scene.validate()?;
-    Plan::new(scene, initial_temperature(scene))
+    Plan::new(scene, initial_temperature(scene)?)
 }
 
 #[cfg(test)]
@@ -148,7 +149,11 @@ mod tests {
                 scene.particles.init = init;
                 scene.particles.count = 9000; // more than two init chunks, the last one partial
                 let drawn = initial_state(&scene).expect("fits").temperature();
-                assert_eq!(initial_temperature(&scene).to_bits(), drawn.to_bits(), "{name} {init:?}");
+                assert_eq!(
+                    initial_temperature(&scene).unwrap().to_bits(),
+                    drawn.to_bits(),
+                    "{name} {init:?}"
+                );
             }
         }
     }

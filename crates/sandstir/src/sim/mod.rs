@@ -117,7 +117,7 @@ impl Simulation {
                 start += s.count;
             }
         }
-        let t0 = if step == 0 { particles.temperature() } else { initial_temperature(&scene) };
+        let t0 = if step == 0 { particles.temperature() } else { initial_temperature(&scene)? };
         let plan = Plan::new(&scene, t0)?;
         let tc = scene.collisions.inelastic().and_then(|c| c.tc);
         if tc.is_some() && particles.last_collision.len() != particles.len() {

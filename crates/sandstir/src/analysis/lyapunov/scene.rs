@@ -66,12 +66,13 @@ pub fn scene_exponent(scene: &Scene, req: &Request) -> Result<Exponent> {
     let period = match &scene.flow {
         FlowSpec::Sine { period, .. } => *period,
         FlowSpec::Cellular { omega, .. } if *omega > 0.0 => 2.0 * std::f64::consts::PI / omega,
+        FlowSpec::Gridded { period: Some(p), .. } => *p,
         _ => {
             return Err(Error::param(
                 "flow",
                 "steady",
-                "lyapunov counts time in flow periods, so it needs the sine flow or a cellular \
-                 flow with omega > 0",
+                "lyapunov counts time in flow periods, so it needs the sine flow, a cellular \
+                 flow with omega > 0 or a gridded flow with flow.period",
             ));
         }
     };

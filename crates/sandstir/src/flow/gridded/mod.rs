@@ -17,10 +17,12 @@
 //! midpoint, like the sine flow's phase.
 
 mod data;
+mod source;
 mod spline;
 mod time;
 
 pub use data::{Components, FieldData, UNIFORM_TOLERANCE, uniform_axis};
+pub use source::{FileReader, KEEP, Request, grid, register, set_file_reader};
 pub use time::TimeInterpolation;
 
 use super::{Field, Flow};
@@ -128,6 +130,12 @@ impl Grid {
                 if least == 4 { "cubic spline" } else { "bilinear interpolant" }
             )));
         }
+        if period.is_some() && data.frames() == 1 {
+            return Err(Error::Inconsistent(format!(
+                "flow.period repeats a sequence of frames, but {src} holds one frame (a steady \
+                 field): remove flow.period"
+            )));
+        }
         let t0 = data.times[0];
         let times: Vec<f64> = data.times.iter().map(|t| t - t0).collect();
         if let Some(p) = period {
@@ -223,6 +231,13 @@ impl Grid {
             d = d.min(p - t[t.len() - 1]);
         }
         d.is_finite().then_some(d)
+    }
+    /// Whether every frame interval (the periodic wrap included) is `d` to 1e-9 relative.
+    pub fn evenly_spaced(&self, d: f64) -> bool {
+        let t = &self.frames.times;
+        let close = |x: f64| (x - d).abs() <= 1e-9 * d;
+        t.windows(2).all(|w| close(w[1] - w[0]))
+            && self.frames.period.is_none_or(|p| close(p - t[t.len() - 1]))
     }
     /// Time covered by the frames from the first: the last frame's time, or infinite for a
     /// steady or periodic field.
