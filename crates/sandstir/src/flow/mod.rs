@@ -13,7 +13,7 @@ mod still;
 mod uniform;
 
 pub use cellular::Cellular;
-pub use gridded::{Gridded, GriddedField};
+pub use gridded::{Gridded, GriddedField, GriddedK};
 pub use maxey_riley::{MaxeyRiley, Target};
 pub use sine::{Amplitude, Sine, SineField};
 pub use still::Still;

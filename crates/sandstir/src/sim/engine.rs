@@ -7,7 +7,7 @@ use crate::collide::ntc::{Kernel, Ntc, NtcParams};
 use crate::collide::{CollisionStats, Restitution};
 use crate::error::Result;
 use crate::flight::{self, Drag, Scheme};
-use crate::flow::{Cellular, Field, Flow, Gridded, MaxeyRiley, Sine, Still, Uniform};
+use crate::flow::{Cellular, Field, Flow, GriddedK, MaxeyRiley, Sine, Still, Uniform};
 use crate::particles::Particles;
 use crate::scene::{CollisionPlan, FlowSpec, Plan, Scene};
 
@@ -228,7 +228,12 @@ fn mixture_tables(scene: &Scene, plan: &Plan, r: f64) -> Mix {
 pub(crate) fn make_flow(scene: &Scene) -> Result<AnyFlow> {
     let l = scene.domain.length;
     if let Some(grid) = scene.flow_grid()? {
-        return Ok(AnyFlow::Gridded(Gridded::new(grid)));
+        // The fewest frames per evaluation that the grid's blends need.
+        return Ok(match grid.terms() {
+            1 => AnyFlow::Gridded1(GriddedK::new(grid)),
+            2 => AnyFlow::Gridded2(GriddedK::new(grid)),
+            _ => AnyFlow::Gridded4(GriddedK::new(grid)),
+        });
     }
     Ok(match &scene.flow {
         FlowSpec::Sine { alpha, period, amplitude } => {
@@ -253,7 +258,9 @@ pub(crate) enum AnyFlow {
     Cellular(Cellular),
     Still(Still),
     Uniform(Uniform),
-    Gridded(Gridded),
+    Gridded1(GriddedK<1>),
+    Gridded2(GriddedK<2>),
+    Gridded4(GriddedK<4>),
 }
 
 /// Runs `$body` with `$f` bound to the scene's flow as its concrete type: the bare flow, or,
@@ -279,7 +286,9 @@ macro_rules! with_flow {
             AnyFlow::Cellular(flow) => arm!(flow),
             AnyFlow::Still(flow) => arm!(flow),
             AnyFlow::Uniform(flow) => arm!(flow),
-            AnyFlow::Gridded(flow) => arm!(flow),
+            AnyFlow::Gridded1(flow) => arm!(flow),
+            AnyFlow::Gridded2(flow) => arm!(flow),
+            AnyFlow::Gridded4(flow) => arm!(flow),
         }
     }};
 }
@@ -295,8 +304,15 @@ pub(crate) fn fluid_state_fn(scene: &Scene) -> Result<FluidState> {
         AnyFlow::Cellular(f) => Box::new(move |x, y| f.field(0.0, 0.0).velocity_and_acceleration(x, y)),
         AnyFlow::Still(_) => Box::new(|_, _| ([0.0, 0.0], [0.0, 0.0])),
         AnyFlow::Uniform(f) => Box::new(move |_, _| (f.velocity, [0.0, 0.0])),
-        AnyFlow::Gridded(f) => {
-            // The first step's frames: a phase time just after 0.
+        AnyFlow::Gridded1(f) => {
+            let field = f.field(0.0, 0.0);
+            Box::new(move |x, y| field.velocity_and_acceleration(x, y))
+        }
+        AnyFlow::Gridded2(f) => {
+            let field = f.field(0.0, 0.0);
+            Box::new(move |x, y| field.velocity_and_acceleration(x, y))
+        }
+        AnyFlow::Gridded4(f) => {
             let field = f.field(0.0, 0.0);
             Box::new(move |x, y| field.velocity_and_acceleration(x, y))
         }

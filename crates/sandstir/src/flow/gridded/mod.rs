@@ -63,8 +63,11 @@ pub struct Grid {
     h: [f64; 2],
     inv_h: [f64; 2],
     kind: Kind,
-    /// `coef[frame * components + component]`, each nx * ny, row-major with y slowest.
-    coef: Vec<Vec<f64>>,
+    /// Every frame's coefficient arrays in one block: array `frame * components + component`
+    /// starts at `(frame * components + component) * nx * ny`; each is row-major, y slowest.
+    coef: Vec<f64>,
+    /// Arrays per frame (1 for psi, 2 for velocity).
+    components: usize,
     frames: Frames,
     /// Largest |u| and largest |d u_i/d x_j| over the nodes of every frame.
     max_speed: f64,
@@ -162,7 +165,8 @@ impl Grid {
         let (sx, ox) = shift(data.origin[0], hx, nx);
         let (sy, oy) = shift(data.origin[1], hy, ny);
         let per_frame = nx * ny;
-        let mut coef = Vec::new();
+        let components = data.values.arrays().len();
+        let mut coef = Vec::with_capacity(data.frames() * components * per_frame);
         for k in 0..data.frames() {
             for (_, a) in data.values.arrays() {
                 let src_frame = &a[k * per_frame..(k + 1) * per_frame];
@@ -175,7 +179,7 @@ impl Grid {
                 if kind != Kind::VelocityLinear {
                     spline::prefilter(&mut c, nx, ny);
                 }
-                coef.push(c);
+                coef.extend_from_slice(&c);
             }
         }
         let mut grid = Grid {
@@ -186,6 +190,7 @@ impl Grid {
             inv_h: [1.0 / hx, 1.0 / hy],
             kind,
             coef,
+            components,
             frames: Frames { times, period, interpolation: time },
             max_speed: 0.0,
             max_gradient: 0.0,
@@ -200,12 +205,12 @@ impl Grid {
     fn scan(&mut self) {
         let (mut s, mut g) = (0.0f64, 0.0f64);
         for k in 0..self.frames.count() {
-            let b = Blend { frames: [k as u32, 0, 0, 0], w: [1.0, 0.0, 0.0, 0.0], dw: [0.0; 4], len: 1 };
+            let b = Terms::<1> { frames: [k as u32], w: [1.0], dw: [0.0] };
             for j in 0..self.ny {
                 for i in 0..self.nx {
                     let (x, y) =
                         (self.origin[0] + i as f64 * self.h[0], self.origin[1] + j as f64 * self.h[1]);
-                    let l = self.local::<1, false>(&b, x, y);
+                    let l = self.local::<1, 1, false>(&b, x, y);
                     s = s.max(l.u[0].hypot(l.u[1]));
                     g = l.g.iter().flatten().fold(g, |m, v| m.max(v.abs()));
                 }
@@ -263,7 +268,16 @@ impl Grid {
     }
     /// Bytes held: the coefficient arrays.
     pub fn bytes(&self) -> usize {
-        self.coef.iter().map(|c| c.len() * 8).sum()
+        self.coef.len() * 8
+    }
+    /// The most frames one time's blend reads: 1 for a steady field, 2 for linear blending,
+    /// 4 for Hermite (2 when there are only two frames and they do not repeat).
+    pub fn terms(&self) -> usize {
+        match (self.frames.count(), self.frames.interpolation, self.frames.period) {
+            (1, _, _) => 1,
+            (_, TimeInterpolation::Linear, _) | (2, _, None) => 2,
+            _ => 4,
+        }
     }
     /// Whether the velocity comes from a streamfunction (exactly divergence-free).
     pub fn from_streamfunction(&self) -> bool {
@@ -274,23 +288,20 @@ impl Grid {
         self.kind != Kind::VelocityLinear
     }
 
-    /// The cell of `x` along `axis` and the position t in [0, 1) inside it.
+    /// The cell of `x` along `axis` and the position t in [0, 1) inside it. Branch-free, so
+    /// that the flight loops stay vector loops; the cell is always a valid index (positions
+    /// lie in [0, L) and the origin in [0, h), so the cell is -1 .. n before wrapping, and a
+    /// non-finite coordinate lands in a valid cell by the clamp).
     #[inline(always)]
     fn locate(&self, x: f64, axis: usize) -> (usize, f64) {
-        let n = if axis == 0 { self.nx } else { self.ny };
+        let n = if axis == 0 { self.nx } else { self.ny } as i64;
         let s = (x - self.origin[axis]) * self.inv_h[axis];
         let f = s.floor();
         let t = s - f;
-        // Positions lie in [0, L) and the origin in [0, h), so the cell is -1 .. n.
-        let i = f as isize;
-        let i = if i < 0 {
-            i + n as isize
-        } else if i >= n as isize {
-            i - n as isize
-        } else {
-            i
-        };
-        (i as usize, t)
+        let i = f as i64;
+        let i = if i < 0 { i + n } else { i };
+        let i = if i >= n { i - n } else { i };
+        (i.clamp(0, n - 1) as usize, t)
     }
 
     /// The four stencil indices i-1 .. i+2, wrapped.
@@ -305,23 +316,26 @@ impl Grid {
     /// The blended 4 x 4 patch of component `comp` (and of its time derivative when `DOT`):
     /// `c[b][a]` at stencil row b, column a.
     #[inline(always)]
-    fn patch4<const DOT: bool>(
+    fn patch4<const K: usize, const DOT: bool>(
         &self,
-        blend: &Blend,
+        terms: &Terms<K>,
         comp: usize,
         ix: &[usize; 4],
         iy: &[usize; 4],
     ) -> ([[f64; 4]; 4], [[f64; 4]; 4]) {
-        let nc = if self.kind == Kind::PsiSpline { 1 } else { 2 };
+        let per = self.nx * self.ny;
         let mut c = [[0.0; 4]; 4];
         let mut d = [[0.0; 4]; 4];
-        for e in 0..blend.len {
-            let arr = &self.coef[blend.frames[e] as usize * nc + comp];
-            let (w, dw) = (blend.w[e], blend.dw[e]);
+        for e in 0..K {
+            let start = (terms.frames[e] as usize * self.components + comp) * per;
+            let (w, dw) = (terms.w[e], terms.dw[e]);
             for b in 0..4 {
-                let row = &arr[iy[b] * self.nx..(iy[b] + 1) * self.nx];
+                let row = start + iy[b] * self.nx;
                 for a in 0..4 {
-                    let v = row[ix[a]];
+                    // SAFETY: frames[e] < frames and comp < components (Terms and the callers),
+                    // iy[b] < ny and ix[a] < nx (locate and stencil4), so the index is below
+                    // frames * components * nx * ny = coef.len().
+                    let v = unsafe { *self.coef.get_unchecked(row + ix[a]) };
                     c[b][a] += w * v;
                     if DOT {
                         d[b][a] += dw * v;
@@ -361,7 +375,12 @@ impl Grid {
     /// The velocity and its derivatives up to `O` (0: u; 1: and grad u; 2: and the second
     /// derivatives), with the time derivatives when `DOT`.
     #[inline(always)]
-    fn local<const O: usize, const DOT: bool>(&self, blend: &Blend, x: f64, y: f64) -> Local {
+    fn local<const K: usize, const O: usize, const DOT: bool>(
+        &self,
+        blend: &Terms<K>,
+        x: f64,
+        y: f64,
+    ) -> Local {
         let (i, tx) = self.locate(x, 0);
         let (j, ty) = self.locate(y, 1);
         let mut l = Local::default();
@@ -369,7 +388,7 @@ impl Grid {
             Kind::PsiSpline => {
                 let (ix, iy) = (Self::stencil4(i, self.nx), Self::stencil4(j, self.ny));
                 let (wx, wy) = (spline::weights(tx), spline::weights(ty));
-                let (c, d) = self.patch4::<DOT>(blend, 0, &ix, &iy);
+                let (c, d) = self.patch4::<K, DOT>(blend, 0, &ix, &iy);
                 // psi's jet one order above the velocity's.
                 let p = match O {
                     0 => self.jet4::<1>(&c, &wx, &wy),
@@ -399,7 +418,7 @@ impl Grid {
                 let (ix, iy) = (Self::stencil4(i, self.nx), Self::stencil4(j, self.ny));
                 let (wx, wy) = (spline::weights(tx), spline::weights(ty));
                 for comp in 0..2 {
-                    let (c, d) = self.patch4::<DOT>(blend, comp, &ix, &iy);
+                    let (c, d) = self.patch4::<K, DOT>(blend, comp, &ix, &iy);
                     let p = match O {
                         0 => self.jet4::<0>(&c, &wx, &wy),
                         1 => self.jet4::<1>(&c, &wx, &wy),
@@ -427,12 +446,14 @@ impl Grid {
                 let j1 = if j + 1 == self.ny { 0 } else { j + 1 };
                 for comp in 0..2 {
                     let (mut c, mut d) = ([[0.0; 2]; 2], [[0.0; 2]; 2]);
-                    for e in 0..blend.len {
-                        let arr = &self.coef[blend.frames[e] as usize * 2 + comp];
+                    let per = self.nx * self.ny;
+                    for e in 0..K {
+                        let start = (blend.frames[e] as usize * 2 + comp) * per;
                         let (w, dw) = (blend.w[e], blend.dw[e]);
                         for (b, jj) in [j, j1].into_iter().enumerate() {
                             for (a, ii) in [i, i1].into_iter().enumerate() {
-                                let v = arr[jj * self.nx + ii];
+                                // SAFETY: as in patch4 (ii < nx, jj < ny).
+                                let v = unsafe { *self.coef.get_unchecked(start + jj * self.nx + ii) };
                                 c[b][a] += w * v;
                                 if DOT {
                                     d[b][a] += dw * v;
@@ -490,16 +511,42 @@ impl Local {
     }
 }
 
-/// A gridded flow: a shared [`Grid`] (cloning the flow clones a pointer).
+/// The frames one time's field reads, K of them (padded with zero weights on frame 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Terms<const K: usize> {
+    frames: [u32; K],
+    w: [f64; K],
+    dw: [f64; K],
+}
+
+impl<const K: usize> Terms<K> {
+    fn of(b: &Blend) -> Terms<K> {
+        assert!(b.len <= K, "a blend of {} frames in a field of {K} terms", b.len);
+        let mut t = Terms { frames: [0; K], w: [0.0; K], dw: [0.0; K] };
+        t.frames[..b.len].copy_from_slice(&b.frames[..b.len]);
+        t.w[..b.len].copy_from_slice(&b.w[..b.len]);
+        t.dw[..b.len].copy_from_slice(&b.dw[..b.len]);
+        t
+    }
+}
+
+/// A gridded flow whose fields blend at most `K` frames: 1 (steady), 2 (linear) or 4
+/// (Hermite). The engine picks the smallest that fits ([`Grid::terms`]), so each evaluation
+/// reads no frame it does not need; [`Gridded`] (K = 4) fits every grid. Cloning the flow
+/// clones a pointer.
 #[derive(Clone, Debug)]
-pub struct Gridded {
+pub struct GriddedK<const K: usize> {
     grid: Arc<Grid>,
 }
 
-impl Gridded {
-    /// The flow of a prepared grid.
-    pub fn new(grid: Arc<Grid>) -> Gridded {
-        Gridded { grid }
+/// A gridded flow for any grid (four terms).
+pub type Gridded = GriddedK<4>;
+
+impl<const K: usize> GriddedK<K> {
+    /// The flow of a prepared grid; refuses a grid whose blends need more than K frames.
+    pub fn new(grid: Arc<Grid>) -> GriddedK<K> {
+        assert!(grid.terms() <= K, "a grid of {} terms in a flow of {K}", grid.terms());
+        GriddedK { grid }
     }
     /// The grid.
     pub fn grid(&self) -> &Grid {
@@ -509,27 +556,27 @@ impl Gridded {
 
 /// A gridded flow at one time: the grid and the blend of its frames.
 #[derive(Clone, Debug)]
-pub struct GriddedField {
+pub struct GriddedField<const K: usize> {
     grid: Arc<Grid>,
-    blend: Blend,
+    terms: Terms<K>,
 }
 
-impl Field for GriddedField {
+impl<const K: usize> Field for GriddedField<K> {
     #[inline(always)]
     fn velocity(&self, x: f64, y: f64) -> [f64; 2] {
-        self.grid.local::<0, false>(&self.blend, x, y).u
+        self.grid.local::<K, 0, false>(&self.terms, x, y).u
     }
     #[inline(always)]
     fn gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
-        self.grid.local::<1, false>(&self.blend, x, y).g
+        self.grid.local::<K, 1, false>(&self.terms, x, y).g
     }
     #[inline(always)]
     fn acceleration(&self, x: f64, y: f64) -> [f64; 2] {
-        self.grid.local::<1, true>(&self.blend, x, y).acceleration()
+        self.grid.local::<K, 1, true>(&self.terms, x, y).acceleration()
     }
     /// d/dx_j of du_i/dt + u_k du_i/dx_k: d(du_i/dt)/dx_j + g_kj g_ik + u_k hess_ikj.
     fn acceleration_gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
-        let l = self.grid.local::<2, true>(&self.blend, x, y);
+        let l = self.grid.local::<K, 2, true>(&self.terms, x, y);
         let mut a = [[0.0; 2]; 2];
         for i in 0..2 {
             for j in 0..2 {
@@ -542,15 +589,15 @@ impl Field for GriddedField {
     }
     #[inline(always)]
     fn velocity_and_acceleration(&self, x: f64, y: f64) -> ([f64; 2], [f64; 2]) {
-        let l = self.grid.local::<1, true>(&self.blend, x, y);
+        let l = self.grid.local::<K, 1, true>(&self.terms, x, y);
         (l.u, l.acceleration())
     }
 }
 
-impl Flow for Gridded {
-    type Field = GriddedField;
-    fn field(&self, t: f64, phase_time: f64) -> GriddedField {
-        GriddedField { grid: self.grid.clone(), blend: self.grid.frames.blend(t, phase_time) }
+impl<const K: usize> Flow for GriddedK<K> {
+    type Field = GriddedField<K>;
+    fn field(&self, t: f64, phase_time: f64) -> GriddedField<K> {
+        GriddedField { grid: self.grid.clone(), terms: Terms::of(&self.grid.frames.blend(t, phase_time)) }
     }
     fn next_switch(&self, t: f64) -> f64 {
         self.grid.frames.next_after(t)

@@ -116,7 +116,7 @@ fn streamfunction_fields_are_divergence_free() {
     let (f, fv) = (flow.field(0.0, 0.0), vel.field(0.0, 0.0));
     let mut r = stream(12, Purpose::Analysis, 0, 0);
     let e = 1e-5;
-    let div = |f: &GriddedField, x: f64, y: f64| {
+    let div = |f: &GriddedField<4>, x: f64, y: f64| {
         (f.velocity(x + e, y)[0] - f.velocity(x - e, y)[0]) / (2.0 * e)
             + (f.velocity(x, y + e)[1] - f.velocity(x, y - e)[1]) / (2.0 * e)
     };
