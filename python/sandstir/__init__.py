@@ -34,6 +34,7 @@ from sandstir.exceptions import (
 )
 from sandstir._core import (
     Dispersion,
+    GriddedFlow,
     Histogram,
     ResolvedScene,
     RunFile,
@@ -54,6 +55,7 @@ __all__ = [
     "Simulation",
     "Dispersion",
     "Histogram",
+    "GriddedFlow",
     "RunFile",
     "Snapshot",
     "ResolvedScene",

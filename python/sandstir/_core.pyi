@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 __all__ = [
     "Dispersion",
+    "GriddedFlow",
     "Histogram",
     "ResolvedScene",
     "RunFile",
@@ -511,6 +512,65 @@ class Snapshot:
         """The clustering measures stored with the snapshot (``analysis.snapshots``): by name
         (``scales``, ``pair_correlation``, ``correlation_dimension``, ``voronoi``), a dict of
         arrays and numbers; ``note`` holds a refusal or an error, else None."""
+
+@final
+class GriddedFlow:
+    """A velocity field on a regular grid of the periodic box, steady or in frames
+    (docs/gridded.md).
+
+    Give a streamfunction ``psi`` (recommended for incompressible 2D flows: the interpolated
+    flow is then exactly divergence-free) or both velocity components ``u`` and ``v``, each of
+    shape (frames, ny, nx), or (ny, nx) for a steady field, on uniform coordinates ``x`` (nx
+    values) and ``y`` (ny), which list each node once (a periodic grid without its repeated end
+    point), and for several frames their strictly increasing ``times``. ``period`` makes the
+    frames repeat (the scene key ``flow.period``). Bad arrays raise
+    :class:`sandstir.FieldError` naming what is wrong and where.
+
+    Pass it as the flow of a scene: ``Simulation("paper/fig1c", flow=field)`` (or
+    ``{"flow": field, ...}``) stirs that scene's grains with it; the scene then refers to the
+    field by its checksum, and the object must stay alive while simulations use it.
+    """
+
+    def __new__(
+        cls,
+        *,
+        x: NDArray[np.float64] | Sequence[float],
+        y: NDArray[np.float64] | Sequence[float],
+        psi: NDArray[np.float64] | None = None,
+        u: NDArray[np.float64] | None = None,
+        v: NDArray[np.float64] | None = None,
+        times: NDArray[np.float64] | Sequence[float] | None = None,
+        period: float | None = None,
+    ) -> GriddedFlow: ...
+    @staticmethod
+    def read(path: _PathLike, *, period: float | None = None) -> GriddedFlow:
+        """A field file (HDF5 or NetCDF-4 in the layout of docs/gridded.md) read into memory."""
+    @staticmethod
+    def from_xarray(ds: Any, *, period: float | None = None) -> GriddedFlow:
+        """The field of an ``xarray.Dataset`` laid out like a field file: ``psi`` or ``u`` and
+        ``v`` with dimensions ``x``, ``y`` (and ``time``) in any order, numeric coordinates."""
+    def save(self, path: _PathLike, *, units: tuple[str, str] | None = None) -> None:
+        """Writes the field as a file that scenes can name in ``flow.file``, atomically (a
+        temporary file renamed into place). ``units`` = (length, time) fills the coordinates'
+        ``units`` attributes."""
+    @property
+    def checksum(self) -> str:
+        """The 16 hex digits that identify the field's values (the scene key ``flow.checksum``)."""
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """(frames, ny, nx)."""
+    @property
+    def input(self) -> str:
+        """``"psi"`` or ``"velocity"``."""
+    @property
+    def times(self) -> NDArray[np.float64]:
+        """The frame times."""
+    @property
+    def period(self) -> float | None:
+        """The period of the frames, or None."""
+    @property
+    def scene(self) -> dict[str, Any]:
+        """The scene's ``[flow]`` table that stands for this field."""
 
 @final
 class RunFile:

@@ -1,4 +1,5 @@
-//! `sandstir info FILE.h5`: what a run file holds, in a few lines.
+//! `sandstir info FILE.h5`: what a run file, or a field file of a gridded flow, holds, in a
+//! few lines.
 
 use crate::error::CliResult;
 use crate::output::read::RunFile;
@@ -9,6 +10,9 @@ use std::path::Path;
 
 /// The summary text.
 pub fn info(path: &Path) -> CliResult<String> {
+    if sandstir_io::field::is_field_file(path) {
+        return field_info(path);
+    }
     let rf = RunFile::open(path)?;
     let mut o = String::new();
     let size = std::fs::metadata(path).map(|m| m.len() as f64).unwrap_or(f64::NAN);
@@ -113,6 +117,59 @@ pub fn info(path: &Path) -> CliResult<String> {
     if side.exists() {
         let _ = writeln!(o, "sidecar     {} (open it in ParaView)", side.display());
     }
+    Ok(o)
+}
+
+/// A field file (docs/gridded.md): its grid, frames, value range and checksum, and the scene
+/// lines that use it.
+fn field_info(path: &Path) -> CliResult<String> {
+    let data = sandstir_io::field::read(path)?;
+    let mut o = String::new();
+    let size = std::fs::metadata(path).map(|m| m.len() as f64).unwrap_or(f64::NAN);
+    let _ = writeln!(o, "file        {} ({}), a field file for a gridded flow", path.display(), bytes(size));
+    let (h, x0) = (data.spacing, data.origin);
+    let _ = writeln!(
+        o,
+        "grid        {} on {} x {} nodes (nx x ny), spacing {} x {}, first node at ({}, {}): a box of {} x {}",
+        match data.values.name() {
+            "psi" => "streamfunction psi",
+            _ => "velocity u, v",
+        },
+        data.nx,
+        data.ny,
+        num(h[0]),
+        num(h[1]),
+        num(x0[0]),
+        num(x0[1]),
+        num(h[0] * data.nx as f64),
+        num(h[1] * data.ny as f64)
+    );
+    let t = &data.times;
+    if t.len() == 1 {
+        let _ = writeln!(o, "frames      1 (a steady field)");
+    } else {
+        let gaps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        let (lo, hi) = gaps.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &g| (a.min(g), b.max(g)));
+        let _ = writeln!(
+            o,
+            "frames      {} at t = {} .. {}, interval {}",
+            t.len(),
+            num(t[0]),
+            num(t[t.len() - 1]),
+            if hi - lo <= 1e-9 * hi { num(lo) } else { format!("{} .. {} (uneven)", num(lo), num(hi)) }
+        );
+    }
+    for (name, v) in data.values.arrays() {
+        let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        let _ = writeln!(o, "values      {name} from {} to {}", num(lo), num(hi));
+    }
+    let _ = writeln!(o, "checksum    {} (the scene key flow.checksum)", data.checksum());
+    let name = path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+    let _ = writeln!(
+        o,
+        "use         [flow] kind = \"gridded\", file = \"{name}\"{} (docs/gridded.md)",
+        if t.len() > 1 { ", and period = ... if the frames repeat" } else { "" }
+    );
     Ok(o)
 }
 

@@ -66,6 +66,17 @@ fn index_text(p: usize, shape: &[usize]) -> String {
     format!("[{}]", idx.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(", "))
 }
 
+/// Whether `path` is a field file rather than a run file: an HDF5 file with `psi`, or `u` and
+/// `v`, at its root and no run (`final`, `series`). False for anything unreadable.
+pub fn is_field_file(path: &Path) -> bool {
+    let Ok(file) = File::with_options().with_fapl(|p| p.file_locking(false)).open(path) else {
+        return false;
+    };
+    let names = file.member_names().unwrap_or_default();
+    let has = |n: &str| names.iter().any(|m| m == n);
+    (has("psi") || (has("u") && has("v"))) && !has("final") && !has("series")
+}
+
 /// Reads a field file (module docs for the layout).
 pub fn read(path: &Path) -> sandstir::Result<FieldData> {
     if !path.is_file() {

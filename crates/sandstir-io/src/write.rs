@@ -275,7 +275,7 @@ impl Writer {
         };
         set_str(root, "amplitude", amplitude)?;
         if let Ok(Some(grid)) = scene.flow_grid() {
-            // Which field stirred this run: the file (or "arrays") and the data's checksum,
+            // Which field stirred this run: the file (empty for arrays from Python) and the data's checksum,
             // which a continuation checks (docs/output.md).
             let file = match &scene.flow {
                 sandstir::scene::FlowSpec::Gridded { file, .. } => file.as_str(),

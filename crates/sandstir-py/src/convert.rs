@@ -124,7 +124,11 @@ fn base_table(scene: &Bound<'_, PyAny>) -> PyResult<(toml::Table, String)> {
             return Err(PyOSError::new_err(format!("cannot read scene file `{label}`: {e}")));
         }
     };
-    let table = scene::parse_toml(&text).map_err(|e| SceneError::new_err(format!("{label}: {e}")))?;
+    let mut table = scene::parse_toml(&text).map_err(|e| SceneError::new_err(format!("{label}: {e}")))?;
+    // A field file named relative to the scene file is found beside it.
+    if let Some(base) = path.parent() {
+        scene::anchor_paths(&mut table, base);
+    }
     Ok((table, label))
 }
 
@@ -162,6 +166,10 @@ pub fn to_toml(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
             items.push(to_toml(&v?, &format!("{key}[{i}]"))?);
         }
         return Ok(toml::Value::Array(items));
+    }
+    // A GriddedFlow stands for its [flow] table (docs/gridded.md).
+    if let Ok(g) = obj.cast::<crate::gridded::PyGriddedFlow>() {
+        return Ok(toml::Value::Table(g.get().table()));
     }
     // NumPy scalars and arrays: integers through __index__, floats through __float__, arrays
     // through tolist().

@@ -17,6 +17,7 @@ mod clustering;
 mod convert;
 mod errors;
 mod file;
+mod gridded;
 mod resolved;
 mod run;
 mod simulation;
@@ -48,7 +49,9 @@ fn units(name: &str) -> (&'static str, &'static str) {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    sandstir_io::field::install();
     m.add_class::<simulation::PySimulation>()?;
+    m.add_class::<gridded::PyGriddedFlow>()?;
     m.add_class::<analysis::Dispersion>()?;
     m.add_class::<analysis::Histogram>()?;
     m.add_class::<views::StateKeeper>()?;

@@ -236,7 +236,7 @@ impl Plan {
         check_half_period(half, dt, &mut warnings)?;
         check_step_count(scene, dt, &dt_reason)?;
         let cadence = Cadence::of(scene, dt, grid);
-        check_frame_span(scene, &flow, cadence.steps as f64 * dt)?;
+        check_frame_span(scene, &flow, cadence.steps, dt)?;
 
         Ok(Plan {
             dt,
@@ -660,14 +660,16 @@ fn step_grid(scene: &Scene, flow: &FlowScales) -> Option<StepGrid> {
 }
 
 /// A gridded flow whose frames do not repeat ends at its last frame: a run must not go past it.
-fn check_frame_span(scene: &Scene, flow: &FlowScales, end: f64) -> Result<()> {
+fn check_frame_span(scene: &Scene, flow: &FlowScales, steps: u64, dt: f64) -> Result<()> {
+    let end = steps as f64 * dt;
     if end > flow.span * (1.0 + 1e-9) {
         return Err(Error::param(
             "run.t_end",
             scene.run.t_end,
             format!(
-                "the run reaches t = {end} ({} steps of dt), past the field's last frame at t = {}                  (time from the first frame): shorten the run, or give flow.period if the frames                  repeat",
-                (end / scene.run.dt.value().unwrap_or(end)).round(),
+                "the run reaches t = {end} ({steps} steps of dt = {dt}), past the field's last \
+                 frame at t = {} (time from the first frame): shorten the run, or give \
+                 flow.period if the frames repeat",
                 flow.span
             ),
         ));
