@@ -40,6 +40,7 @@ def test_examples_folder_is_covered() -> None:
         "peer_check.py",
         "maxey_riley.py",
         "mixture.py",
+        "turbulence.py",
     }
 
 

@@ -138,6 +138,17 @@ def test_mismatched_shapes_raise_value_errors() -> None:
         sandstir.GriddedFlow(x=arrays["x"], y=arrays["y"], psi=np.stack([arrays["psi"]] * 2))
 
 
+def test_a_period_the_frames_cannot_repeat_with_is_refused() -> None:
+    # Frames at 0, 1/4, 1/2, 3/4: the period must exceed 3/4.
+    arrays = cellular_psi(16, frames=4)
+    for bad in (0.5, 0.75, -1.0, math.inf):
+        with pytest.raises(sandstir.ParameterError, match="period"):
+            sandstir.GriddedFlow(**arrays, period=bad)
+    with pytest.raises(sandstir.ParameterError, match="one frame"):
+        sandstir.GriddedFlow(**cellular_psi(16), period=1.0)
+    assert sandstir.GriddedFlow(**arrays, period=0.8).period == 0.8
+
+
 def test_a_field_that_does_not_fit_the_box_is_refused() -> None:
     # 16 nodes 1/16 apart span the unit box; a box of side 2 does not hold them.
     field = sandstir.GriddedFlow(**cellular_psi(16))

@@ -428,3 +428,34 @@ def test_example_sweep_file_parses() -> None:
     spec = sweeps.load_spec(root / "examples" / "sweep_fig1b.toml")
     assert spec.shape == (3, 3, 2) and spec.base == "paper/fig1b"
     assert all(a.log for a in spec.axes) and spec.overrides["particles.count"] == 500
+
+
+def test_a_sweep_over_a_gridded_flow_finds_its_field(tmp_path: pathlib.Path, client: Any) -> None:
+    # The base scene names its field file relative to itself; the workers (other processes, in
+    # another working directory) find it, and every run file records the field's checksum.
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    n = 32
+    x = np.arange(n) / n
+    k = 2.0 * np.pi
+    field = sandstir.GriddedFlow(x=x, y=x, psi=np.sin(k * x)[None, :] * np.sin(k * x)[:, None] / k)
+    field.save(scenes / "cells.h5")
+    (scenes / "grains.toml").write_text(textwrap.dedent("""
+        [particles]
+        count = 200
+        [flow]
+        kind = "gridded"
+        file = "cells.h5"
+        [collisions]
+        model = "paper"
+        tau_c = 0.1
+        [run]
+        t_end = 1.0
+    """))
+    r = sandstir.sweep(scenes / "grains.toml", {"drag.tau": [0.05, 0.2]}, tmp_path / "s", client,
+                       progress=False)
+    assert r.complete and len(r.table) == 2
+    for row in r.table.itertuples():
+        f = sandstir.open(tmp_path / "s" / row.file)
+        assert f.attributes["flow_checksum"] == field.checksum
+        assert f.attributes["flow_file"] == str((scenes / "cells.h5").resolve())

@@ -128,8 +128,13 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
     }
     let _ = writeln!(
         o,
-        "  1/lambda   {:<12} Lyapunov time of the flow (fit lambda T = 1.96 ln(3.35 alpha'))",
-        opt(ts.tau_f())
+        "  1/lambda   {:<12} {}",
+        opt(ts.tau_f()),
+        if ts.tau_f().is_some() {
+            "Lyapunov time of the flow (fit lambda T = 1.96 ln(3.35 alpha'))"
+        } else {
+            "Lyapunov time: no fit for this flow (`sandstir lyapunov SCENE` measures it)"
+        }
     );
     let _ = writeln!(o, "  St         {:<12} Stokes number tau lambda", opt(ts.stokes()));
     let _ = writeln!(o, "  tau/tau_c  {:<12} collisions per drag time", opt(ts.tau_over_tau_c()));
@@ -160,10 +165,15 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
         }
         _ => {}
     }
+    // A gridded flow's field is held once beside the engine (docs/gridded.md).
+    let field = match scene.flow_grid() {
+        Ok(Some(g)) => format!(", plus {} for the field's spline coefficients", bytes(g.bytes() as f64)),
+        _ => String::new(),
+    };
     let _ = writeln!(
         o,
-        "\nmemory       about {} for the engine (an upper estimate); output file about {} before \
-         compression",
+        "\nmemory       about {} for the engine (an upper estimate){field}; output file about {} \
+         before compression",
         bytes(engine_bytes as f64),
         bytes(output_bytes(scene, plan))
     );

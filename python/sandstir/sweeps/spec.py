@@ -221,11 +221,23 @@ def _parse_seeds(seeds: Any, default: int) -> tuple[int, ...]:
     raise SweepError(f"seeds = {seeds!r} is invalid: give a count N (seeds 1..N) or a list of seeds")
 
 
+def _anchor(table: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """A gridded flow's relative ``flow.file`` made absolute against ``folder`` (the scene
+    file's, or the sweep file's for a [base] table), so that workers in other folders find the
+    field (docs/gridded.md)."""
+    flow = table.get("flow")
+    if isinstance(flow, dict) and isinstance(flow.get("file"), str) and flow["file"]:
+        if not Path(flow["file"]).is_absolute():
+            flow["file"] = str((folder / flow["file"]).resolve())
+    return table
+
+
 def _base(base: Any, folder: Path) -> str | dict[str, Any]:
     """A bundled name stays a name (so run files record it); a path becomes its scene dict
-    (workers on other machines need not see the file); a dict is copied."""
+    (workers on other machines need not see the file); a dict is copied. A relative field
+    file of a gridded flow is made absolute."""
     if isinstance(base, Mapping):
-        return copy.deepcopy(dict(base))
+        return _anchor(copy.deepcopy(dict(base)), folder)
     if isinstance(base, (str, os.PathLike)):
         name = os.fspath(base)
         if name in _core.scenes():
@@ -233,7 +245,7 @@ def _base(base: Any, folder: Path) -> str | dict[str, Any]:
         path = Path(name) if Path(name).is_absolute() else folder / name
         if not path.is_file():
             raise SweepError(f"base = {name!r}: no such scene file, and not a bundled scene ({', '.join(_core.scenes())})")
-        return _toml_load(path)
+        return _anchor(_toml_load(path), path.parent)
     raise SweepError(f"base must be a bundled scene name, a scene file or a table, not {type(base).__name__}")
 
 

@@ -76,8 +76,29 @@ pub fn not_found(spec: &str) -> String {
 pub(super) fn name_the_key(table: &toml::Table, msg: &str) -> String {
     let msg = plain_types(msg);
     match locate(table, &msg) {
-        Some(key) => format!("`{key}`: {msg}"),
+        Some(key) => format!("`{key}`: {msg}{}", tag_hint(table, &key, &msg)),
         None => msg,
+    }
+}
+
+/// For a field unknown to the chosen kind of a tagged section (`[flow]` by `kind`,
+/// `[collisions]` by `model`): how to change the kind, since the other kind's fields stay
+/// behind when only the tag is overridden (`--set collisions.model=none`).
+fn tag_hint(table: &toml::Table, key: &str, msg: &str) -> String {
+    let Some((section, _)) = key.split_once('.') else { return String::new() };
+    let tag = match section {
+        "flow" => "kind",
+        "collisions" => "model",
+        _ => return String::new(),
+    };
+    let value = table.get(section).and_then(|s| s.get(tag)).and_then(|v| v.as_str());
+    match value {
+        // Not for a near-miss of a field this kind has: "did you mean" says it better.
+        Some(v) if msg.starts_with("unknown field") && super::overrides::suggest(msg) == msg => format!(
+            "; its fields depend on {section}.{tag} (here \"{v}\"): to change {section}.{tag}, \
+             replace the whole table, e.g. --set '{section}={{{tag}=\"{v}\"}}'"
+        ),
+        _ => String::new(),
     }
 }
 

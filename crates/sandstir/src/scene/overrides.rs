@@ -148,4 +148,19 @@ mod tests {
         let m = suggest("unknown field `zzzzzzzz`, expected `tau`");
         assert!(!m.contains("did you mean"));
     }
+
+    /// Changing only the tag of a tagged section leaves the old kind's fields behind; the error
+    /// says how to replace the whole table, and that way works.
+    #[test]
+    fn changing_a_sections_kind_says_to_replace_the_table() {
+        let text = "[collisions]\nmodel = \"paper\"\ntau_c = 0.1\nrestitution = 0.6\n";
+        let mut t = parse_toml(text).expect("valid toml");
+        apply_override(&mut t, "collisions.model", "none").expect("override");
+        let err = crate::scene::Scene::from_table(t).expect_err("restitution is left").to_string();
+        assert!(err.contains("`collisions.restitution`"), "{err}");
+        assert!(err.contains("--set 'collisions={model=\"none\"}'"), "{err}");
+        let mut t = parse_toml(text).expect("valid toml");
+        apply_override(&mut t, "collisions", "{model=\"none\"}").expect("a table");
+        crate::scene::Scene::from_table(t).expect("the whole table replaced");
+    }
 }
