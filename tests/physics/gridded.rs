@@ -4,6 +4,7 @@
 //! field's does not, and scenes run with every scheme and collision model, the same bits on any
 //! number of threads.
 
+mod common;
 use sandstir::analysis::lyapunov::{LyapunovConfig, tracer_exponent};
 use sandstir::flight::{self, Drag, Scheme};
 use sandstir::flow::gridded::{Components, FieldData, Grid, Interpolation, TimeInterpolation, register};
@@ -268,14 +269,7 @@ fn gridded_scenes_are_bit_identical_for_any_thread_count() {
             40_000,
             1.0,
         );
-        let steps = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
-            pool.install(|| {
-                let mut sim = Simulation::new(scene.clone()).expect("builds");
-                sim.run_steps(30, &mut |_, _| ControlFlow::Continue(())).expect("runs");
-                sim
-            })
-        };
+        let steps = |threads: usize| common::steps_on_threads(&scene, threads, 30);
         let reference = steps(1);
         for threads in [2, 4] {
             let other = steps(threads);

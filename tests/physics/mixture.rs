@@ -2,6 +2,7 @@
 //! own flights, the temperature relaxation of an elastic binary gas and the temperature ratio
 //! of an inelastic one against the rates derived there.
 
+mod common;
 use sandstir::scene::Scene;
 use sandstir::sim::Simulation;
 use std::ops::ControlFlow;
@@ -333,14 +334,7 @@ fn mixtures_are_bit_identical_for_any_thread_count() {
             "[flow]\nkind = \"sine\"\nalpha = 10.0\nperiod = 10.0\n[collisions]\n{model}\n[run]\nt_end = 1.0\n{species}"
         ))
         .expect("scene");
-        let steps = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
-            pool.install(|| {
-                let mut sim = Simulation::new(scene.clone()).expect("builds");
-                sim.run_steps(30, &mut |_, _| ControlFlow::Continue(())).expect("runs");
-                sim
-            })
-        };
+        let steps = |threads: usize| common::steps_on_threads(&scene, threads, 30);
         let reference = steps(1);
         assert!(reference.totals().collisions > 0, "{model}");
         for threads in [2, 4] {

@@ -181,3 +181,21 @@ def test_an_xarray_dataset_in_any_dimension_order() -> None:
         sandstir.GriddedFlow.from_xarray(dated)
     with pytest.raises(sandstir.FieldError, match="neither"):
         sandstir.GriddedFlow.from_xarray(ds.rename({"psi": "w"}))
+
+
+@pytest.mark.parametrize("engine", ["h5netcdf", "netcdf4"])
+def test_a_netcdf_file_written_by_xarray_is_read_as_it_is(tmp_path: pathlib.Path, engine: str) -> None:
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip({"h5netcdf": "h5netcdf", "netcdf4": "netCDF4"}[engine])
+    arrays = cellular_psi(16, frames=4)
+    ds = xr.Dataset(
+        {"psi": (("time", "y", "x"), arrays["psi"])},
+        coords={"time": arrays["times"], "y": arrays["y"], "x": arrays["x"]},
+    )
+    # xarray writes a NaN _FillValue for floats, which no value equals: nothing is refused.
+    ds.to_netcdf(tmp_path / "field.nc", engine=engine)
+    field = sandstir.GriddedFlow.read(tmp_path / "field.nc", period=1.0)
+    assert field.checksum == sandstir.GriddedFlow(**arrays).checksum
+    sim = sandstir.Simulation(scene({"kind": "gridded", "file": str(tmp_path / "field.nc"), "period": 1.0}))
+    sim.run()
+    assert sim.collisions > 0

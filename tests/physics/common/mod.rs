@@ -6,6 +6,8 @@ use sandstir::collide::{Normal, Restitution};
 use sandstir::particles::Particles;
 use sandstir::rng::{Purpose, stream};
 use sandstir::scene::{Scene, apply_override, parse_toml};
+use sandstir::sim::Simulation;
+use std::ops::ControlFlow;
 
 /// N particles, uniform in the unit box, Gaussian velocities of temperature `t` per component
 /// with the sample mean removed (so momentum is zero to rounding).
@@ -123,4 +125,15 @@ pub fn fitted_order(h: &[f64], err: &[f64]) -> f64 {
     let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
     let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
     sxy / sxx
+}
+
+/// `steps` steps of `scene` on a pool of `threads` threads (for the thread-count bit-identity
+/// tests).
+pub fn steps_on_threads(scene: &Scene, threads: usize, steps: u64) -> Simulation {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+    pool.install(|| {
+        let mut sim = Simulation::new(scene.clone()).expect("builds");
+        sim.run_steps(steps, &mut |_, _| ControlFlow::Continue(())).expect("runs");
+        sim
+    })
 }
