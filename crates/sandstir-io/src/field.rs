@@ -1,5 +1,5 @@
 //! Field files for gridded flows (docs/gridded.md): the reader the front ends install in the
-//! core ([`install`]), and a writer of the same layout ([`write`]).
+//! core ([`install`]), and a writer of the same layout ([`write()`]).
 //!
 //! **Layout** (netCDF-4's, so a NetCDF-4 file from xarray, netCDF4 or a model's output is read
 //! as it is): at the root, either a streamfunction `psi` or the velocity components `u` and

@@ -2,7 +2,7 @@
 //! a sequence of frames (docs/model.md 1.8).
 //!
 //! **Space.** A streamfunction psi is interpolated by the periodic bicubic B-spline
-//! ([`spline`]), and the velocity is its derivative, u = d psi/dy, v = -d psi/dx: the
+//! (module `spline`), and the velocity is its derivative, u = d psi/dy, v = -d psi/dx: the
 //! interpolated flow is then exactly divergence-free everywhere (d u/dx and -d v/dy are the
 //! same sum of the same products, so they cancel to the last bit), and its velocity is C1.
 //! Velocity components are interpolated by the same spline each (C2, but only divergence-free
