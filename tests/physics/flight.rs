@@ -74,7 +74,9 @@ fn t1_1_uniform_flow_is_solved_exactly() {
     let p0 = particles(16, 11, true);
     let e = (-t_end / tau).exp();
     let f = -tau * (-t_end / tau).exp_m1();
-    for scheme in [Scheme::Exp1, Scheme::Etd2] {
+    // ETD4's stage weights sum to those of EXP1 (docs/model.md 1.2.1): its update adds the
+    // same u in three pieces, a few more roundings of the same size per step.
+    for scheme in [Scheme::Exp1, Scheme::Etd2, Scheme::Etd4] {
         for n in [1, 3, 10, 1000] {
             let p = run(p0.clone(), &flow, t_end / n as f64, n, Drag::Stokes(tau), scheme, true);
             let mut worst: f64 = 0.0;
@@ -258,7 +260,7 @@ fn t1_6_tracers_reproduce_the_sine_map_for_every_scheme() {
             exact.y[i] = y.rem_euclid(1.0);
         }
     }
-    for scheme in [Scheme::Euler, Scheme::Exp1, Scheme::Etd2, Scheme::Rk4] {
+    for scheme in [Scheme::Euler, Scheme::Exp1, Scheme::Etd2, Scheme::Rk4, Scheme::Etd4] {
         for k in [2usize, 4, 8] {
             let p = run(p0.clone(), &SINE, 1.0 / k as f64, 2 * k, Drag::Tracer, scheme, true);
             let err = max_error(&p, &exact);
@@ -303,4 +305,203 @@ fn tracer_limit_is_approached_linearly_in_tau() {
         let ratio = w[0] / w[1];
         assert!((9.0..=11.0).contains(&ratio), "ratio per decade {ratio} (medians {medians:?})");
     }
+}
+
+// ETD4, the fourth-order exponential scheme (docs/model.md 1.2.1, T1.9-T1.13).
+
+/// RK4 at `steps_ref` steps over [0, t_end], and its distance from RK4 at half as many steps:
+/// RK4's error at the finer level is 1/15 of that distance (order 4), which bounds how far the
+/// reference is from the true solution.
+fn rk4_reference<F: Flow>(
+    flow: &F,
+    p0: &Particles,
+    tau: f64,
+    t_end: f64,
+    steps_ref: usize,
+) -> (Particles, f64) {
+    let fine =
+        run(p0.clone(), flow, t_end / steps_ref as f64, steps_ref, Drag::Stokes(tau), Scheme::Rk4, true);
+    let coarse = run(
+        p0.clone(),
+        flow,
+        t_end / (steps_ref / 2) as f64,
+        steps_ref / 2,
+        Drag::Stokes(tau),
+        Scheme::Rk4,
+        true,
+    );
+    let bound = max_error(&fine, &coarse) / 15.0;
+    (fine, bound)
+}
+
+/// ETD4's errors at `t_end` on the ladder of step counts `steps`, against RK4 with 2^17 steps.
+fn etd4_errors<F: Flow>(flow: &F, tau: f64, t_end: f64, steps: &[f64], seed: u64) -> (Vec<f64>, f64) {
+    let p0 = particles(16, seed, true);
+    let (reference, bound) = rk4_reference(flow, &p0, tau, t_end, 1 << 17);
+    let errors = steps
+        .iter()
+        .map(|&n| {
+            let h = t_end / n;
+            max_error(
+                &run(p0.clone(), flow, h, n.round() as usize, Drag::Stokes(tau), Scheme::Etd4, true),
+                &reference,
+            )
+        })
+        .collect();
+    (errors, bound)
+}
+
+/// Checks a fitted order against [3.8, 4.2] (the band for a fourth-order scheme: the
+/// next term of the error expansion moves a slope fitted over a factor 4 in h by about 0.1 at
+/// these errors) and that the reference is at least 100 times closer to the truth than the
+/// smallest error, so that it cannot bend the slope by more than 0.01.
+fn assert_fourth_order(what: &str, hs: &[f64], errors: &[f64], bound: f64) {
+    let p = fitted_order(hs, errors);
+    eprintln!("{what}: ETD4 errors {} order {p:.3} (reference within {bound:.1e})", sci(errors));
+    let smallest = errors.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(bound < 0.01 * smallest, "{what}: reference error {bound:e} vs smallest ETD4 error {smallest:e}");
+    assert!((3.8..=4.2).contains(&p), "{what}: ETD4 order {p} (errors {errors:?})");
+}
+
+#[test]
+fn t1_9_etd4_is_fourth_order_in_the_cellular_flow_for_every_tau() {
+    // Hochbruck–Ostermann's scheme keeps order 4 through the stiff range, so one ladder,
+    // h = 2/128, 2/256, 2/512 to t = 2 (h/tau from 1.6 to 0.4 at tau = 0.01, 2e-4 to 1e-3
+    // at tau = 10), shows it for every tau. The particles start with Gaussian velocities, far
+    // from the fluid's: at tau = 0.01 the initial layer of width tau makes steps of h >= 4 tau
+    // converge with lower slopes (2.9-3.5 between h = 1/16 and 1/64; docs/model.md 1.2.1),
+    // which is why the ladder starts at h = 1/64.
+    let steps = [128.0, 256.0, 512.0];
+    let hs: Vec<f64> = steps.iter().map(|n| 2.0 / n).collect();
+    for tau in [0.01, 0.1, 1.0, 10.0] {
+        let (e, bound) = etd4_errors(&CELLULAR, tau, 2.0, &steps, 21);
+        assert_fourth_order(&format!("cellular, tau = {tau}"), &hs, &e, bound);
+    }
+}
+
+#[test]
+fn t1_10_etd4_is_fourth_order_in_the_sine_flow_within_a_phase_and_across_switches() {
+    // Within the first half period (t_end = T/2 = 0.5, no switch inside), then over two
+    // periods (three switches inside, every step ending on them: h divides T/2), and with
+    // steps h = (T/2)/(m + 0.3) that are cut at every switch (as in T1.4): splitting a step at
+    // a switch composes two exact-phase sub-steps, so the order stays 4.
+    for tau in [0.01, 0.1, 1.0, 10.0] {
+        let steps = [32.0, 64.0, 128.0];
+        let hs: Vec<f64> = steps.iter().map(|n| 0.5 / n).collect();
+        let (e, bound) = etd4_errors(&SINE, tau, 0.5, &steps, 22);
+        assert_fourth_order(&format!("sine, one phase, tau = {tau}"), &hs, &e, bound);
+        let steps = [256.0, 512.0, 1024.0];
+        let hs: Vec<f64> = steps.iter().map(|n| 2.0 / n).collect();
+        let (e, bound) = etd4_errors(&SINE, tau, 2.0, &steps, 23);
+        assert_fourth_order(&format!("sine, two periods, tau = {tau}"), &hs, &e, bound);
+    }
+    let tau = 0.1;
+    let p0 = particles(16, 24, true);
+    let (mut hs, mut errors, mut worst_bound) = (Vec::new(), Vec::new(), 0.0f64);
+    for m in [70usize, 140, 280] {
+        let h = 0.5 / (m as f64 + 0.3);
+        let n = 4 * m + 1;
+        let t_end = n as f64 * h;
+        let (reference, bound) = rk4_reference(&SINE, &p0, tau, t_end, 1 << 17);
+        hs.push(h);
+        errors.push(max_error(
+            &run(p0.clone(), &SINE, h, n, Drag::Stokes(tau), Scheme::Etd4, true),
+            &reference,
+        ));
+        worst_bound = worst_bound.max(bound);
+    }
+    assert_fourth_order("sine, steps cut at the switches, tau = 0.1", &hs, &errors, worst_bound);
+}
+
+#[test]
+fn t1_11_etd4_is_stable_for_every_h_over_tau() {
+    // ETD4's new velocity is e v + w1 u1 + w4 u4 + w5 u5 with w1 + w4 + w5 = 1 - e; w4, w5 >= 0
+    // and w1 >= -0.064 (1 - e) for every z (docs/model.md 1.2.1), so
+    // |v'| <= e |v| + 1.128 (1 - e) max|u| and by induction |v| <= max(|v0|, 1.128 max|u|),
+    // at every h/tau: ETD4 is unconditionally stable and L-stable (e -> 0 with w1, w5 -> 0).
+    // Checked from h/tau = 1 to 1e6 in the sine flow (32 steps of 1/16 to t = 2) and in the
+    // cellular flow; explicit Euler fails the same check at h/tau = 2.5 (T1.5).
+    let h = 1.0 / 16.0;
+    for ratio in [1.0, 10.0, 100.0, 1e3, 1e6] {
+        let tau = h / ratio;
+        for (name, top, bound) in [
+            ("sine", speed_bound_with(&SINE, tau, h, 32, Scheme::Etd4, 1.128), SINE.max_speed()),
+            ("cellular", speed_bound_with(&CELLULAR, tau, h, 32, Scheme::Etd4, 1.128), CELLULAR.max_speed()),
+        ] {
+            let (top, ok) = top;
+            eprintln!("ETD4 {name} at h/tau = {ratio:e}: max |v| = {top:.4} (max|u| = {bound})");
+            assert!(ok, "ETD4 {name} at h/tau = {ratio:e}: max |v| = {top}");
+        }
+    }
+}
+
+/// Largest |v| over a run, and whether every particle stayed below max(|v0|, k max|u|)
+/// (plus 1e-12 of rounding).
+fn speed_bound_with<F: Flow>(flow: &F, tau: f64, h: f64, n: usize, scheme: Scheme, k: f64) -> (f64, bool) {
+    let mut p = particles(16, 16, true);
+    let bound: Vec<f64> =
+        (0..p.len()).map(|i| p.vx[i].hypot(p.vy[i]).max(k * flow.max_speed()) + 1e-12).collect();
+    let (mut top, mut ok): (f64, bool) = (0.0, true);
+    for s in 0..n {
+        advance(&mut p, flow, s as f64 * h, h, Drag::Stokes(tau), scheme, true);
+        for i in 0..p.len() {
+            let v = p.vx[i].hypot(p.vy[i]);
+            top = top.max(v);
+            ok &= v <= bound[i];
+        }
+    }
+    (top, ok)
+}
+
+#[test]
+fn t1_12_etd4_tracer_and_ballistic_limits() {
+    // Tracer limit: at tau = 1e-12 (h/tau = 1e10), particles started at the fluid velocity
+    // follow ETD4's own tracer path (its z -> inf limit, docs/model.md 1.2.1) up to O(tau/h)
+    // corrections of the weights and the O(tau) lag of 1.5's last paragraph: both are below
+    // 1e-10 here, against a tracer-path error (h = 2/64) of 1e-5, so 1e-9 separates a right
+    // limit from a wrong one (RK4's tracer path differs from it by about 1e-6).
+    let h = 2.0 / 64.0;
+    let start = particles(16, 25, false);
+    let tracers = run(start.clone(), &CELLULAR, h, 64, Drag::Tracer, Scheme::Etd4, true);
+    let mut p = start.clone();
+    let f0 = CELLULAR.field(0.0, 0.5 * h);
+    for i in 0..p.len() {
+        let u = f0.velocity(p.x[i], p.y[i]);
+        p.vx.push(u[0]);
+        p.vy.push(u[1]);
+    }
+    let inertial = run(p, &CELLULAR, h, 64, Drag::Stokes(1e-12), Scheme::Etd4, true);
+    let d = max_error(&inertial, &tracers);
+    let rk4 = max_error(&run(start.clone(), &CELLULAR, h, 64, Drag::Tracer, Scheme::Rk4, true), &tracers);
+    eprintln!("ETD4 at tau = 1e-12 vs its tracer path: {d:.2e} (RK4's tracer path: {rk4:.2e})");
+    assert!(d < 1e-9, "tracer limit: {d:e}");
+    assert!(rk4 > 1e-9, "the check cannot tell limits apart: RK4's tracer path is {rk4:e} away");
+    // The tracer path is itself fourth order (h = 2/64 .. 2/256 against RK4 at 2^16 steps,
+    // whose error is about 1e-15).
+    let steps = [64.0, 128.0, 256.0];
+    let hs: Vec<f64> = steps.iter().map(|n| 2.0 / n).collect();
+    let fine = run(start.clone(), &CELLULAR, 2.0 / 65536.0, 65536, Drag::Tracer, Scheme::Rk4, true);
+    let half = run(start.clone(), &CELLULAR, 2.0 / 32768.0, 32768, Drag::Tracer, Scheme::Rk4, true);
+    let errors: Vec<f64> = steps
+        .iter()
+        .map(|&n| {
+            max_error(
+                &run(start.clone(), &CELLULAR, 2.0 / n, n as usize, Drag::Tracer, Scheme::Etd4, true),
+                &fine,
+            )
+        })
+        .collect();
+    assert_fourth_order("cellular tracers", &hs, &errors, max_error(&fine, &half) / 15.0);
+    // Ballistic limit: at tau = 1e12 the drag's acceleration is at most (max|u| + max|v|)/tau,
+    // so over t = 2 it moves each coordinate by at most t^2/2 of that from the drag-free
+    // path: |dx| + |dy| <= t^2 (max|u| + max|v0|)/tau (1.6e-11 here). That is what the
+    // difference must be: larger means the scheme flies wrongly as tau -> inf.
+    let p0 = particles(16, 26, true);
+    let vmax = (0..p0.len()).map(|i| p0.vx[i].abs().max(p0.vy[i].abs())).fold(0.0, f64::max);
+    let bound = 4.0 * (CELLULAR.max_speed() + vmax) / 1e12 + 1e-13;
+    let free = run(p0.clone(), &CELLULAR, h, 64, Drag::Free, Scheme::Etd4, true);
+    let slow = run(p0.clone(), &CELLULAR, h, 64, Drag::Stokes(1e12), Scheme::Etd4, true);
+    let d = max_error(&slow, &free);
+    eprintln!("ETD4 at tau = 1e12 vs ballistic flight: {d:.2e} (bound {bound:.2e})");
+    assert!(d <= bound, "ballistic limit: {d:e} > {bound:e}");
 }

@@ -252,19 +252,26 @@ fn hooked2<K: Kernel2, H: Hook>(p: &mut Cols<'_>, f: &K, hook: &H) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flight::schemes::{Coefficients, Etd2};
+    use crate::flight::schemes::{Coefficients, Etd2, Etd4, Etd4Coefficients};
     use crate::flow::Flow;
     use crate::flow::{Amplitude, Sine};
 
     #[test]
     fn vector_paths_are_bit_identical() {
         let flow = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
-        let (f0, f1) = (flow.field(0.0, 0.1), flow.field(0.2, 0.1));
+        let (f0, fm, f1) = (flow.field(0.0, 0.1), flow.field(0.1, 0.1), flow.field(0.2, 0.1));
         let c = Coefficients::new(0.2, 0.1);
+        bit_identical(&Etd2 { f0: &f0, f1: &f1, c, l: 1.0, inv: 1.0, _f: Default::default() });
+        let c = Etd4Coefficients::new(0.2, 0.1);
+        bit_identical(&Etd4 { f0: &f0, fm: &fm, f1: &f1, c, l: 1.0, inv: 1.0, _f: Default::default() });
+    }
+
+    /// Runs `kernel` through the baseline loop and every vector build this CPU has, and
+    /// checks that they give the same bits.
+    fn bit_identical<K: Kernel4>(kernel: &K) {
         let n = 1003; // not a multiple of any vector width
         let mut r = crate::rng::stream(1, crate::rng::Purpose::Analysis, 0, 0);
         let cols: Vec<Vec<f64>> = (0..4).map(|_| (0..n).map(|_| 3.0 * r.uniform() - 1.0).collect()).collect();
-        let kernel = Etd2 { f0: &f0, f1: &f1, c, l: 1.0, inv: 1.0, _f: Default::default() };
         type Path<'a> = &'a dyn Fn(&mut [f64], &mut [f64], &mut [f64], &mut [f64]);
         let run = |path: Path<'_>| {
             let mut a = cols.clone();
@@ -272,18 +279,18 @@ mod tests {
             path(x, y, vx, vy);
             a
         };
-        let reference = run(&|x, y, vx, vy| loop4(x, y, vx, vy, &kernel));
+        let reference = run(&|x, y, vx, vy| loop4(x, y, vx, vy, kernel));
         let mut paths: Vec<(&str, Vec<Vec<f64>>)> =
-            vec![("dispatch", run(&|x, y, vx, vy| dispatch4(x, y, vx, vy, &kernel)))];
+            vec![("dispatch", run(&|x, y, vx, vy| dispatch4(x, y, vx, vy, kernel)))];
         #[cfg(target_arch = "x86_64")]
         {
             if avx2() {
                 // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-                paths.push(("avx2", run(&|x, y, vx, vy| unsafe { loop4_avx2(x, y, vx, vy, &kernel) })));
+                paths.push(("avx2", run(&|x, y, vx, vy| unsafe { loop4_avx2(x, y, vx, vy, kernel) })));
             }
             if avx512() {
                 // SAFETY: the CPU supports AVX-512 (checked just above).
-                paths.push(("avx512", run(&|x, y, vx, vy| unsafe { loop4_avx512(x, y, vx, vy, &kernel) })));
+                paths.push(("avx512", run(&|x, y, vx, vy| unsafe { loop4_avx512(x, y, vx, vy, kernel) })));
             }
         }
         for (name, cols) in &paths {

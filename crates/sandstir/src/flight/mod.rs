@@ -2,7 +2,9 @@
 //!
 //! Exponential schemes solve the drag exactly with the fluid velocity frozen ([`Scheme::Exp1`],
 //! first order) or corrected by a second stage ([`Scheme::Etd2`], Cox–Matthews ETDRK2, second
-//! order, the default). Both are L-stable with correct tracer limits, so h/tau may be anything.
+//! order, the default), or by four more stages ([`Scheme::Etd4`], Hochbruck–Ostermann's
+//! fourth-order exponential Runge–Kutta). All three are L-stable with correct tracer limits, so
+//! h/tau may be anything.
 //! Explicit Euler and RK4 are kept as reference schemes (stable only for h/tau < 2 and 2.785).
 //! Tracers (tau = 0) have their own path without velocity state, and so do particles without
 //! drag (tau = inf), which fly ballistically whatever the flow.
@@ -16,7 +18,7 @@ mod schemes;
 use kernels::Cols;
 use std::ops::Range;
 
-pub use schemes::{Coefficients, etd2_one, exp1_one};
+pub use schemes::{Coefficients, Etd4Coefficients, Weight, etd2_one, etd4_one, exp1_one, tracer_etd4_one};
 
 use crate::flow::{Field, Flow};
 use crate::particles::Particles;
@@ -35,6 +37,10 @@ pub enum Scheme {
     /// Second-order exponential Runge–Kutta (ETDRK2), the default.
     #[default]
     Etd2,
+    /// Fourth-order exponential Runge–Kutta (Hochbruck–Ostermann, five stages): stable for any
+    /// h/tau like ETD2, exact for a uniform flow, fourth order in h for every tau
+    /// (docs/model.md 1.2.1).
+    Etd4,
 }
 
 /// How particles couple to the fluid.
@@ -259,6 +265,16 @@ fn substep<F: Flow, H: Hook>(
                     let fm = flow.field(mid, mid);
                     schemes::tracer_rk4(p, &f0, &fm, &flow.field(t + h, mid), h, l, inv, hook)
                 }
+                Scheme::Etd4 => {
+                    let f1 = flow.field(t + h, mid);
+                    if f0.tracer_velocity_constant(&f1) {
+                        // Every stage sees the same velocity: x + h u0 is the scheme's exact
+                        // result (its weights sum to h), at one evaluation instead of five.
+                        schemes::tracer_euler(p, &f0, h, l, inv, hook)
+                    } else {
+                        schemes::tracer_etd4(p, &f0, &flow.field(mid, mid), &f1, h, l, inv, hook)
+                    }
+                }
             }
         }
         Drag::Stokes(tau) => {
@@ -273,6 +289,10 @@ fn substep<F: Flow, H: Hook>(
                 Scheme::Rk4 => {
                     let fm = flow.field(mid, mid);
                     schemes::rk4(p, &f0, &fm, &flow.field(t + h, mid), h, tau, l, inv, hook)
+                }
+                Scheme::Etd4 => {
+                    let (fm, f1) = (flow.field(mid, mid), flow.field(t + h, mid));
+                    schemes::etd4(p, &f0, &fm, &f1, &schemes::Etd4Coefficients::new(h, tau), l, inv, hook)
                 }
             }
         }

@@ -312,6 +312,239 @@ pub(super) fn rk4<F: Field, H: Hook>(
     each4(p, Rk4 { f0, fm, f1, h, it: 1.0 / tau, l, inv, _f: Default::default() }, hook);
 }
 
+/// phi_k(-w) for k = 0..4, and psi_k(w) = w phi_k(-w) for k = 1..4 (psi[0] is unused), where
+/// phi_0(x) = e^x and phi_k(x) = (phi_{k-1}(x) - 1/(k-1)!)/x (docs/model.md 1.2.1).
+///
+/// Below w = 1 both come from the Taylor series phi_k(-w) = sum_j (-w)^j/(j + k)!, cut after
+/// j = 17 (the first term left out is below 1/18! < 2e-16 of the sum's leading term times
+/// w^18 <= 1, and smaller than that by the factorials of k); from w = 1 up they come from the
+/// recurrence, written as psi_k = 1/(k-1)! - phi_{k-1} and phi_k = psi_k/w. The recurrence
+/// loses nothing to cancellation worth having at w >= 1 (at w = 1, psi_4 = 1/6 - 0.132 loses
+/// a factor 5 of the last bit), and at w = inf (tracers) it gives the exact limits phi_k = 0,
+/// psi_k = 1/(k-1)! without an inf/inf.
+pub(crate) fn phi_psi(w: f64) -> ([f64; 5], [f64; 5]) {
+    const INV_FACT: [f64; 5] = [1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0];
+    let mut phi = [0.0; 5];
+    let mut psi = [0.0; 5];
+    if w < 1.0 {
+        for (k, p) in phi.iter_mut().enumerate() {
+            // Horner: sum_j (-w)^j k!/(j + k)! = 1 - w/(k+1) (1 - w/(k+2) (1 - ...)).
+            let mut s = 1.0;
+            for j in (1..=17).rev() {
+                s = 1.0 - w * s / (k + j) as f64;
+            }
+            *p = s * INV_FACT[k];
+        }
+        for k in 1..5 {
+            psi[k] = w * phi[k];
+        }
+    } else {
+        phi[0] = (-w).exp();
+        for k in 1..5 {
+            psi[k] = INV_FACT[k - 1] - phi[k - 1];
+            phi[k] = psi[k] / w;
+        }
+    }
+    (phi, psi)
+}
+
+/// A weight of ETD4's stages and update, split into what multiplies a stage velocity u_i in
+/// the position (`x`) and in the velocity (`v`) update.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Weight {
+    /// Position weight.
+    pub x: f64,
+    /// Velocity weight.
+    pub v: f64,
+}
+
+impl Weight {
+    fn add(self, c: f64, o: Weight) -> Weight {
+        Weight { x: self.x + c * o.x, v: self.v + c * o.v }
+    }
+}
+
+/// Step coefficients of ETD4, the fourth-order exponential Runge-Kutta scheme of Hochbruck and
+/// Ostermann (2005, eq. 5.19) for the drag (docs/model.md 1.2.1), with step h and z = h/tau.
+///
+/// The scheme's matrix weights sum_j c_j phi_j(c_s h L) act on a forcing (0, u/tau); for
+/// L = [[0, 1], [0, -1/tau]] the matrix phi_j(c h L) has velocity entry phi_j(-c z) and
+/// position entry c h phi_{j+1}(-c z), so each weight is a pair of scalars built from
+/// psi_j(c z), computed once per step. Only the stages' positions are needed (the forcing
+/// depends on x alone), so a stage costs one fluid evaluation and a few multiply-adds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Etd4Coefficients {
+    /// Step h.
+    pub h: f64,
+    /// exp(-z): the velocity's decay over the step (the stages need only positions).
+    pub e: f64,
+    /// (h/2) phi_1(-z/2) = tau (1 - exp(-z/2)): how far the velocity carries in half a step.
+    pub f2: f64,
+    /// h phi_1(-z) = tau (1 - exp(-z)).
+    pub f: f64,
+    /// Position weights of u1 in stage 2; of u1 and u2 in stage 3; of u1 and u2 + u3 in stage
+    /// 4; of u1, u2 + u3 and u4 in stage 5.
+    pub a21: f64,
+    /// Stage 3, u1.
+    pub a31: f64,
+    /// Stage 3, u2.
+    pub a32: f64,
+    /// Stage 4, u1.
+    pub a41: f64,
+    /// Stage 4, u2 + u3.
+    pub a42: f64,
+    /// Stage 5, u1.
+    pub a51: f64,
+    /// Stage 5, u2 + u3.
+    pub a52: f64,
+    /// Stage 5, u4.
+    pub a54: f64,
+    /// Update weights of u1, u4 and u5 (those of u2 and u3 are zero).
+    pub b1: Weight,
+    /// Of u4.
+    pub b4: Weight,
+    /// Of u5.
+    pub b5: Weight,
+}
+
+impl Etd4Coefficients {
+    /// Coefficients for step `h` and response time `tau` in (0, inf]; tau = 0 is the tracer
+    /// limit (z = inf), which [`Etd4Coefficients::tracer`] writes out.
+    pub fn new(h: f64, tau: f64) -> Self {
+        let z = h / tau;
+        let (ph, sh) = phi_psi(0.5 * z);
+        let (p1, s1) = phi_psi(z);
+        // The weight of phi_j(c h L) applied to (0, u/tau) and multiplied by h: position
+        // h psi_{j+1}(c z), velocity psi_j(c z)/c.
+        let half = |j: usize| Weight { x: h * sh[j + 1], v: 2.0 * sh[j] };
+        let whole = |j: usize| Weight { x: h * s1[j + 1], v: s1[j] };
+        let zero = Weight::default();
+        let a21 = zero.add(0.5, half(1));
+        let a31 = zero.add(0.5, half(1)).add(-1.0, half(2));
+        let a32 = half(2);
+        let a41 = whole(1).add(-2.0, whole(2));
+        let a42 = whole(2);
+        let a52 = zero.add(0.5, half(2)).add(-1.0, whole(3)).add(0.25, whole(2)).add(-0.5, half(3));
+        let a54 = zero.add(0.25, half(2)).add(-1.0, a52);
+        let a51 = zero.add(0.5, half(1)).add(-2.0, a52).add(-1.0, a54);
+        let b1 = whole(1).add(-3.0, whole(2)).add(4.0, whole(3));
+        let b4 = zero.add(-1.0, whole(2)).add(4.0, whole(3));
+        let b5 = zero.add(4.0, whole(2)).add(-8.0, whole(3));
+        Etd4Coefficients {
+            h,
+            e: p1[0],
+            f2: 0.5 * h * ph[1],
+            f: h * p1[1],
+            a21: a21.x,
+            a31: a31.x,
+            a32: a32.x,
+            a41: a41.x,
+            a42: a42.x,
+            a51: a51.x,
+            a52: a52.x,
+            a54: a54.x,
+            b1,
+            b4,
+            b5,
+        }
+    }
+}
+
+/// ETD4, one particle: returns (x, y, vx, vy) unwrapped. `f0`, `fm` and `f1` are the fields at
+/// the start, the middle and the end of the step, all in the step's phase (docs/model.md 1.3).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)] // three fields, the coefficients and the state
+pub fn etd4_one<F: Field>(
+    f0: &F,
+    fm: &F,
+    f1: &F,
+    c: &Etd4Coefficients,
+    x: f64,
+    y: f64,
+    vx: f64,
+    vy: f64,
+) -> [f64; 4] {
+    let u1 = f0.velocity(x, y);
+    // Where the particle's own velocity carries it in half and in a whole step.
+    let (hx, hy) = (x + c.f2 * vx, y + c.f2 * vy);
+    let (fx, fy) = (x + c.f * vx, y + c.f * vy);
+    let u2 = fm.velocity(hx + c.a21 * u1[0], hy + c.a21 * u1[1]);
+    let u3 = fm.velocity(hx + c.a31 * u1[0] + c.a32 * u2[0], hy + c.a31 * u1[1] + c.a32 * u2[1]);
+    let s = [u2[0] + u3[0], u2[1] + u3[1]];
+    let u4 = f1.velocity(fx + c.a41 * u1[0] + c.a42 * s[0], fy + c.a41 * u1[1] + c.a42 * s[1]);
+    let u5 = fm.velocity(
+        hx + c.a51 * u1[0] + c.a52 * s[0] + c.a54 * u4[0],
+        hy + c.a51 * u1[1] + c.a52 * s[1] + c.a54 * u4[1],
+    );
+    let (b1, b4, b5) = (c.b1, c.b4, c.b5);
+    [
+        fx + b1.x * u1[0] + b4.x * u4[0] + b5.x * u5[0],
+        fy + b1.x * u1[1] + b4.x * u4[1] + b5.x * u5[1],
+        c.e * vx + b1.v * u1[0] + b4.v * u4[0] + b5.v * u5[0],
+        c.e * vy + b1.v * u1[1] + b4.v * u4[1] + b5.v * u5[1],
+    ]
+}
+
+kernel4!(Etd4<F> { f0: &'a F, fm: &'a F, f1: &'a F, c: Etd4Coefficients, l: f64, inv: f64 } |s, x, y, vx, vy| {
+    let [nx, ny, nvx, nvy] = etd4_one(s.f0, s.fm, s.f1, &s.c, *x, *y, *vx, *vy);
+    *x = wrap(nx, s.l, s.inv);
+    *y = wrap(ny, s.l, s.inv);
+    *vx = nvx;
+    *vy = nvy;
+});
+
+/// ETD4 over all particles.
+#[allow(clippy::too_many_arguments)] // three fields, the coefficients, the box and the hook
+pub(super) fn etd4<F: Field, H: Hook>(
+    p: &mut Cols<'_>,
+    f0: &F,
+    fm: &F,
+    f1: &F,
+    c: &Etd4Coefficients,
+    l: f64,
+    inv: f64,
+    hook: &H,
+) {
+    each4(p, Etd4 { f0, fm, f1, c: *c, l, inv, _f: Default::default() }, hook);
+}
+
+/// ETD4's tracer limit (z -> inf, docs/model.md 1.2.1), one particle, unwrapped: the explicit
+/// five-stage Runge-Kutta method k1 = u(x), k2 = u(x + h/2 k1), k3 = u(x + h/2 k2),
+/// k4 = u(x + h/2 (k2 + k3)), k5 = u(x + h/4 k1 + h/8 (k2 + k3)), x' = x + h/6 (k1 + k4) + 2h/3 k5,
+/// the first three and the fifth at the step's middle.
+#[inline(always)]
+pub fn tracer_etd4_one<F: Field>(f0: &F, fm: &F, f1: &F, h: f64, x: f64, y: f64) -> [f64; 2] {
+    let (h2, h4, h8, h6, w5) = (0.5 * h, 0.25 * h, 0.125 * h, h / 6.0, 2.0 * h / 3.0);
+    let k1 = f0.velocity(x, y);
+    let k2 = fm.velocity(x + h2 * k1[0], y + h2 * k1[1]);
+    let k3 = fm.velocity(x + h2 * k2[0], y + h2 * k2[1]);
+    let s = [k2[0] + k3[0], k2[1] + k3[1]];
+    let k4 = f1.velocity(x + h2 * s[0], y + h2 * s[1]);
+    let k5 = fm.velocity(x + h4 * k1[0] + h8 * s[0], y + h4 * k1[1] + h8 * s[1]);
+    [x + h6 * (k1[0] + k4[0]) + w5 * k5[0], y + h6 * (k1[1] + k4[1]) + w5 * k5[1]]
+}
+
+kernel2!(TracerEtd4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
+    let [nx, ny] = tracer_etd4_one(k.f0, k.fm, k.f1, k.h, *x, *y);
+    *x = wrap(nx, k.l, k.inv);
+    *y = wrap(ny, k.l, k.inv);
+});
+
+/// Tracers, ETD4's limit.
+#[allow(clippy::too_many_arguments)] // three fields, the step, the box and the hook
+pub(super) fn tracer_etd4<F: Field, H: Hook>(
+    p: &mut Cols<'_>,
+    f0: &F,
+    fm: &F,
+    f1: &F,
+    h: f64,
+    l: f64,
+    inv: f64,
+    hook: &H,
+) {
+    each2(p, TracerEtd4 { f0, fm, f1, h, l, inv, _f: Default::default() }, hook);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -325,6 +558,58 @@ mod tests {
         let above = Coefficients::new(1e-2 * (1.0 + 1e-12), tau);
         for (a, b) in [(below.cv, above.cv), (below.cx, above.cx), (below.hmf, above.hmf)] {
             assert!((a - b).abs() <= 1e-10 * a.abs(), "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn etd4_phi_functions_are_continuous_at_the_series_switch_and_have_their_limits() {
+        // Series (w < 1) and recurrence (w >= 1) each carry a relative error of a few 1e-16
+        // there (measured against 80-digit arithmetic: at most 1.6e-15 over w in [1e-6, 1e3]),
+        // so across w = 1 they agree to well within 1e-14.
+        let (pb, sb) = phi_psi(1.0 - 1e-15);
+        let (pa, sa) = phi_psi(1.0);
+        for k in 0..5 {
+            assert!((pb[k] - pa[k]).abs() <= 1e-14 * pa[k], "phi_{k}: {} vs {}", pb[k], pa[k]);
+            assert!((sb[k] - sa[k]).abs() <= 1e-14 * sa[k].abs(), "psi_{k}: {} vs {}", sb[k], sa[k]);
+        }
+        // phi_k(0) = 1/k!; w = inf gives phi_k = 0 and psi_k = 1/(k-1)! exactly (tracers).
+        let (p0, _) = phi_psi(0.0);
+        assert_eq!(p0, [1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0]);
+        let (pi, si) = phi_psi(f64::INFINITY);
+        assert_eq!(pi, [0.0; 5]);
+        assert_eq!(&si[1..], &[1.0, 1.0, 0.5, 1.0 / 6.0]);
+        // The tracer limit of the coefficients is the five-stage tracer method's weights.
+        let h = 0.1;
+        let c = Etd4Coefficients::new(h, 0.0);
+        let expect = [
+            (c.a21, h / 2.0),
+            (c.a31, 0.0),
+            (c.a32, h / 2.0),
+            (c.a41, 0.0),
+            (c.a42, h / 2.0),
+            (c.a51, h / 4.0),
+            (c.a52, h / 8.0),
+            (c.a54, 0.0),
+            (c.b1.x, h / 6.0),
+            (c.b4.x, h / 6.0),
+            (c.b5.x, 2.0 * h / 3.0),
+            (c.b1.v, 0.0),
+            (c.b4.v, 1.0),
+            (c.b5.v, 0.0),
+            (c.e, 0.0),
+            (c.f, 0.0),
+            (c.f2, 0.0),
+        ];
+        for (i, (got, want)) in expect.iter().enumerate() {
+            assert!((got - want).abs() <= 1e-16, "weight {i}: {got} vs {want}");
+        }
+        // Uniform-flow exactness needs the update weights to sum to EXP1's (h - f, 1 - e).
+        for z in [1e-6, 0.3, 1.0, 7.0, 1e4] {
+            let c = Etd4Coefficients::new(1.0, 1.0 / z);
+            let e1 = Coefficients::new(1.0, 1.0 / z);
+            let (sx, sv) = (c.b1.x + c.b4.x + c.b5.x, c.b1.v + c.b4.v + c.b5.v);
+            assert!((sx - e1.hmf).abs() <= 1e-15 * (1.0 + e1.hmf), "z = {z}: {sx} vs {}", e1.hmf);
+            assert!((sv - (1.0 - e1.e)).abs() <= 1e-15, "z = {z}: {sv} vs {}", 1.0 - e1.e);
         }
     }
 

@@ -482,7 +482,7 @@ mod tests {
         // dt = 0.07 does not divide T/2 = 0.5, so some steps are split at a switch.
         let flow = Sine { speed: 2.0, period: 1.0, length: 1.0 };
         let dt = 0.07;
-        for scheme in [Scheme::Euler, Scheme::Exp1, Scheme::Etd2, Scheme::Rk4] {
+        for scheme in [Scheme::Euler, Scheme::Exp1, Scheme::Etd2, Scheme::Rk4, Scheme::Etd4] {
             let mut p = one(0.3, 0.8, None);
             let (mut pos, mut w) = ([0.3, 0.8], Vector2::new(1.0, 0.0));
             for n in 0..40 {

@@ -7,7 +7,7 @@
 //! call the kernels' own per-particle functions.
 
 use crate::error::{Error, Result};
-use crate::flight::{Coefficients, Scheme, etd2_one, exp1_one};
+use crate::flight::{Coefficients, Scheme, etd2_one, exp1_one, tracer_etd4_one};
 use crate::flow::{Field, Flow};
 use nalgebra::{Matrix2, Matrix4};
 
@@ -25,7 +25,11 @@ fn grad<Fd: Field>(f: &Fd, x: f64, y: f64) -> Matrix2<f64> {
 /// - ETD2 (Heun in the tracer limit, docs/model.md 1.2): with x~ = x_n + h u0,
 ///   I + (h/2) [G0(x_n) + G1(x~) (I + h G0(x_n))];
 /// - RK4: the derivative of each stage k_i with respect to x_n, D_i = G(a_i) (I + c_i h D_{i-1}),
-///   then I + (h/6)(D1 + 2 D2 + 2 D3 + D4).
+///   then I + (h/6)(D1 + 2 D2 + 2 D3 + D4);
+/// - ETD4 (its five-stage tracer limit, docs/model.md 1.2.1): the same chain rule through its
+///   stages, I + (h/6)(D1 + D4) + (2h/3) D5; where every stage sees the same velocity (a
+///   shear of the sine flow) the flight takes x + h u0, and so does this map, whose Jacobian is
+///   then I + h G0 exactly (G0 is nilpotent and every D_i = G0).
 ///
 /// The stage fields are built exactly as the flight step builds them: phase from the interval's
 /// midpoint, times t, t + h/2 and t + h (docs/model.md 1.3, item 2).
@@ -79,6 +83,31 @@ pub(crate) fn tracer_step<F: Flow>(
                 jac,
             )
         }
+        Scheme::Etd4 => {
+            let f1 = flow.field(t + h, mid);
+            if f0.tracer_velocity_constant(&f1) {
+                let u = f0.velocity(x, y);
+                return ([x + h * u[0], y + h * u[1]], id + grad(&f0, x, y) * h);
+            }
+            let fm = flow.field(mid, mid);
+            let end = tracer_etd4_one(&f0, &fm, &f1, h, x, y);
+            // The stage points, as tracer_etd4_one forms them.
+            let (h2, h4, h8) = (0.5 * h, 0.25 * h, 0.125 * h);
+            let k1 = f0.velocity(x, y);
+            let a2 = (x + h2 * k1[0], y + h2 * k1[1]);
+            let k2 = fm.velocity(a2.0, a2.1);
+            let a3 = (x + h2 * k2[0], y + h2 * k2[1]);
+            let k3 = fm.velocity(a3.0, a3.1);
+            let s = [k2[0] + k3[0], k2[1] + k3[1]];
+            let a4 = (x + h2 * s[0], y + h2 * s[1]);
+            let a5 = (x + h4 * k1[0] + h8 * s[0], y + h4 * k1[1] + h8 * s[1]);
+            let d1 = grad(&f0, x, y);
+            let d2 = grad(&fm, a2.0, a2.1) * (id + d1 * h2);
+            let d3 = grad(&fm, a3.0, a3.1) * (id + d2 * h2);
+            let d4 = grad(&f1, a4.0, a4.1) * (id + (d2 + d3) * h2);
+            let d5 = grad(&fm, a5.0, a5.1) * (id + d1 * h4 + (d2 + d3) * h8);
+            (end, id + (d1 + d4) * (h / 6.0) + d5 * (2.0 * h / 3.0))
+        }
     }
 }
 
@@ -101,7 +130,8 @@ impl TryFrom<Scheme> for InertialScheme {
             other => Err(Error::param(
                 "lyapunov.scheme",
                 format!("{other:?}").to_lowercase(),
-                "the inertial Lyapunov spectrum needs exp1 or etd2 (the schemes with a tangent map)",
+                "the inertial Lyapunov spectrum needs exp1 or etd2 (the schemes with a tangent map; \
+                 etd4 has one for tracers only)",
             )),
         }
     }
@@ -279,7 +309,7 @@ mod tests {
 
     fn check_tracer<F: Flow>(flow: &F) -> f64 {
         let mut worst: f64 = 0.0;
-        for scheme in [Scheme::Euler, Scheme::Exp1, Scheme::Etd2, Scheme::Rk4] {
+        for scheme in [Scheme::Euler, Scheme::Exp1, Scheme::Etd2, Scheme::Rk4, Scheme::Etd4] {
             for p in points(40) {
                 let (_, jac) = tracer_step(flow, scheme, p[0], 0.1, [p[1], p[2]]);
                 let fd = tracer_fd(flow, scheme, p[0], 0.1, [p[1], p[2]]);
