@@ -231,7 +231,7 @@ fn scene_round_trips_through_toml_with_defaults_written_out() {
         "amplitude = \"paper\"",
         "normal = \"hard-disk\"",
         "radius = \"auto\"",
-        "scheme = \"etd2\"",
+        "scheme = \"auto\"",
         "per_box = 5.0",
     ] {
         assert!(text.contains(key), "missing `{key}` in\n{text}");

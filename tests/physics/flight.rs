@@ -8,11 +8,14 @@
 #[path = "common/mod.rs"]
 mod common;
 
-use common::fitted_order;
+use common::{fitted_order, scene};
 use sandstir::flight::{Drag, Scheme, advance};
 use sandstir::flow::{Cellular, Field, Flow, Sine, Still, Uniform};
 use sandstir::particles::{Particles, min_image};
 use sandstir::rng::{self, Purpose};
+use sandstir::scene::bundled_text;
+use sandstir::sim::Simulation;
+use std::ops::ControlFlow;
 
 const SINE: Sine = Sine { speed: 2.0, period: 1.0, length: 1.0 };
 const CELLULAR: Cellular = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
@@ -505,3 +508,86 @@ fn t1_12_etd4_tracer_and_ballistic_limits() {
     eprintln!("ETD4 at tau = 1e12 vs ballistic flight: {d:.2e} (bound {bound:.2e})");
     assert!(d <= bound, "ballistic limit: {d:e} > {bound:e}");
 }
+
+/// The plan of a bundled scene (or scene text) with overrides.
+fn planned(name: &str, overrides: &[(&str, &str)]) -> Simulation {
+    let text = bundled_text(name).unwrap_or(name);
+    Simulation::new(scene(text, overrides).expect("scene")).expect("plan")
+}
+
+/// Runs `sim` (as the engine does, with its records) to t = `t_end` and returns the largest
+/// position error against `reference`.
+fn engine_error(mut sim: Simulation, t_end: f64, reference: &Particles) -> f64 {
+    let steps = (t_end / sim.plan().dt).round() as u64;
+    assert!(
+        (steps as f64 * sim.plan().dt - t_end).abs() < 1e-9,
+        "dt {} does not divide {t_end}",
+        sim.plan().dt
+    );
+    sim.run_steps(steps, &mut |_, _| ControlFlow::Continue(())).expect("runs");
+    max_error(sim.particles(), reference)
+}
+
+/// The same particles flown by RK4 at 2^15 steps over [0, t_end]: stable where used here
+/// (h/tau <= 1e-3) and accurate to about 1e-12 (RK4's error at that step, cf. T1.3).
+fn fine_reference<F: Flow>(flow: &F, start: &Particles, tau: f64, t_end: f64) -> Particles {
+    let n = 1 << 15;
+    run(start.clone(), flow, t_end / n as f64, n, Drag::Stokes(tau), Scheme::Rk4, true)
+}
+
+#[test]
+fn t1_13_the_automatic_scheme_is_the_cheapest_for_the_error_of_the_old_default() {
+    // docs/model.md 1.2.2. Cost is counted in flow evaluations per particle per unit of time
+    // (2/dt for ETD2, 5/dt for ETD4), never in seconds.
+    let cost = |sim: &Simulation| match sim.plan().scheme {
+        Scheme::Etd2 => 2.0 / sim.plan().dt,
+        Scheme::Etd4 => 5.0 / sim.plan().dt,
+        other => panic!("auto chose {other:?}"),
+    };
+    // The flow sets the step: fig. 3a (sine flow, tau = 10, no collisions) and a collisionless
+    // cellular scene (tau = 0.1). ETD4 at its auto dt must be cheaper than ETD2 at the old rule
+    // and make no larger error, here with the engine's own steps and records over t = 1.
+    let cellular = "[particles]\ncount = 200\n[flow]\nkind = \"cellular\"\nspeed = 1.0\ncells = 2\n\
+                    oscillation = 0.1\nomega = 2.0\n[drag]\ntau = 0.1\n[run]\nt_end = 10.0\n";
+    let sine = Sine::new(0.5, 1.0, 1.0, sandstir::flow::Amplitude::Paper);
+    // Each over one flow period, a whole number of both steps (fig. 3a: T/90 and T/400).
+    for (label, text, tau, period) in
+        [("fig. 3a", "paper/fig3a", 10.0, 1.0), ("cellular", cellular, 0.1, std::f64::consts::PI)]
+    {
+        let auto = planned(text, &[]);
+        let old = planned(text, &[("drag.scheme", "\"etd2\"")]);
+        assert_eq!(auto.plan().scheme, Scheme::Etd4, "{label}: {}", auto.plan().scheme_reason);
+        assert!(cost(&auto) < cost(&old), "{label}: cost {} vs {}", cost(&auto), cost(&old));
+        let start = auto.particles().clone();
+        assert_eq!(start.x, old.particles().x, "{label}: same seed, same start");
+        let reference = if label == "cellular" {
+            fine_reference(&CELLULAR_SCENE, &start, tau, period)
+        } else {
+            fine_reference(&sine, &start, tau, period)
+        };
+        let (e4, e2) = (engine_error(auto, period, &reference), engine_error(old, period, &reference));
+        eprintln!("T1.13 {label}: ETD4 at its auto dt, error {e4:.2e}; ETD2 at the old auto dt, {e2:.2e}");
+        assert!(e4 <= e2, "{label}: ETD4 error {e4:e} above ETD2's {e2:e}");
+    }
+    // Collisions set the step (fig. 1c, a mixture): both schemes get the same dt, ETD2 wins and
+    // the plan is the one of drag.scheme = "etd2" (the scene runs exactly as before).
+    for name in ["paper/fig1c", "mixture/bidisperse", "maxey-riley/settling"] {
+        let auto = planned(name, &[]);
+        let old = planned(name, &[("drag.scheme", "\"etd2\"")]);
+        let four = planned(name, &[("drag.scheme", "\"etd4\"")]);
+        assert_eq!(auto.plan().scheme, Scheme::Etd2, "{name}: {}", auto.plan().scheme_reason);
+        assert_eq!((auto.plan().dt, auto.plan().steps), (old.plan().dt, old.plan().steps), "{name}");
+        assert_eq!(four.plan().dt, old.plan().dt, "{name}: the collision limit binds for ETD4 too");
+    }
+    // ETD4's step held by collisions to less than 2.5 times ETD2's (fig. 3b): ETD2.
+    let auto = planned("paper/fig3b", &[]);
+    let four = planned("paper/fig3b", &[("drag.scheme", "\"etd4\"")]);
+    assert_eq!(auto.plan().scheme, Scheme::Etd2, "{}", auto.plan().scheme_reason);
+    assert!(5.0 / four.plan().dt >= 2.0 / auto.plan().dt, "ETD4 would be cheaper: {}", four.plan().dt);
+    // A given dt: ETD2.
+    let given = planned("paper/fig3a", &[("run.dt", "0.001")]);
+    assert_eq!(given.plan().scheme, Scheme::Etd2, "{}", given.plan().scheme_reason);
+}
+
+/// The flow of the cellular scene in T1.13.
+const CELLULAR_SCENE: Cellular = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };

@@ -82,9 +82,15 @@ const CELLULAR: &str = "[particles]\ncount = 2000\n[flow]\nkind = \"cellular\"\n
 /// digests were recorded with; that they still match shows the old path is unchanged.
 const UNALIGNED: &str = "output.phase_align=false";
 
+/// Since issue 22 the default scheme is "auto", which picks ETD4 with its longer step in
+/// collisionless scenes (docs/model.md 1.2.2). Naming ETD2 keeps the plan the collisionless
+/// digests below were recorded with; the collisional scenes pick ETD2 by themselves and keep
+/// their digests unchanged, which shows that "auto" leaves them as they were.
+const ETD2: &str = "drag.scheme=etd2";
+
 /// (scene, overrides, digest). Short runs (a few thousand particle-steps to a few million).
 const CASES: &[(&str, &[&str], u64)] = &[
-    ("paper/fig1a", &["particles.count=2000", "run.t_end=6", UNALIGNED], 0xb734ecea663c6fed),
+    ("paper/fig1a", &["particles.count=2000", "run.t_end=6", ETD2, UNALIGNED], 0xb734ecea663c6fed),
     ("paper/fig1b", &["particles.count=2000", "run.t_end=1", UNALIGNED], 0x45e3c00f7a935431),
     ("paper/fig1c", &["particles.count=4000", "run.t_end=3", UNALIGNED], 0x58a9f8c73cd53269),
     (
@@ -115,11 +121,27 @@ const CASES: &[(&str, &[&str], u64)] = &[
         0x18611248a01aa11d,
     ),
     (CELLULAR, &[UNALIGNED], 0x17c55e180ee53ccd),
-    ("paper/fig1a", &["particles.count=2000", "run.t_end=6", "drag.tau=0", UNALIGNED], 0x1eba86a2854bc7ca),
-    ("paper/fig3a", &["particles.count=1000", "run.t_end=2", "drag.tau=inf", UNALIGNED], 0x2f8c9e3ce17ca11f),
+    (
+        "paper/fig1a",
+        &["particles.count=2000", "run.t_end=6", "drag.tau=0", ETD2, UNALIGNED],
+        0x1eba86a2854bc7ca,
+    ),
     (
         "paper/fig3a",
-        &["particles.count=1000", "run.t_end=2", "drag.scheme=rk4", UNALIGNED],
+        &["particles.count=1000", "run.t_end=2", "drag.tau=inf", ETD2, UNALIGNED],
+        0x2f8c9e3ce17ca11f,
+    ),
+    // RK4's automatic dt follows the fourth-order limits since issue 22; the step it had
+    // before, 0.5/198, given as run.dt, keeps the path these bits were recorded on.
+    (
+        "paper/fig3a",
+        &[
+            "particles.count=1000",
+            "run.t_end=2",
+            "drag.scheme=rk4",
+            "run.dt=0.0025252525252525255",
+            UNALIGNED,
+        ],
         0xed9cc4ab9c620667,
     ),
     // Large enough that the engine splits every phase across threads.
@@ -134,7 +156,7 @@ const CASES: &[(&str, &[&str], u64)] = &[
 /// The same kind of runs at the default, phase-aligned plan; recorded when issue 17 made it the
 /// default (dt = T/P with P a multiple of the records per period, so these bits differ).
 const ALIGNED: &[(&str, &[&str], u64)] = &[
-    ("paper/fig1a", &["particles.count=2000", "run.t_end=6"], 0x71a0b2c8f110d662),
+    ("paper/fig1a", &["particles.count=2000", "run.t_end=6", ETD2], 0x71a0b2c8f110d662),
     ("paper/fig1c", &["particles.count=4000", "run.t_end=3"], 0x1b6cdc2910252fcc),
     // t_end = 2: records every 0.004 ask for 200 per period, P = 400 (396 unaligned).
     (
@@ -143,6 +165,12 @@ const ALIGNED: &[(&str, &[&str], u64)] = &[
         0x86e9cba50653b6e0,
     ),
     (CELLULAR, &[], 0xda568ef61bf4f9ee),
+    // The default "auto" scheme where the flow sets the step: ETD4 (recorded when issue 22
+    // made it the default), for inertial grains, tracers and the cellular flow.
+    ("paper/fig1a", &["particles.count=2000", "run.t_end=6"], 0xc161ec1911568f9f),
+    ("paper/fig1a", &["particles.count=2000", "run.t_end=6", "drag.tau=0"], 0xe0b201a1b05b70b8),
+    ("paper/fig3a", &["particles.count=1000", "run.t_end=2"], 0xb92a062a8e6a2ac5),
+    (CELLULAR, &["collisions={model=\"none\"}"], 0x7f3eac41eb5cbd6e),
 ];
 
 #[test]

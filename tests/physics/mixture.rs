@@ -129,9 +129,11 @@ fn species_keep_their_slots_and_fly_with_their_own_tau() {
             last_collision: Vec::new(),
         };
         part.validate().expect("a valid state");
-        // The same dt: the mixture's dt is the smallest of its species' limits.
+        // The same dt (the mixture's is the smallest of its species' limits) and the same
+        // scheme (what "auto" chose for the mixture; with a given dt it would choose ETD2).
         let mut view = view;
         view.run.dt = sandstir::scene::Auto::Value(mix.plan().dt);
+        view.drag.scheme = mix.plan().scheme.into();
         let mut alone = Simulation::with_state(view, part, 0).expect("builds");
         run(&mut alone);
         let p = mix.particles();

@@ -35,12 +35,13 @@ fn z(a: f64, sa: f64, b: f64, sb: f64) -> f64 {
 
 #[test]
 fn fig1a_phase_statistics_agree_with_a_finely_sampled_run() {
-    // fig. 1a at its defaults (records every tau = T/100, dt = T/7900) against records every
-    // T/1000 (dt = T/8000): the same seed at another dt, so after a few Lyapunov times an
-    // independent trajectory. Over the 50 steady periods of t_end = 500:
+    // fig. 1a at its defaults (records every tau = T/100; ETD4 at dt = T/1800, docs/model.md
+    // 1.2.2) against records every T/1000 (ETD4 at dt = T/2000): the same seed at another
+    // dt, so after a few Lyapunov times an independent trajectory. Over the 50 steady periods
+    // of t_end = 500:
     let period = 10.0;
     let coarse = run("paper/fig1a", &[]);
-    let fine = run("paper/fig1a", &["output.every=0.01"]);
+    let fine = run("paper/fig1a", &["output.every=0.01", "run.dt=0.005", "drag.scheme=\"etd4\""]);
     let (a, b) = (profile(&coarse, period), profile(&fine, period));
     assert_eq!((a.bins.len(), b.bins.len()), (100, 1000));
     // The phase-uniform averages and the stroboscopic values (phase 0) agree within 3
@@ -78,10 +79,10 @@ fn fig1a_phase_statistics_agree_with_a_finely_sampled_run() {
     assert_eq!(summary.periods, a.periods);
 
     // The control: the same scene on the record grid that drifts against the period (records
-    // every 1.000507, the plan before issue 17). Its plain record mean differs from the
-    // phase-uniform average by more than 3 combined standard errors; this comparison is what
-    // would catch a drifting grid.
-    let unaligned = run("paper/fig1a", &["output.phase_align=false"]);
+    // every 1.000507, the plan before issue 17, with ETD2 at its step as then). Its plain
+    // record mean differs from the phase-uniform average by more than 3 combined standard
+    // errors; this comparison is what would catch a drifting grid.
+    let unaligned = run("paper/fig1a", &["output.phase_align=false", "drag.scheme=etd2"]);
     let plain = summarize(unaligned.series(), 500, BLOCKS, &SteadyRule::default()).expect("summary");
     let zc = z(plain.dispersion.mean, plain.dispersion.se, b.uniform.mean, b.uniform.se);
     eprintln!("drifting records: plain mean {:?}, {zc:.2} se from the fine run", plain.dispersion);

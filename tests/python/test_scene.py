@@ -51,7 +51,7 @@ def test_scene_dict_has_every_default(scene: dict[str, Any]) -> None:
     assert resolved["box"] == {"length": 1.0}
     assert resolved["run"]["dt"] == "auto"
     assert resolved["collisions"]["radius"] == "auto"
-    assert resolved["drag"]["scheme"] == "etd2"
+    assert resolved["drag"]["scheme"] == "auto"
     assert sandstir.Simulation(resolved).scene == resolved
     assert "[collisions]" in sandstir.Simulation(scene).to_toml()
 
@@ -97,6 +97,8 @@ def test_plan_and_timescales(scene: dict[str, Any]) -> None:
     assert plan["dt"] == sim.dt > 0
     assert plan["steps"] * sim.dt == pytest.approx(1.0)
     assert isinstance(plan["dt_reason"], str) and plan["dt_reason"]
+    # The fixture collides (tau_c = 0.05), so the automatic scheme is ETD2 (docs/model.md 1.2.2).
+    assert plan["scheme"] == "etd2" and plan["scheme_reason"].startswith("auto: ETD2")
     assert plan["collision_probability"] == pytest.approx(sim.dt / (2 * 0.05))
     ts = sim.timescales
     assert ts["tau"] == 0.1 and ts["tau_c"] == 0.05 and ts["period"] == 1.0

@@ -95,9 +95,7 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
         }
     );
     let _ = writeln!(o, "flow         {}", flow_line(scene, plan));
-    let scheme = toml::Value::try_from(scene.drag.scheme)
-        .map(|v| v.as_str().unwrap_or("?").to_owned())
-        .unwrap_or_default();
+    let scheme = plan.scheme.name();
     if scene.is_mixture() {
         let _ = writeln!(o, "drag         per species (below), free-flight scheme \"{scheme}\"");
         for line in sandstir::scene::describe::species_lines(scene, plan) {
@@ -140,6 +138,7 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
     let _ = writeln!(o, "  tau/tau_c  {:<12} collisions per drag time", opt(ts.tau_over_tau_c()));
     o.push_str("\ntime step\n");
     let _ = writeln!(o, "  dt         {:<12} {}", num(plan.dt), plan.dt_reason);
+    let _ = writeln!(o, "  scheme     {:<12} {}", scheme, plan.scheme_reason);
     let _ = writeln!(o, "  steps      {:<12} to t_end = {}", plan.steps, num(scene.run.t_end));
     if let Some(p) = plan.collision_probability {
         let _ = writeln!(o, "  p/step     {:<12} collision probability per particle and step", num(p));

@@ -27,7 +27,8 @@ pub struct Continuation {
 
 /// Rebuilds the run stored in `rf` at its final state.
 ///
-/// The scene is the file's, with its time step and its record and snapshot cadences pinned
+/// The scene is the file's, with its time step, its free-flight scheme and its record and
+/// snapshot cadences pinned
 /// (so the continuation takes the same steps and records as an uninterrupted run), except for
 /// the keys in `overridden`; `edit` then applies the caller's overrides to the scene table
 /// (typically `run.t_end`) before it is validated. `edit` fails with the caller's own error
@@ -50,6 +51,10 @@ pub fn continuation<E: From<Error>>(
         !table.get("output").and_then(|o| o.as_table()).is_some_and(|o| o.contains_key("phase_align"));
     for (key, value) in [
         ("run.dt", Some(format!("{:?}", fin.dt))),
+        // The scheme the run used: with its dt given, "auto" would choose ETD2 (docs/model.md
+        // 1.2.2). Files from before issue 22 have no such attribute; their scenes name the
+        // scheme, which was ETD2 by default.
+        ("drag.scheme", rf.str_attr("scheme").ok().map(|s| format!("{s:?}"))),
         ("output.every", every("record_every")),
         ("output.snapshot_every", every("snapshot_every")),
         ("output.phase_align", written_unaligned.then(|| "false".to_owned())),

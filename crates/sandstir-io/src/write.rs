@@ -244,6 +244,8 @@ impl Writer {
         // Resolved decisions (docs/model.md Decisions) and the plan.
         set_attr(root, "dt", &plan.dt)?;
         set_str(root, "dt_reason", &plan.dt_reason)?;
+        set_str(root, "scheme", plan.scheme.name())?;
+        set_str(root, "scheme_reason", &plan.scheme_reason)?;
         set_attr(root, "steps", &plan.steps)?;
         set_attr(root, "record_every", &plan.record_every)?;
         set_attr(root, "snapshot_every", &plan.snapshot_every)?;

@@ -18,6 +18,8 @@ pub fn plan_dict<'py>(py: Python<'py>, p: &Plan) -> PyResult<Bound<'py, PyDict>>
     let d = PyDict::new(py);
     d.set_item("dt", p.dt)?;
     d.set_item("dt_reason", &p.dt_reason)?;
+    d.set_item("scheme", p.scheme.name())?;
+    d.set_item("scheme_reason", &p.scheme_reason)?;
     d.set_item("steps", p.steps)?;
     d.set_item("record_every", p.record_every as f64 * p.dt)?;
     d.set_item("snapshot_every", p.snapshot_every as f64 * p.dt)?;

@@ -12,9 +12,10 @@
 //! cellular flow (U = 1, two cells, b = 0.1, omega = 2) instead of the sine flow, and
 //! `paper-grid256`, `paper-grid1024` with that flow sampled as a streamfunction on 256^2 or
 //! 1024^2 nodes at t = 0 (steady); `paper-grid256t`, `paper-grid1024t` with 16 frames per
-//! period, blended linearly (docs/gridded.md).
+//! period, blended linearly (docs/gridded.md). A fourth argument names the free-flight scheme
+//! (`etd2`, `etd4`, `rk4`, `exp1`, `euler`; default the scene's, `auto`).
 use sandstir::flow::gridded::{Components, FieldData, register};
-use sandstir::scene::{CollisionSpec, FlowSpec, SpeciesSpec, benchmark_scene};
+use sandstir::scene::{CollisionSpec, FlowSpec, SchemeChoice, SpeciesSpec, benchmark_scene};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -93,6 +94,20 @@ fn main() -> sandstir::Result<()> {
             std::process::exit(2);
         }
     }
+    if let Some(name) = args.get(4) {
+        scene.drag.scheme = match name.as_str() {
+            "etd2" => SchemeChoice::Etd2,
+            "etd4" => SchemeChoice::Etd4,
+            "rk4" => SchemeChoice::Rk4,
+            "exp1" => SchemeChoice::Exp1,
+            "euler" => SchemeChoice::Euler,
+            "auto" => SchemeChoice::Auto,
+            other => {
+                eprintln!("unknown scheme {other:?}: give etd2, etd4, rk4, exp1, euler or auto");
+                std::process::exit(2);
+            }
+        };
+    }
     if !scene.species.is_empty() {
         scene.particles.count = 2 * (n / 2);
     }
@@ -113,7 +128,8 @@ fn main() -> sandstir::Result<()> {
     let secs = start.elapsed().as_secs_f64();
     let ps = n as f64 * steps as f64;
     println!(
-        "{kind}: N = {n}, {steps} steps: {:.3e} particle-steps/s, {:.4} collisions and {:.4} candidates per particle-step, {} bytes/particle{}",
+        "{kind} ({}): N = {n}, {steps} steps: {:.3e} particle-steps/s, {:.4} collisions and {:.4} candidates per particle-step, {} bytes/particle{}",
+        sim.plan().scheme.name(),
         ps / secs,
         2.0 * coll as f64 / ps,
         cand as f64 / ps,

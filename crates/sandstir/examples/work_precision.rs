@@ -1,7 +1,7 @@
 //! Work-precision data of the free-flight schemes (performance issue, "speed against error").
 //!
 //! For each flow (the paper's sine flow, the cellular flow), response time tau and scheme
-//! (Euler, RK4, EXP1, ETD2), a ladder of time steps: the RMS position error of 1000 particles
+//! (Euler, RK4, EXP1, ETD2, ETD4), a ladder of time steps: the RMS position error of 1000 particles
 //! against a tight reference, and the cost per particle-step of the same scheme on 1e5
 //! particles on one thread. Output: one CSV row per (flow, tau, scheme, dt).
 //!
@@ -21,8 +21,13 @@ use sandstir::rng::{Purpose, stream};
 use std::io::Write;
 use std::time::Instant;
 
-const SCHEMES: [(Scheme, &str); 4] =
-    [(Scheme::Euler, "euler"), (Scheme::Rk4, "rk4"), (Scheme::Exp1, "exp1"), (Scheme::Etd2, "etd2")];
+const SCHEMES: [(Scheme, &str); 5] = [
+    (Scheme::Euler, "euler"),
+    (Scheme::Rk4, "rk4"),
+    (Scheme::Exp1, "exp1"),
+    (Scheme::Etd2, "etd2"),
+    (Scheme::Etd4, "etd4"),
+];
 const TAUS: [f64; 5] = [0.0, 0.01, 0.1, 1.0, 10.0];
 const ACCURACY_PARTICLES: usize = 1000;
 const COST_PARTICLES: usize = 100_000;
@@ -94,8 +99,9 @@ fn study<F: Flow>(out: &mut impl Write, name: &str, flow: &F, t0: f64, t1: f64) 
             "{name} tau = {tau}: reference error (RK4 at dt = {dt_ref:.2e}, vs 2 dt, / 15) {floor:.2e}"
         );
         for &(scheme, label) in &SCHEMES {
-            // Tracers have no velocity state: Euler/EXP1 and RK4/ETD2 reduce to the tracer
-            // limits (Euler, Heun, RK4), all listed under their own names.
+            // Tracers have no velocity state: Euler/EXP1, ETD2, RK4 and ETD4 reduce to their
+            // tracer limits (Euler, Heun, RK4, ETD4's five-stage method), all listed under
+            // their own names.
             let c = cost(flow, t0, span / 64.0, tau, scheme);
             for k in 1..=12 {
                 let dt = span / f64::from(1u32 << k);

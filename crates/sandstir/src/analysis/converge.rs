@@ -257,8 +257,11 @@ pub fn converge(
     let plan = crate::sim::plan_of(&scene)?;
     // The reference's own dt pinned for every variant but dt/2; the records follow the
     // scene's rule at each dt (module docs); snapshots off (an interval past the end).
+    // The scheme is pinned too: with dt given, "auto" would choose ETD2 (docs/model.md 1.2.2),
+    // and the comparison is of the scene's own scheme at dt and dt/2.
     let pinned = vec![
         ("run.dt".to_owned(), format!("{:?}", plan.dt)),
+        ("drag.scheme".to_owned(), format!("{:?}", plan.scheme.name())),
         ("output.snapshot_every".to_owned(), format!("{:?}", 2.0 * scene.run.t_end)),
     ];
     let with = |extra: &[(&str, String)]| {

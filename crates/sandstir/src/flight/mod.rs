@@ -43,6 +43,19 @@ pub enum Scheme {
     Etd4,
 }
 
+impl Scheme {
+    /// The scheme's name as scenes spell it (`drag.scheme`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Scheme::Euler => "euler",
+            Scheme::Rk4 => "rk4",
+            Scheme::Exp1 => "exp1",
+            Scheme::Etd2 => "etd2",
+            Scheme::Etd4 => "etd4",
+        }
+    }
+}
+
 /// How particles couple to the fluid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Drag {

@@ -260,14 +260,62 @@ impl Default for FlowSpec {
     }
 }
 
+/// `drag.scheme`: a free-flight scheme, or `auto`, which the plan resolves to the cheapest
+/// scheme for the accuracy of the automatic time step (docs/model.md 1.2.2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SchemeChoice {
+    /// The plan chooses ETD4 or ETD2 ([`crate::scene::Plan::scheme`]).
+    #[default]
+    Auto,
+    /// Explicit Euler (reference only).
+    Euler,
+    /// Classical RK4 (reference only; unstable for dt/tau > 2.785).
+    Rk4,
+    /// Exponential Euler.
+    Exp1,
+    /// ETDRK2.
+    Etd2,
+    /// Fourth-order exponential Runge–Kutta.
+    Etd4,
+}
+
+impl SchemeChoice {
+    /// The scheme the scene names, or `None` for `auto`.
+    pub fn given(self) -> Option<Scheme> {
+        match self {
+            SchemeChoice::Auto => None,
+            SchemeChoice::Euler => Some(Scheme::Euler),
+            SchemeChoice::Rk4 => Some(Scheme::Rk4),
+            SchemeChoice::Exp1 => Some(Scheme::Exp1),
+            SchemeChoice::Etd2 => Some(Scheme::Etd2),
+            SchemeChoice::Etd4 => Some(Scheme::Etd4),
+        }
+    }
+}
+
+impl From<Scheme> for SchemeChoice {
+    fn from(s: Scheme) -> Self {
+        match s {
+            Scheme::Euler => SchemeChoice::Euler,
+            Scheme::Rk4 => SchemeChoice::Rk4,
+            Scheme::Exp1 => SchemeChoice::Exp1,
+            Scheme::Etd2 => SchemeChoice::Etd2,
+            Scheme::Etd4 => SchemeChoice::Etd4,
+        }
+    }
+}
+
 /// `[drag]`: the particles' response to the fluid (docs/model.md 1 and 1.7).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DragSpec {
     /// Stokes time tau (time): 0 gives tracers, `inf` no drag. Default 0.1.
     pub tau: f64,
-    /// Free-flight scheme: "etd2" (default), "exp1", "rk4", "euler".
-    pub scheme: Scheme,
+    /// Free-flight scheme: "auto" (default: ETD4 where the flow sets the step, ETD2 where
+    /// collisions or drag relaxation do; the plan says which and why), "etd2", "etd4",
+    /// "exp1", "rk4", "euler".
+    pub scheme: SchemeChoice,
     /// Added-mass coefficient beta = 3 rho_f / (rho_f + 2 rho_p) in [0, 3] (dimensionless):
     /// 0 heavy grains (default), 1 neutrally buoyant, 3 bubbles. Or give `density_ratio`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -279,7 +327,7 @@ pub struct DragSpec {
 }
 impl Default for DragSpec {
     fn default() -> Self {
-        DragSpec { tau: 0.1, scheme: Scheme::Etd2, beta: None, density_ratio: None }
+        DragSpec { tau: 0.1, scheme: SchemeChoice::Auto, beta: None, density_ratio: None }
     }
 }
 

@@ -462,11 +462,18 @@ mod tests {
         }
     }
 
+    /// The scene with ETD2 named, for the tests whose numbers follow ETD2's strain limit.
+    fn etd2(mut scene: Scene) -> Scene {
+        scene.drag.scheme = crate::scene::SchemeChoice::Etd2;
+        scene
+    }
+
     #[test]
     fn fig1a_records_a_hundred_phases_per_period_one_per_stokes_time() {
-        // T = 10, tau = 0.1; the drag limit gives P_min = 7896 (dt 5/3948 as before issue 17);
-        // a record every tau = T/100 needs P = 7900, 0.05 % more steps.
-        let plan = plan_of(&bundled("paper/fig1a").expect("bundled")).expect("plan");
+        // T = 10, tau = 0.1; ETD2's strain limit gives P_min = 7896 (dt 5/3948 as before issue
+        // 17); a record every tau = T/100 needs P = 7900, 0.05 % more steps. (The default
+        // "auto" scheme is ETD4 here, whose longer step is tested in tests/physics/flight.rs.)
+        let plan = plan_of(&etd2(bundled("paper/fig1a").expect("bundled"))).expect("plan");
         assert_eq!(plan.steps_per_period, Some(7900));
         assert_eq!(plan.record_every, 79);
         assert_eq!(plan.record_phases(), Some(100));
@@ -476,7 +483,7 @@ mod tests {
 
     #[test]
     fn phase_align_false_keeps_the_unaligned_plan() {
-        let mut scene = bundled("paper/fig1a").expect("bundled");
+        let mut scene = etd2(bundled("paper/fig1a").expect("bundled"));
         scene.output.phase_align = false;
         let plan = plan_of(&scene).expect("plan");
         assert_eq!(plan.steps_per_period, None);
@@ -488,7 +495,7 @@ mod tests {
     #[test]
     fn a_given_interval_that_does_not_fit_the_period_is_moved_with_a_warning() {
         // 0.3 asks for 33.3 records per period: 33 (10/33 = 0.30303) costs P = 7920 (0.3 % more).
-        let mut scene = bundled("paper/fig1a").expect("bundled");
+        let mut scene = etd2(bundled("paper/fig1a").expect("bundled"));
         scene.output.every = Auto::Value(0.3);
         let plan = plan_of(&scene).expect("plan");
         assert_eq!(plan.steps_per_period, Some(7920));

@@ -104,6 +104,10 @@ pub struct Plan {
     pub dt: f64,
     /// Which limit chose dt (or "given by run.dt").
     pub dt_reason: String,
+    /// The free-flight scheme: the scene's, or the one `drag.scheme = "auto"` chose.
+    pub scheme: Scheme,
+    /// Why: "given by drag.scheme", or the costs that decided the automatic choice.
+    pub scheme_reason: String,
     /// Steps to reach t_end (the run ends at steps * dt >= t_end).
     pub steps: u64,
     /// Steps between time-series records.
@@ -197,27 +201,42 @@ impl Plan {
         let flow = FlowScales::of(scene)?;
         let mut warnings = Vec::new();
         let model = ModelPlan::of(scene, t0, &flow, &mut warnings)?;
-        let limits = if scene.is_mixture() {
-            // Every species' own limits (its tau and beta), the collision model's first.
-            let mut all: Vec<Limit> = model.limit.into_iter().collect();
-            for (k, sp) in scene.species.iter().enumerate() {
-                let view = scene.species_scene(k);
-                for (dt, why) in dt_limits(&view, &flow, None) {
-                    all.push((dt, format!("species {}: {why}", sp.name)));
+        // The time step for a scheme: its limits (every species' own in a mixture, the
+        // collision model's first), on the grid of the flow's phases or of T/2 and t_end.
+        let step_for = |scheme: Scheme, warnings: &mut Vec<String>| {
+            let limits = if scene.is_mixture() {
+                let mut all: Vec<Limit> = model.limit.clone().into_iter().collect();
+                for (k, sp) in scene.species.iter().enumerate() {
+                    let view = scene.species_scene(k);
+                    for (dt, why) in dt_limits(&view, &flow, None, scheme) {
+                        all.push((dt, format!("species {}: {why}", sp.name)));
+                    }
+                }
+                all
+            } else {
+                dt_limits(scene, &flow, model.limit.clone(), scheme)
+            };
+            let half = step_grid(scene, &flow);
+            match phase_period(scene) {
+                Some(period) => aligned_time_step(scene, &limits, period, half, flow.multiple, warnings),
+                None => {
+                    let (dt, why) = time_step(scene, &limits, half);
+                    (dt, why, None)
                 }
             }
-            all
-        } else {
-            dt_limits(scene, &flow, model.limit)
+        };
+        let (scheme, scheme_reason, (dt, dt_reason, grid)) = match scene.drag.scheme.given() {
+            Some(s) => (s, "given by drag.scheme".to_owned(), step_for(s, &mut warnings)),
+            None if scene.run.dt.value().is_some() => (
+                Scheme::Etd2,
+                "auto: ETD2, as run.dt is given (ETD4 pays for its five flow evaluations per \
+                 step only through a longer automatic step)"
+                    .to_owned(),
+                step_for(Scheme::Etd2, &mut warnings),
+            ),
+            None => choose_scheme(&step_for, &mut warnings),
         };
         let half = step_grid(scene, &flow);
-        let (dt, dt_reason, grid) = match phase_period(scene) {
-            Some(period) => aligned_time_step(scene, &limits, period, half, flow.multiple, &mut warnings),
-            None => {
-                let (dt, why) = time_step(scene, &limits, half);
-                (dt, why, None)
-            }
-        };
         if scene.tracers() && (scene.drag.added_mass() != 0.0 || scene.forces.gravity() != [0.0; 2]) {
             warnings.push(
                 "drag.tau = 0 makes the particles tracers, which move with the fluid: added mass \
@@ -228,10 +247,10 @@ impl Plan {
         let collision_probability = collision_probability(scene, dt, model.tau_c, &mut warnings)?;
         if scene.is_mixture() {
             for k in 0..scene.species.len() {
-                check_drag_stability(&scene.species_scene(k), dt)?;
+                check_drag_stability(&scene.species_scene(k), scheme, dt)?;
             }
         } else {
-            check_drag_stability(scene, dt)?;
+            check_drag_stability(scene, scheme, dt)?;
         }
         check_half_period(half, dt, &mut warnings)?;
         check_step_count(scene, dt, &dt_reason)?;
@@ -241,6 +260,8 @@ impl Plan {
         Ok(Plan {
             dt,
             dt_reason,
+            scheme,
+            scheme_reason,
             steps: cadence.steps,
             record_every: cadence.record_every,
             snapshot_every: cadence.snapshot_every,
@@ -583,13 +604,85 @@ fn ntc_cells(
     (cells, rho)
 }
 
-/// Whether the scene's free-flight scheme is one of the explicit reference schemes.
-fn is_explicit(scene: &Scene) -> bool {
-    matches!(scene.drag.scheme, Scheme::Euler | Scheme::Rk4)
+/// Whether a free-flight scheme is one of the explicit reference schemes.
+fn is_explicit(scheme: Scheme) -> bool {
+    matches!(scheme, Scheme::Euler | Scheme::Rk4)
 }
 
-/// Every limit of the automatic dt, the collision model's first (on a tie the first wins).
-fn dt_limits(scene: &Scene, flow: &FlowScales, collision: Option<Limit>) -> Vec<Limit> {
+/// The flow's accuracy limits on the automatic dt for a scheme of the given order: the largest
+/// strain per step (of the fluid, of the Maxey-Riley target, or the settling distance in units
+/// of the flow's length scale) and the steps per flow period.
+///
+/// The second-order values, 0.05 and 40 (a phase step omega h = 2 pi/40 = 0.157), are the
+/// original rule. A fourth-order scheme makes the same error per unit time, C4 (lambda h4)^4
+/// against C2 (lambda h2)^2, at lambda h4 = sqrt(lambda h2) (C2/C4)^(1/4); with C2 = C4
+/// that is sqrt(0.05) = 0.224 and sqrt(0.157) = 0.396 = 2 pi/15.9, hence 0.22 and 16 steps
+/// per period. The measured constants make ETD4 more accurate still: in every panel of the
+/// work-precision report ETD4 needs lambda h <= 0.53-0.93, not 0.22, to match ETD2's error
+/// at lambda h = 0.05 (docs/model.md 1.2.2, BENCHMARKS.md), a margin of 30 or more in error.
+fn accuracy(scheme: Scheme) -> (f64, f64, &'static str) {
+    match scheme {
+        Scheme::Etd4 | Scheme::Rk4 => (0.22, 16.0, "fourth-order"),
+        _ => (0.05, 40.0, "second-order"),
+    }
+}
+
+/// The automatic choice between ETD2 and ETD4 (`drag.scheme = "auto"`, docs/model.md 1.2.2):
+/// each gets the automatic dt of its own accuracy limits, and the one with fewer flow
+/// evaluations per particle per unit of time wins (ETD2 makes 2 per step, ETD4 5; on a tie,
+/// ETD2). Where collisions or drag relaxation set the step, both get the same dt and ETD2
+/// wins; where the flow sets it, ETD4's step is up to 4.4 times longer (0.22/0.05) at no
+/// larger error. The count leaves out the collision step, which costs the same per step
+/// whichever the scheme: counting it would favour the longer step, so the rule errs towards
+/// ETD2 (and keeps collisional scenes as they were) where the two are close.
+#[allow(clippy::type_complexity)] // the step closure's result: dt, reason, phase grid
+fn choose_scheme(
+    step_for: &dyn Fn(Scheme, &mut Vec<String>) -> (f64, String, Option<PhaseGrid>),
+    warnings: &mut Vec<String>,
+) -> (Scheme, String, (f64, String, Option<PhaseGrid>)) {
+    let (mut w2, mut w4) = (warnings.clone(), warnings.clone());
+    let second = step_for(Scheme::Etd2, &mut w2);
+    let fourth = step_for(Scheme::Etd4, &mut w4);
+    let (c2, c4) = (2.0 / second.0, 5.0 / fourth.0);
+    // The limit that holds ETD4's step, from its dt reason ("auto: <limit>, on the grid ...").
+    let held_by =
+        fourth.1.trim_start_matches("auto: ").split(", on the grid").next().unwrap_or("").to_owned();
+    if c4 < c2 {
+        *warnings = w4;
+        let why = format!(
+            "auto: ETD4, as the flow sets the step: {} flow evaluations per particle per unit time \
+             at dt = {}, against {} for ETD2 at dt = {} (docs/model.md 1.2.2)",
+            fmt_g(c4),
+            fmt_g(fourth.0),
+            fmt_g(c2),
+            fmt_g(second.0)
+        );
+        (Scheme::Etd4, why, fourth)
+    } else {
+        *warnings = w2;
+        let why = format!(
+            "auto: ETD2, as ETD4's step would be held to dt = {} by {held_by}: {} flow evaluations \
+             per particle per unit time at dt = {}, against {} for ETD4 (docs/model.md 1.2.2)",
+            fmt_g(fourth.0),
+            fmt_g(c2),
+            fmt_g(second.0),
+            fmt_g(c4)
+        );
+        (Scheme::Etd2, why, second)
+    }
+}
+
+/// A number in at most four significant digits, without trailing zeros.
+fn fmt_g(x: f64) -> String {
+    let s = format!("{x:.4e}");
+    let v: f64 = s.parse().unwrap_or(x);
+    format!("{v}")
+}
+
+/// Every limit of the automatic dt for `scheme`, the collision model's first (on a tie the
+/// first wins).
+fn dt_limits(scene: &Scene, flow: &FlowScales, collision: Option<Limit>, scheme: Scheme) -> Vec<Limit> {
+    let (strain, per_period, order) = accuracy(scheme);
     let tau = scene.drag.tau;
     let mut limits: Vec<Limit> = Vec::new();
     limits.extend(collision);
@@ -600,11 +693,17 @@ fn dt_limits(scene: &Scene, flow: &FlowScales, collision: Option<Limit>) -> Vec<
         // |grad u| (1 + tau beta |grad u|) (|grad Du/Dt| ~ |grad u|^2; docs/model.md 1.7).
         let g = flow.max_gradient * (1.0 + tau * beta * flow.max_gradient);
         limits.push((
-            0.05 / g,
-            "strain of the Maxey-Riley target per step 0.05 (0.05/(|grad u| (1 + tau beta |grad u|)))".into(),
+            strain / g,
+            format!(
+                "strain of the Maxey-Riley target per step {strain} for a {order} scheme \
+                 ({strain}/(|grad u| (1 + tau beta |grad u|)))"
+            ),
         ));
     } else if flow.max_gradient > 0.0 {
-        limits.push((0.05 / flow.max_gradient, "fluid strain per step 0.05 (0.05/max|grad u|)".into()));
+        limits.push((
+            strain / flow.max_gradient,
+            format!("fluid strain per step {strain} for a {order} scheme ({strain}/max|grad u|)"),
+        ));
     }
     let gravity = scene.forces.gravity();
     let settling = if inertial { tau * (1.0 - beta).abs() * gravity[0].hypot(gravity[1]) } else { 0.0 };
@@ -612,17 +711,26 @@ fn dt_limits(scene: &Scene, flow: &FlowScales, collision: Option<Limit>) -> Vec<
         // Grains settling at v_s cross the flow's length scale U/|grad u| in U/(|grad u| v_s).
         let scale = flow.max_speed / flow.max_gradient;
         limits.push((
-            0.05 * scale / settling,
-            "settling across 0.05 of the flow's length scale per step (0.05 U/(|grad u| v_s))".into(),
+            strain * scale / settling,
+            format!(
+                "settling across {strain} of the flow's length scale per step for a {order} \
+                 scheme ({strain} U/(|grad u| v_s))"
+            ),
         ));
     }
     if let Some(p) = flow.period {
-        limits.push((p / 40.0, "20 steps per half period of the flow (T/40)".into()));
+        limits.push((
+            p / per_period,
+            format!(
+                "{} steps per half period of the flow for a {order} scheme (T/{per_period})",
+                per_period / 2.0
+            ),
+        ));
     }
     if let Some(d) = flow.frame_interval {
         limits.push((d, "a step crosses at most one frame time (the shortest frame interval)".into()));
     }
-    if tau > 0.0 && tau.is_finite() && (scene.has_collisions() || is_explicit(scene)) {
+    if tau > 0.0 && tau.is_finite() && (scene.has_collisions() || is_explicit(scheme)) {
         limits.push((tau / 2.0, "drag relaxation resolved (tau/2)".into()));
     }
     let t_end = scene.run.t_end;
@@ -792,17 +900,16 @@ fn collision_probability(
 }
 
 /// The explicit reference schemes are refused beyond their stability bound on dt/tau.
-fn check_drag_stability(scene: &Scene, dt: f64) -> Result<()> {
+fn check_drag_stability(scene: &Scene, scheme: Scheme, dt: f64) -> Result<()> {
     let tau = scene.drag.tau;
-    if tau > 0.0 && tau.is_finite() && is_explicit(scene) {
-        let (bound, name) =
-            if scene.drag.scheme == Scheme::Euler { (2.0, "explicit Euler") } else { (2.785, "RK4") };
+    if tau > 0.0 && tau.is_finite() && is_explicit(scheme) {
+        let (bound, name) = if scheme == Scheme::Euler { (2.0, "explicit Euler") } else { (2.785, "RK4") };
         if dt / tau >= bound {
             return Err(Error::TimeStep {
                 dt,
                 limit: format!(
                     "{name} is unstable for dt/tau >= {bound}, and dt/tau = {:.4}; use dt < {} or \
-                     drag.scheme = \"etd2\" (stable for any dt/tau)",
+                     drag.scheme = \"etd4\" (fourth order like RK4, stable for any dt/tau)",
                     dt / tau,
                     bound * tau
                 ),

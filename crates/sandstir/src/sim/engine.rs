@@ -342,7 +342,7 @@ pub(crate) fn build(scene: &Scene, plan: &Plan) -> Result<Box<dyn Stepper>> {
             }
         },
     };
-    let scheme = scene.drag.scheme;
+    let scheme = plan.scheme;
     if scene.is_mixture() {
         let r = plan.inelastic.map_or(1.0, |c| c.restitution);
         let collider = match collider {

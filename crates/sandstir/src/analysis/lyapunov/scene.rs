@@ -148,7 +148,9 @@ pub fn scene_exponent(scene: &Scene, req: &Request) -> Result<Exponent> {
         discard: discard.saturating_mul(per_period).div_ceil(spr),
         steps_per_renormalisation: spr,
         dt,
-        scheme: scene.drag.scheme,
+        // "auto" is ETD2 here: the inertial spectrum needs a scheme with a tangent map, and
+        // this driver sets its own dt (docs/model.md 2).
+        scheme: scene.drag.scheme.given().unwrap_or(crate::flight::Scheme::Etd2),
         seed: req.seed.unwrap_or(scene.run.seed),
     };
     let (exponent, stderr) = with_flow!(scene, |f| measure(&f, scene, &cfg))?;
