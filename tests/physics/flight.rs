@@ -591,3 +591,23 @@ fn t1_13_the_automatic_scheme_is_the_cheapest_for_the_error_of_the_old_default()
 
 /// The flow of the cellular scene in T1.13.
 const CELLULAR_SCENE: Cellular = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
+
+#[test]
+fn etd4_scenes_give_the_same_bits_on_one_and_two_threads() {
+    // Above 32768 particles the flight runs in rayon chunks; every particle's update depends
+    // on that particle alone, so the thread count cannot change a bit (the same holds for the
+    // vector builds, checked in flight::kernels). Inertial grains (fig. 3a) and tracers in the
+    // cellular flow (ETD4's five-stage tracer path), 20 steps each.
+    let cellular_tracers = "[particles]\ncount = 40000\n[flow]\nkind = \"cellular\"\nspeed = 1.0\ncells = 2\n\
+                            oscillation = 0.1\nomega = 2.0\n[drag]\ntau = 0.0\n[run]\nt_end = 10.0\n";
+    // t_end = 10, so that t_end/100 does not hold ETD4's step (which would make "auto" ETD2).
+    for text in [bundled_text("paper/fig3a").expect("bundled"), cellular_tracers] {
+        let sc = scene(text, &[("particles.count", "40000"), ("run.t_end", "10.0")]).expect("scene");
+        assert_eq!(Simulation::new(sc.clone()).expect("plan").plan().scheme, Scheme::Etd4);
+        let (a, b) = (common::steps_on_threads(&sc, 1, 20), common::steps_on_threads(&sc, 2, 20));
+        let (p, q) = (a.particles(), b.particles());
+        for (u, v) in [(&p.x, &q.x), (&p.y, &q.y), (&p.vx, &q.vx), (&p.vy, &q.vy)] {
+            assert!(u.iter().zip(v).all(|(s, t)| s.to_bits() == t.to_bits()), "thread count changed bits");
+        }
+    }
+}

@@ -363,12 +363,17 @@ fn the_kick_is_the_limit_of_a_smoothed_switch() {
 /// h/tau <= 6e-4), with the same target (its Du/Dt is checked against differences of u in
 /// the flow module's tests).
 fn errors<F: Flow>(flow: &F, tau: f64, hs: &[f64], seed: u64) -> Vec<f64> {
+    errors_of(flow, tau, hs, seed, Scheme::Etd2)
+}
+
+/// [`errors`] for any scheme.
+fn errors_of<F: Flow>(flow: &F, tau: f64, hs: &[f64], seed: u64, scheme: Scheme) -> Vec<f64> {
     let p0 = particles(16, seed);
     let reference = run(p0.clone(), flow, 1.0 / 16384.0, 32768, Drag::Stokes(tau), Scheme::Rk4);
     hs.iter()
         .map(|&h| {
             max_error(
-                &run(p0.clone(), flow, h, (2.0 / h).round() as usize, Drag::Stokes(tau), Scheme::Etd2),
+                &run(p0.clone(), flow, h, (2.0 / h).round() as usize, Drag::Stokes(tau), scheme),
                 &reference,
             )
         })
@@ -396,6 +401,40 @@ fn etd2_stays_second_order_with_added_mass_and_gravity() {
     let p = fitted_order(&hs, &e);
     eprintln!("sine beta = 3, tau = 0.3: ETD2 errors {e:?}, order {p:.3}");
     assert!((1.9..=2.1).contains(&p), "sine: order {p} ({e:?})");
+}
+
+#[test]
+fn etd4_stays_fourth_order_with_added_mass_and_gravity() {
+    // ETD4 relaxes to the same target w (docs/model.md 1.2.1, 1.7), as smooth as u, so its order
+    // stays 4: fitted over h = 2/64 .. 2/256 (errors 1e-6 .. 1e-9, far above the reference's
+    // 1e-12) with the band [3.8, 4.2] of T1.9; the sine flow's kicks at the switches are exact
+    // impulses at step ends, so they cost no order either.
+    let hs = [2.0 / 64.0, 2.0 / 128.0, 2.0 / 256.0];
+    let cell = Cellular { speed: 1.0, cells: 2, oscillation: 0.1, omega: 2.0, length: 1.0 };
+    for (beta, tau) in [(0.5, 1.0), (3.0, 0.1), (1.0, 0.3)] {
+        let flow = MaxeyRiley::new(cell, tau, beta, [0.0, -1.0]);
+        let e = errors_of(&flow, tau, &hs, 28, Scheme::Etd4);
+        let p = fitted_order(&hs, &e);
+        eprintln!("cellular beta = {beta}, tau = {tau}: ETD4 errors {e:?}, order {p:.3}");
+        assert!((3.8..=4.2).contains(&p), "cellular beta {beta} tau {tau}: order {p} ({e:?})");
+    }
+    let sine = Sine::new(0.3, 1.0, 1.0, Amplitude::Paper);
+    let flow = MaxeyRiley::new(sine, 0.3, 3.0, [0.5, -1.0]);
+    let e = errors_of(&flow, 0.3, &hs, 29, Scheme::Etd4);
+    let p = fitted_order(&hs, &e);
+    eprintln!("sine beta = 3, tau = 0.3: ETD4 errors {e:?}, order {p:.3}");
+    assert!((3.8..=4.2).contains(&p), "sine: order {p} ({e:?})");
+    // Stable with the target too: |v| <= max(|v0|, 1.128 max|w|) (T1.11's bound, with
+    // max|w| <= 1.025 as in the next test), at h/tau = 1e3 and 1e6.
+    let tau = 1e-3;
+    let flow = MaxeyRiley::new(cell, tau, 3.0, [0.0, -1.0]);
+    let p0 = particles(200, 31);
+    let v0 = (0..p0.len()).map(|i| p0.vx[i].hypot(p0.vy[i])).fold(0.0, f64::max);
+    for h in [1.0, 1e3] {
+        let p = run(p0.clone(), &flow, h, 50, Drag::Stokes(tau), Scheme::Etd4);
+        let vmax = (0..p.len()).map(|i| p.vx[i].hypot(p.vy[i])).fold(0.0, f64::max);
+        assert!(vmax.is_finite() && vmax <= v0.max(1.128 * 1.025), "h/tau = {}: |v| = {vmax}", h / tau);
+    }
 }
 
 #[test]

@@ -109,9 +109,10 @@ def test_a_resume_that_differs_is_detected(tmp_path: pathlib.Path) -> None:
 def test_load_reads_a_file_written_by_the_cli(tmp_path: pathlib.Path) -> None:
     def run(out: str, t_end: float) -> None:
         subprocess.run(
-            # Records every T/67 (output.every = 0.003 on the phase grid), so that t_end = 0.5
+            # ETD4 at dt = T/180 (the automatic scheme, docs/model.md 1.2.2) with records every
+            # 4 steps (output.every = 0.004 on the phase grid), so that t_end = 0.5 (450 steps)
             # is off the record grid and the run ends with an extra record.
-            [console(), "run", "paper/fig1d", "--out", out, "--quiet", "--set", "output.every=0.003",
+            [console(), "run", "paper/fig1d", "--out", out, "--quiet", "--set", "output.every=0.004",
              "--set", f"run.t_end={t_end}", "--set", "output.velocities=true"],
             check=True, cwd=tmp_path, capture_output=True,
         )
@@ -130,8 +131,12 @@ def test_load_reads_a_file_written_by_the_cli(tmp_path: pathlib.Path) -> None:
     assert abs(on_grid - round(on_grid)) > 1e-6
     assert_same_series(past, {key: col[:k] for key, col in stored.items()})
     sim.run()
-    # The automatic time step depends on t_end; the continuation keeps the file's.
-    whole = sandstir.Simulation("paper/fig1d", run__t_end=1.0, run__dt=half.dt, output__velocities=True)
+    # The automatic time step depends on t_end; the continuation keeps the file's, and its
+    # scheme (with dt given, "auto" would take ETD2).
+    assert sim.plan["scheme"] == "etd4"
+    whole = sandstir.Simulation(
+        "paper/fig1d", run__t_end=1.0, run__dt=half.dt, drag__scheme="etd4", output__velocities=True
+    )
     whole.run()
     assert_same_state(sim, whole)
 

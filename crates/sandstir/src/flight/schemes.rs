@@ -409,7 +409,7 @@ pub struct Etd4Coefficients {
 
 impl Etd4Coefficients {
     /// Coefficients for step `h` and response time `tau` in (0, inf]; tau = 0 is the tracer
-    /// limit (z = inf), which [`Etd4Coefficients::tracer`] writes out.
+    /// limit (z = inf), whose weights [`tracer_etd4_one`] writes out.
     pub fn new(h: f64, tau: f64) -> Self {
         let z = h / tau;
         let (ph, sh) = phi_psi(0.5 * z);

@@ -3,8 +3,9 @@
 //! cadence, and the time scales that decide the physical regime.
 //!
 //! **The `auto` time step** is the smallest of
-//! - 0.05 / max|grad u|: the fluid strains a particle's neighbourhood by at most 5 % per step;
-//! - T/40 for the sine flow and 2 pi/(40 omega) for the cellular flow;
+//! - 0.05 / max|grad u|: the fluid strains a particle's neighbourhood by at most 5 % per step
+//!   (0.22 for the fourth-order schemes, ETD4 and RK4: the same error, `accuracy`);
+//! - T/40 for the sine flow and 2 pi/(40 omega) for the cellular flow (T/16 for fourth order);
 //! - tau/2 for inertial particles when they collide (the Lie splitting of drag and collisions
 //!   then resolves velocity relaxation), and for the explicit reference schemes (stability);
 //! - tau_c/20 for the paper's scheme (collision probability dt/(2 tau_c) = 0.025 per step);
@@ -16,6 +17,10 @@
 //! oscillating cellular flow) the period is a whole number of steps instead, and the record
 //! and snapshot intervals fit it, so that outputs sit at fixed phases ([`super::phases`],
 //! docs/model.md Decision 9).
+//!
+//! **The `auto` scheme** (`drag.scheme`, the default) gives ETD2 and ETD4 each its automatic
+//! dt and takes the one with fewer flow evaluations per unit time (`choose_scheme`,
+//! docs/model.md 1.2.2).
 
 use super::phases::{self, PhaseGrid};
 use super::{CollisionSpec, FlowSpec, Inelastic, Scene};
