@@ -211,8 +211,22 @@ fn t1_4_steps_straddling_switches_must_be_split() {
 /// Largest |v| over all particles and steps of a run, and whether every particle stayed below
 /// max|u| + |v0| (plus 1e-12 of rounding).
 fn speed_bound<F: Flow>(flow: &F, tau: f64, h: f64, n: usize, scheme: Scheme) -> (f64, bool) {
+    speed_within(flow, tau, h, n, scheme, &|v0, umax| umax + v0)
+}
+
+/// Largest |v| over a run, and whether every particle stayed below `bound(|v0|, max|u|)`
+/// (plus 1e-12 of rounding).
+fn speed_within<F: Flow>(
+    flow: &F,
+    tau: f64,
+    h: f64,
+    n: usize,
+    scheme: Scheme,
+    bound: &dyn Fn(f64, f64) -> f64,
+) -> (f64, bool) {
     let mut p = particles(16, 16, true);
-    let bound: Vec<f64> = (0..p.len()).map(|i| flow.max_speed() + p.vx[i].hypot(p.vy[i]) + 1e-12).collect();
+    let bound: Vec<f64> =
+        (0..p.len()).map(|i| bound(p.vx[i].hypot(p.vy[i]), flow.max_speed()) + 1e-12).collect();
     let (mut top, mut ok): (f64, bool) = (0.0, true);
     for k in 0..n {
         advance(&mut p, flow, k as f64 * h, h, Drag::Stokes(tau), scheme, true);
@@ -438,22 +452,9 @@ fn t1_11_etd4_is_stable_for_every_h_over_tau() {
     }
 }
 
-/// Largest |v| over a run, and whether every particle stayed below max(|v0|, k max|u|)
-/// (plus 1e-12 of rounding).
+/// [`speed_within`] with the bound max(|v0|, k max|u|).
 fn speed_bound_with<F: Flow>(flow: &F, tau: f64, h: f64, n: usize, scheme: Scheme, k: f64) -> (f64, bool) {
-    let mut p = particles(16, 16, true);
-    let bound: Vec<f64> =
-        (0..p.len()).map(|i| p.vx[i].hypot(p.vy[i]).max(k * flow.max_speed()) + 1e-12).collect();
-    let (mut top, mut ok): (f64, bool) = (0.0, true);
-    for s in 0..n {
-        advance(&mut p, flow, s as f64 * h, h, Drag::Stokes(tau), scheme, true);
-        for i in 0..p.len() {
-            let v = p.vx[i].hypot(p.vy[i]);
-            top = top.max(v);
-            ok &= v <= bound[i];
-        }
-    }
-    (top, ok)
+    speed_within(flow, tau, h, n, scheme, &|v0, umax| v0.max(k * umax))
 }
 
 #[test]
