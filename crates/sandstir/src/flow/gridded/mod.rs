@@ -42,6 +42,13 @@ pub enum Interpolation {
     Linear,
 }
 
+/// Numbers per cell per frame of [`Grid`]'s cell polynomials: u's 3 x 4 and v's 4 x 3.
+const CELL_WIDTH: usize = 24;
+/// Largest size of the cell polynomials (192 bytes per cell per frame); a field that would
+/// need more evaluates its velocity from the spline coefficients alone (same values, to
+/// rounding), 4-5 times slower.
+const CELL_BUDGET: usize = 1 << 28;
+
 /// How the nodal values become a field.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Kind {
@@ -68,6 +75,11 @@ pub struct Grid {
     coef: Vec<f64>,
     /// Arrays per frame (1 for psi, 2 for velocity).
     components: usize,
+    /// For a streamfunction, when they fit [`CELL_BUDGET`]: the velocity of every cell as two
+    /// local polynomials ([`CELL_WIDTH`] numbers per cell per frame, frame-major, cells
+    /// row-major like the nodes), so that a velocity-only evaluation reads one contiguous block
+    /// and does a few Horner steps instead of the B-spline sums. Empty otherwise.
+    cells: Vec<f64>,
     frames: Frames,
     /// Largest |u| and largest |d u_i/d x_j| over the nodes of every frame.
     max_speed: f64,
@@ -191,6 +203,7 @@ impl Grid {
             kind,
             coef,
             components,
+            cells: Vec::new(),
             frames: Frames { times, period, interpolation: time },
             max_speed: 0.0,
             max_gradient: 0.0,
@@ -198,7 +211,86 @@ impl Grid {
             source: data.source.clone(),
         };
         grid.scan();
+        if kind == Kind::PsiSpline
+            && grid.frames.count() * per_frame * CELL_WIDTH * std::mem::size_of::<f64>() <= CELL_BUDGET
+        {
+            grid.cells = grid.cell_polynomials();
+        }
         Ok(grid)
+    }
+
+    /// The velocity of every cell of every frame as local polynomials in (tx, ty) in [0, 1)^2.
+    ///
+    /// On cell (i, j) the spline is psi = sum_{b,a} c[b][a] w_a(tx) w_b(ty) with the B-spline
+    /// weights w_a(t) = sum_k M[a][k] t^k ([`spline::weights`]), so psi = sum_{l,k} A[l][k]
+    /// ty^l tx^k with A[l][k] = sum_{b,a} M[b][l] M[a][k] c[b][a]. Then u = d psi/dy has
+    /// U[l][k] = (l + 1) A[l + 1][k] / h_y (l < 3) and v = -d psi/dx has V[l][k] = -(k + 1)
+    /// A[l][k + 1] / h_x (k < 3): the 12 + 12 numbers stored per cell, U first.
+    fn cell_polynomials(&self) -> Vec<f64> {
+        // M[a][k]: the coefficient of t^k in w_a (spline::weights, times 6).
+        const M: [[f64; 4]; 4] =
+            [[1.0, -3.0, 3.0, -1.0], [4.0, 0.0, -6.0, 3.0], [1.0, 3.0, 3.0, -3.0], [0.0, 0.0, 0.0, 1.0]];
+        let (nx, ny) = (self.nx, self.ny);
+        let per = nx * ny;
+        let mut out = Vec::with_capacity(self.frames.count() * per * CELL_WIDTH);
+        for k in 0..self.frames.count() {
+            let b = Terms::<1> { frames: [k as u32], w: [1.0], dw: [0.0] };
+            for j in 0..ny {
+                for i in 0..nx {
+                    let (ix, iy) = (Self::stencil4(i, nx), Self::stencil4(j, ny));
+                    let (c, _) = self.patch4::<1, false>(&b, 0, &ix, &iy);
+                    let mut a = [[0.0; 4]; 4];
+                    for (l, al) in a.iter_mut().enumerate() {
+                        for (kk, alk) in al.iter_mut().enumerate() {
+                            let mut sum = 0.0;
+                            for (bb, cb) in c.iter().enumerate() {
+                                for (aa, cba) in cb.iter().enumerate() {
+                                    sum += M[bb][l] * M[aa][kk] * cba;
+                                }
+                            }
+                            *alk = sum / 36.0;
+                        }
+                    }
+                    for l in 0..3 {
+                        for kk in 0..4 {
+                            out.push((l + 1) as f64 * a[l + 1][kk] * self.inv_h[1]);
+                        }
+                    }
+                    for al in &a {
+                        for kk in 0..3 {
+                            out.push(-((kk + 1) as f64) * al[kk + 1] * self.inv_h[0]);
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The velocity at (x, y) from the cell polynomials, blended over the frames of `terms`.
+    #[inline(always)]
+    fn cell_velocity<const K: usize>(&self, terms: &Terms<K>, x: f64, y: f64) -> [f64; 2] {
+        let (i, tx) = self.locate(x, 0);
+        let (j, ty) = self.locate(y, 1);
+        let per = self.nx * self.ny;
+        let mut p = [0.0; CELL_WIDTH];
+        for e in 0..K {
+            let start = (terms.frames[e] as usize * per + j * self.nx + i) * CELL_WIDTH;
+            let w = terms.w[e];
+            for (m, q) in p.iter_mut().enumerate() {
+                // SAFETY: frames[e] < frames, j < ny and i < nx (Terms, locate), so start + m
+                // lies in `cells` (frames * nx * ny blocks of CELL_WIDTH). Unchecked, so that
+                // the flight loops stay branch-free vector loops (gathers).
+                let v = unsafe { *self.cells.get_unchecked(start + m) };
+                *q = if K == 1 { v } else { *q + w * v };
+            }
+        }
+        let cubic = |r: &[f64]| ((r[3] * tx + r[2]) * tx + r[1]) * tx + r[0];
+        let quadratic = |r: &[f64]| (r[2] * tx + r[1]) * tx + r[0];
+        let u = (cubic(&p[8..12]) * ty + cubic(&p[4..8])) * ty + cubic(&p[0..4]);
+        let v = ((quadratic(&p[21..24]) * ty + quadratic(&p[18..21])) * ty + quadratic(&p[15..18])) * ty
+            + quadratic(&p[12..15]);
+        [u, v]
     }
 
     /// The largest speed and velocity-gradient entry over every node of every frame.
@@ -266,9 +358,9 @@ impl Grid {
     pub fn source(&self) -> &str {
         &self.source
     }
-    /// Bytes held: the coefficient arrays.
+    /// Bytes held: the spline coefficients and the cell polynomials.
     pub fn bytes(&self) -> usize {
-        self.coef.len() * 8
+        (self.coef.len() + self.cells.len()) * 8
     }
     /// The most frames one time's blend reads: 1 for a steady field, 2 for linear blending,
     /// 4 for Hermite (2 when there are only two frames and they do not repeat).
@@ -564,6 +656,9 @@ pub struct GriddedField<const K: usize> {
 impl<const K: usize> Field for GriddedField<K> {
     #[inline(always)]
     fn velocity(&self, x: f64, y: f64) -> [f64; 2] {
+        if !self.grid.cells.is_empty() {
+            return self.grid.cell_velocity(&self.terms, x, y);
+        }
         self.grid.local::<K, 0, false>(&self.terms, x, y).u
     }
     #[inline(always)]
@@ -590,7 +685,10 @@ impl<const K: usize> Field for GriddedField<K> {
     #[inline(always)]
     fn velocity_and_acceleration(&self, x: f64, y: f64) -> ([f64; 2], [f64; 2]) {
         let l = self.grid.local::<K, 1, true>(&self.terms, x, y);
-        (l.u, l.acceleration())
+        // The velocity is `velocity`'s to the bit (the cell polynomials' when there are any),
+        // as the trait requires; they and the spline sums differ by rounding only.
+        let u = if self.grid.cells.is_empty() { l.u } else { self.grid.cell_velocity(&self.terms, x, y) };
+        (u, l.acceleration())
     }
 }
 

@@ -342,5 +342,79 @@ fn scales_of_the_grid() {
     assert!((g.max_gradient() - 2.0 * PI).abs() < 1e-2, "{}", g.max_gradient());
     assert_eq!(g.frame_interval(), Some(0.5));
     assert_eq!(g.time_span(), 1.0);
-    assert_eq!(g.bytes(), 3 * 64 * 64 * 8);
+    // Spline coefficients (8 bytes per node) and cell polynomials (CELL_WIDTH numbers per cell).
+    assert_eq!(g.bytes(), 3 * 64 * 64 * (1 + CELL_WIDTH) * 8);
+}
+
+/// The cell polynomials give the velocity of the B-spline sums: on a field of unequal sides
+/// (24 x 16, origin off the nodes), steady, blended linearly and by Hermite over a period,
+/// at random points, on cell edges and an ulp below L. Both are the same polynomial in two
+/// bases, so they differ by rounding only. Bound: the monomial coefficients are A[l][k] =
+/// sum_{b,a} M[b][l] M[a][k] c[b][a] / 36, and sum |M| over a matrix is 32, so sum |A| <=
+/// (32/6)^2 max|c| = 28.4 max|c|; u's and v's coefficients carry at most 3/h more, 170
+/// max|c|/h over both. The B-spline sums' terms are smaller (their weights sum to at most 2
+/// in absolute value). Each path takes at most 64 rounded operations on such terms, so
+/// |difference| <= 64 eps 170 max|c| / h < 1.1e4 eps max|c| / h. A wrong index or formula
+/// gives a difference of the size of the velocity itself.
+#[test]
+fn cell_polynomials_give_the_spline_velocity() {
+    let (nx, ny) = (24usize, 16usize);
+    let (hx, hy) = (1.0 / nx as f64, 1.0 / ny as f64);
+    let origin = [0.3 * hx, -0.7 * hy];
+    let times = [0.0, 0.4, 0.9, 1.3];
+    let mut psi = Vec::new();
+    for (f, _) in times.iter().enumerate() {
+        for j in 0..ny {
+            for i in 0..nx {
+                let (x, y) = (origin[0] + i as f64 * hx, origin[1] + j as f64 * hy);
+                let w = 2.0 * PI;
+                psi.push(
+                    (w * x + f as f64).sin() * (2.0 * w * y).cos() / w + 0.05 * (3.0 * w * (x + y)).sin(),
+                );
+            }
+        }
+    }
+    let cases: [(usize, TimeInterpolation, Option<f64>); 3] = [
+        (1, TimeInterpolation::Linear, None),
+        (4, TimeInterpolation::Linear, None),
+        (4, TimeInterpolation::Hermite, Some(1.7)),
+    ];
+    for (frames, time, period) in cases {
+        let data = FieldData::new(
+            "test",
+            (nx, ny),
+            origin,
+            [hx, hy],
+            times[..frames].to_vec(),
+            Components::Psi(psi[..frames * nx * ny].to_vec()),
+        )
+        .unwrap();
+        let g = Grid::new(&data, 1.0, Interpolation::Spline, time, period).unwrap();
+        assert_eq!(g.cells.len(), frames * nx * ny * CELL_WIDTH, "the polynomials are built");
+        assert_eq!(g.bytes(), frames * nx * ny * (1 + CELL_WIDTH) * 8);
+        let max_c = g.coef.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let tol = 1.1e4 * f64::EPSILON * max_c / hx.min(hy);
+        let g = Arc::new(g);
+        let flow = Gridded::new(g.clone());
+        let mut r = stream(3, Purpose::Analysis, 0, 0);
+        let mut points: Vec<(f64, f64)> = (0..500).map(|_| (r.uniform(), r.uniform())).collect();
+        points.extend((0..nx).map(|i| (origin[0] + i as f64 * hx, 0.5)));
+        points.extend((0..ny).map(|j| (0.25, (origin[1] + j as f64 * hy).rem_euclid(1.0))));
+        points.push((1.0 - f64::EPSILON / 2.0, 1.0 - f64::EPSILON / 2.0));
+        for &t in &[0.0, 0.2, 0.45, 1.0, 1.5] {
+            let field = flow.field(t, t);
+            for &(x, y) in &points {
+                let fast = field.velocity(x, y);
+                let spline = g.local::<4, 0, false>(&field.terms, x, y).u;
+                for c in 0..2 {
+                    assert!(
+                        (fast[c] - spline[c]).abs() <= tol,
+                        "{frames} frames, t = {t}, ({x}, {y}), component {c}: {} against {} (tol {tol:.2e})",
+                        fast[c],
+                        spline[c]
+                    );
+                }
+            }
+        }
+    }
 }
