@@ -166,7 +166,10 @@ pub fn check(name: &str, loaded: &Loaded) -> CliResult<String> {
     }
     // A gridded flow's field is held once beside the engine (docs/gridded.md).
     let field = match scene.flow_grid() {
-        Ok(Some(g)) => format!(", plus {} for the field's spline coefficients", bytes(g.bytes() as f64)),
+        Ok(Some(g)) => format!(
+            ", plus {} for the field (spline coefficients and cell polynomials)",
+            bytes(g.bytes() as f64)
+        ),
         _ => String::new(),
     };
     let _ = writeln!(

@@ -42,23 +42,6 @@ fn array(name: &str, a: &Bound<'_, PyAny>) -> PyResult<(Vec<usize>, Vec<f64>)> {
     Ok((shape, values))
 }
 
-/// Refuses a period that the frames cannot repeat with (the check `Grid::new` makes when a
-/// scene uses the field), at once rather than at the first simulation.
-fn check_period(data: &FieldData, period: Option<f64>) -> PyResult<()> {
-    let Some(p) = period else { return Ok(()) };
-    let t = &data.times;
-    let span = t[t.len() - 1] - t[0];
-    let expected = if t.len() == 1 {
-        "a period repeats a sequence of frames, but this field has one frame (a steady field): give none"
-            .to_owned()
-    } else if !(p.is_finite() && p > span) {
-        format!("must exceed the span of the frame times, {span} (times[-1] - times[0])")
-    } else {
-        return Ok(());
-    };
-    Err::<(), _>(sandstir::Error::param("period", p, expected)).py_err()
-}
-
 #[pymethods]
 impl PyGriddedFlow {
     #[new]
@@ -126,7 +109,7 @@ impl PyGriddedFlow {
             return Err(PyValueError::new_err(format!("{frames} frames but {} times", times.len())));
         }
         let data = Arc::new(FieldData::from_axes("arrays", &x, &y, times, values).py_err()?);
-        check_period(&data, period)?;
+        data.check_period("period", period).py_err()?;
         let checksum = register(&data);
         Ok(PyGriddedFlow { data, checksum, period })
     }
@@ -136,7 +119,7 @@ impl PyGriddedFlow {
     #[pyo3(signature = (path, *, period = None))]
     fn read(py: Python<'_>, path: PathBuf, period: Option<f64>) -> PyResult<Self> {
         let data = py.detach(|| sandstir_io::field::read(&path)).py_err()?;
-        check_period(&data, period)?;
+        data.check_period("period", period).py_err()?;
         let data = Arc::new(data);
         let checksum = register(&data);
         Ok(PyGriddedFlow { data, checksum, period })

@@ -171,6 +171,32 @@ impl FieldData {
         self.times.len()
     }
 
+    /// Checks a period of the frame sequence: none for a steady field (one frame), and one
+    /// longer than the span of the frame times otherwise (the frame after the last is the first
+    /// one again, a period later). `key` names the parameter in the message (`flow.period` in
+    /// a scene, `period` from Python).
+    pub fn check_period(&self, key: &str, period: Option<f64>) -> Result<()> {
+        let Some(p) = period else { return Ok(()) };
+        let t = &self.times;
+        let span = t[t.len() - 1] - t[0];
+        let valid = if t.len() == 1 {
+            format!(
+                "repeats a sequence of frames, but {} holds one frame (a steady field): give no period",
+                self.source
+            )
+        } else if !(p.is_finite() && p > span) {
+            format!(
+                "must exceed the span of the frame times, {span} (time[{}] - time[0] in {}); the frame \
+                 after the last is the first one again, a period later",
+                t.len() - 1,
+                self.source
+            )
+        } else {
+            return Ok(());
+        };
+        Err(Error::param(key, p, valid))
+    }
+
     /// Bytes of nodal values.
     pub fn bytes(&self) -> usize {
         self.values.arrays().iter().map(|(_, a)| a.len() * 8).sum()

@@ -45,8 +45,8 @@ pub enum Interpolation {
 /// Numbers per cell per frame of [`Grid`]'s cell polynomials: u's 3 x 4 and v's 4 x 3.
 const CELL_WIDTH: usize = 24;
 /// Largest size of the cell polynomials (192 bytes per cell per frame); a field that would
-/// need more evaluates its velocity from the spline coefficients alone (same values, to
-/// rounding), 4-5 times slower.
+/// need more, or whose polynomials cannot be allocated, evaluates its velocity from the spline
+/// coefficients alone (the same values to rounding, about 1.6 times slower).
 const CELL_BUDGET: usize = 1 << 28;
 
 /// How the nodal values become a field.
@@ -145,28 +145,9 @@ impl Grid {
                 if least == 4 { "cubic spline" } else { "bilinear interpolant" }
             )));
         }
-        if period.is_some() && data.frames() == 1 {
-            return Err(Error::Inconsistent(format!(
-                "flow.period repeats a sequence of frames, but {src} holds one frame (a steady \
-                 field): remove flow.period"
-            )));
-        }
+        data.check_period("flow.period", period)?;
         let t0 = data.times[0];
         let times: Vec<f64> = data.times.iter().map(|t| t - t0).collect();
-        if let Some(p) = period {
-            let last = times[times.len() - 1];
-            if !(p > last && p.is_finite()) {
-                return Err(Error::param(
-                    "flow.period",
-                    p,
-                    format!(
-                        "must exceed the span of the frame times, {last} (time[{}] - time[0] in \
-                         {src}); the frame after the last is the first one again, a period later",
-                        times.len() - 1
-                    ),
-                ));
-            }
-        }
         // Rotate so that the first stored node lies in [0, h): node i of the store is node
         // (i - shift) mod n of the data.
         let shift = |o: f64, h: f64, n: usize| {
@@ -232,7 +213,11 @@ impl Grid {
             [[1.0, -3.0, 3.0, -1.0], [4.0, 0.0, -6.0, 3.0], [1.0, 3.0, 3.0, -3.0], [0.0, 0.0, 0.0, 1.0]];
         let (nx, ny) = (self.nx, self.ny);
         let per = nx * ny;
-        let mut out = Vec::with_capacity(self.frames.count() * per * CELL_WIDTH);
+        let mut out = Vec::new();
+        if out.try_reserve_exact(self.frames.count() * per * CELL_WIDTH).is_err() {
+            // No room: the velocity comes from the spline sums (the same values, slower).
+            return out;
+        }
         for k in 0..self.frames.count() {
             let b = Terms::<1> { frames: [k as u32], w: [1.0], dw: [0.0] };
             for j in 0..ny {

@@ -319,6 +319,16 @@ fn bad_grids_are_named() {
     .unwrap_err()
     .to_string();
     assert!(m.contains("flow.period = 2") && m.contains("must exceed"), "{m}");
+    let m = Grid::new(
+        &sampled(n, &[0.0], [0.0; 2], true),
+        1.0,
+        Interpolation::Spline,
+        TimeInterpolation::Linear,
+        Some(2.0),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(m.contains("flow.period = 2") && m.contains("one frame (a steady field)"), "{m}");
     let small = sampled(3, &[0.0], [0.0; 2], true);
     let m = Grid::new(&small, 1.0, Interpolation::Spline, TimeInterpolation::Linear, None)
         .unwrap_err()
