@@ -264,8 +264,8 @@ impl Grid {
             let w = terms.w[e];
             for (m, q) in p.iter_mut().enumerate() {
                 // SAFETY: frames[e] < frames, j < ny and i < nx (Terms, locate), so start + m
-                // lies in `cells` (frames * nx * ny blocks of CELL_WIDTH). Unchecked, so that
-                // the flight loops stay branch-free vector loops (gathers).
+                // lies in `cells` (frames * nx * ny blocks of CELL_WIDTH). Unchecked: a check
+                // would add a compare and branch to each of the 24 loads.
                 let v = unsafe { *self.cells.get_unchecked(start + m) };
                 *q = if K == 1 { v } else { *q + w * v };
             }
