@@ -276,6 +276,11 @@ fn acceleration_is_the_material_derivative_of_the_interpolant() {
     }
 }
 
+/// The message of a grid that `Grid::new` refuses (linear in time).
+fn refusal(data: &FieldData, length: f64, interp: Interpolation, period: Option<f64>) -> String {
+    Grid::new(data, length, interp, TimeInterpolation::Linear, period).unwrap_err().to_string()
+}
+
 #[test]
 fn bad_grids_are_named() {
     let n = 16;
@@ -285,54 +290,18 @@ fn bad_grids_are_named() {
     p[3] = 1.0;
     let closed =
         FieldData::new("f.h5", (n + 1, n + 1), [0.0; 2], [h, h], vec![0.0], Components::Psi(p)).unwrap();
-    let m = Grid::new(&closed, 1.0, Interpolation::Spline, TimeInterpolation::Linear, None)
-        .unwrap_err()
-        .to_string();
+    let m = refusal(&closed, 1.0, Interpolation::Spline, None);
     assert!(m.contains("does not fit the box") && m.contains("drop the last column"), "{m}");
-    let m = Grid::new(
-        &sampled(n, &[0.0], [0.0; 2], true),
-        2.0,
-        Interpolation::Spline,
-        TimeInterpolation::Linear,
-        None,
-    )
-    .unwrap_err()
-    .to_string();
+    let m = refusal(&sampled(n, &[0.0], [0.0; 2], true), 2.0, Interpolation::Spline, None);
     assert!(m.contains("box.length = 2"), "{m}");
-    let m = Grid::new(
-        &sampled(n, &[0.0], [0.0; 2], true),
-        1.0,
-        Interpolation::Linear,
-        TimeInterpolation::Linear,
-        None,
-    )
-    .unwrap_err()
-    .to_string();
+    let m = refusal(&sampled(n, &[0.0], [0.0; 2], true), 1.0, Interpolation::Linear, None);
     assert!(m.contains("needs velocity components"), "{m}");
-    let m = Grid::new(
-        &sampled(n, &[0.0, 1.0, 2.0], [0.0; 2], true),
-        1.0,
-        Interpolation::Spline,
-        TimeInterpolation::Linear,
-        Some(2.0),
-    )
-    .unwrap_err()
-    .to_string();
+    let m = refusal(&sampled(n, &[0.0, 1.0, 2.0], [0.0; 2], true), 1.0, Interpolation::Spline, Some(2.0));
     assert!(m.contains("flow.period = 2") && m.contains("must exceed"), "{m}");
-    let m = Grid::new(
-        &sampled(n, &[0.0], [0.0; 2], true),
-        1.0,
-        Interpolation::Spline,
-        TimeInterpolation::Linear,
-        Some(2.0),
-    )
-    .unwrap_err()
-    .to_string();
+    let m = refusal(&sampled(n, &[0.0], [0.0; 2], true), 1.0, Interpolation::Spline, Some(2.0));
     assert!(m.contains("flow.period = 2") && m.contains("one frame (a steady field)"), "{m}");
     let small = sampled(3, &[0.0], [0.0; 2], true);
-    let m = Grid::new(&small, 1.0, Interpolation::Spline, TimeInterpolation::Linear, None)
-        .unwrap_err()
-        .to_string();
+    let m = refusal(&small, 1.0, Interpolation::Spline, None);
     assert!(m.contains("at least 4 nodes"), "{m}");
 }
 
