@@ -5,6 +5,7 @@
 //! depends on that particle alone), with an optional hook on each block.
 
 use super::Hook;
+use crate::flow::LANES;
 use crate::particles::Particles;
 use std::ops::Range;
 
@@ -49,12 +50,32 @@ const PAR_MIN: usize = 32 * 1024;
 pub(crate) trait Kernel4: Sync + Send {
     /// Updates one particle in place.
     fn apply(&self, x: &mut f64, y: &mut f64, vx: &mut f64, vy: &mut f64);
+    /// Whether the loops run [`Kernel4::apply8`] on groups of [`LANES`] particles (and
+    /// `apply` on the rest): true for kernels over a field whose
+    /// [`crate::flow::Field::velocity8`] beats eight single evaluations.
+    const BATCH: bool = false;
+    /// Updates eight particles, each to `apply`'s bits (the default makes the eight calls).
+    #[inline(always)]
+    fn apply8(&self, x: &mut [f64; LANES], y: &mut [f64; LANES], vx: &mut [f64; LANES], vy: &mut [f64; LANES]) {
+        for l in 0..LANES {
+            self.apply(&mut x[l], &mut y[l], &mut vx[l], &mut vy[l]);
+        }
+    }
 }
 
 /// A per-particle update of (x, y), for tracers.
 pub(crate) trait Kernel2: Sync + Send {
     /// Updates one particle in place.
     fn apply(&self, x: &mut f64, y: &mut f64);
+    /// As [`Kernel4::BATCH`].
+    const BATCH: bool = false;
+    /// As [`Kernel4::apply8`].
+    #[inline(always)]
+    fn apply8(&self, x: &mut [f64; LANES], y: &mut [f64; LANES]) {
+        for l in 0..LANES {
+            self.apply(&mut x[l], &mut y[l]);
+        }
+    }
 }
 
 /// Wraps a closure as a kernel (forwarding with `#[inline(always)]`).
@@ -70,9 +91,21 @@ pub(super) fn k4<C: Fn(&mut f64, &mut f64, &mut f64, &mut f64) + Sync + Send>(c:
     K4(c)
 }
 
-/// The plain loop over four columns.
+/// The plain loop over four columns; a batched kernel ([`Kernel4::BATCH`]) runs on groups of
+/// eight particles first. Either way every particle gets `apply`'s bits.
 #[inline(always)]
 fn loop4<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64], f: &K) {
+    let (mut x, mut y, mut vx, mut vy) = (x, y, vx, vy);
+    if K::BATCH {
+        let (xs, xr) = x.as_chunks_mut::<LANES>();
+        let (ys, yr) = y.as_chunks_mut::<LANES>();
+        let (vxs, vxr) = vx.as_chunks_mut::<LANES>();
+        let (vys, vyr) = vy.as_chunks_mut::<LANES>();
+        for (((x, y), vx), vy) in xs.iter_mut().zip(ys.iter_mut()).zip(vxs.iter_mut()).zip(vys.iter_mut()) {
+            f.apply8(x, y, vx, vy);
+        }
+        (x, y, vx, vy) = (xr, yr, vxr, vyr);
+    }
     for (((x, y), vx), vy) in x.iter_mut().zip(y.iter_mut()).zip(vx.iter_mut()).zip(vy.iter_mut()) {
         f.apply(x, y, vx, vy);
     }
@@ -127,8 +160,18 @@ fn dispatch4<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut 
     loop4(x, y, vx, vy, f)
 }
 
+/// The loop over two columns (see [`loop4`]).
 #[inline(always)]
 fn loop2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
+    let (mut x, mut y) = (x, y);
+    if K::BATCH {
+        let (xs, xr) = x.as_chunks_mut::<LANES>();
+        let (ys, yr) = y.as_chunks_mut::<LANES>();
+        for (x, y) in xs.iter_mut().zip(ys.iter_mut()) {
+            f.apply8(x, y);
+        }
+        (x, y) = (xr, yr);
+    }
     for (x, y) in x.iter_mut().zip(y.iter_mut()) {
         f.apply(x, y);
     }
@@ -261,9 +304,81 @@ mod tests {
         let flow = Sine::new(10.0, 10.0, 1.0, Amplitude::Paper);
         let (f0, fm, f1) = (flow.field(0.0, 0.1), flow.field(0.1, 0.1), flow.field(0.2, 0.1));
         let c = Coefficients::new(0.2, 0.1);
-        bit_identical(&Etd2 { f0: &f0, f1: &f1, c, l: 1.0, inv: 1.0, _f: Default::default() });
+        bit_identical(&Etd2 { f0: &f0, f1: &f1, c, l: 1.0, inv: 1.0 });
         let c = Etd4Coefficients::new(0.2, 0.1);
         bit_identical(&Etd4 { f0: &f0, fm: &fm, f1: &f1, c, l: 1.0, inv: 1.0, _f: Default::default() });
+    }
+
+    /// The staged loops of a batched field (a gridded streamfunction, whose velocity8
+    /// gathers from the cell polynomials where the CPU can) against one particle at a time.
+    #[test]
+    fn batched_kernels_are_bit_identical() {
+        use crate::flight::schemes::TracerHeun;
+        use crate::flow::gridded::{Components, FieldData, Grid, GriddedK, Interpolation, TimeInterpolation};
+        use std::sync::Arc;
+        let (nx, ny) = (20, 12);
+        let frames = 3;
+        let psi: Vec<f64> = (0..frames * nx * ny)
+            .map(|k| {
+                let (f, j, i) = ((k / (nx * ny)) as f64, ((k / nx) % ny) as f64, (k % nx) as f64);
+                (0.3 * i + 0.2 * f).sin() * (0.5 * j).cos() + 0.1 * (0.7 * (i + j)).sin()
+            })
+            .collect();
+        let data = FieldData::new(
+            "test",
+            (nx, ny),
+            [0.01, 0.02],
+            [1.0 / nx as f64, 1.0 / ny as f64],
+            vec![0.0, 0.5, 1.0],
+            Components::Psi(psi),
+        )
+        .unwrap();
+        let grid = Arc::new(Grid::new(&data, 1.0, Interpolation::Spline, TimeInterpolation::Linear, None).unwrap());
+        let flow = GriddedK::<2>::new(grid);
+        let (f0, f1) = (flow.field(0.3, 0.4), flow.field(0.5, 0.4));
+        assert!(<Etd2<'_, crate::flow::GriddedField<2>> as Kernel4>::BATCH, "the gridded ETD2 kernel is staged");
+        bit_identical(&Etd2 { f0: &f0, f1: &f1, c: Coefficients::new(0.2, 0.1), l: 1.0, inv: 1.0 });
+        bit_identical2(&TracerHeun { f0: &f0, f1: &f1, h: 0.2, l: 1.0, inv: 1.0 });
+    }
+
+    /// [`bit_identical`] for a tracer kernel.
+    fn bit_identical2<K: Kernel2>(kernel: &K) {
+        let n = 1003;
+        let mut r = crate::rng::stream(2, crate::rng::Purpose::Analysis, 0, 0);
+        let cols: Vec<Vec<f64>> = (0..2).map(|_| (0..n).map(|_| 3.0 * r.uniform() - 1.0).collect()).collect();
+        type Path<'a> = &'a dyn Fn(&mut [f64], &mut [f64]);
+        let run = |path: Path<'_>| {
+            let mut a = cols.clone();
+            let [x, y] = &mut a[..] else { unreachable!() };
+            path(x, y);
+            a
+        };
+        let reference = run(&|x, y| x.iter_mut().zip(y.iter_mut()).for_each(|(x, y)| kernel.apply(x, y)));
+        let mut paths: Vec<(&str, Vec<Vec<f64>>)> =
+            vec![("loop", run(&|x, y| loop2(x, y, kernel))), ("dispatch", run(&|x, y| dispatch2(x, y, kernel)))];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if avx2() {
+                // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+                paths.push(("avx2", run(&|x, y| unsafe { loop2_avx2(x, y, kernel) })));
+            }
+            if avx512() {
+                // SAFETY: the CPU supports AVX-512 (checked just above).
+                paths.push(("avx512", run(&|x, y| unsafe { loop2_avx512(x, y, kernel) })));
+            }
+        }
+        same_bits(&reference, &paths);
+    }
+
+    fn same_bits(reference: &[Vec<f64>], paths: &[(&str, Vec<Vec<f64>>)]) {
+        for (name, cols) in paths {
+            for (ca, cb) in reference.iter().zip(cols) {
+                assert!(
+                    ca.iter().zip(cb).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "{name} differs from one particle at a time"
+                );
+            }
+        }
     }
 
     /// Runs `kernel` through the baseline loop and every vector build this CPU has, and
@@ -279,9 +394,17 @@ mod tests {
             path(x, y, vx, vy);
             a
         };
-        let reference = run(&|x, y, vx, vy| loop4(x, y, vx, vy, kernel));
-        let mut paths: Vec<(&str, Vec<Vec<f64>>)> =
-            vec![("dispatch", run(&|x, y, vx, vy| dispatch4(x, y, vx, vy, kernel)))];
+        // One particle at a time through `apply`, outside any vector build.
+        let one_by_one = |x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64]| {
+            for (((x, y), vx), vy) in x.iter_mut().zip(y.iter_mut()).zip(vx.iter_mut()).zip(vy.iter_mut()) {
+                kernel.apply(x, y, vx, vy);
+            }
+        };
+        let reference = run(&one_by_one);
+        let mut paths: Vec<(&str, Vec<Vec<f64>>)> = vec![
+            ("loop", run(&|x, y, vx, vy| loop4(x, y, vx, vy, kernel))),
+            ("dispatch", run(&|x, y, vx, vy| dispatch4(x, y, vx, vy, kernel))),
+        ];
         #[cfg(target_arch = "x86_64")]
         {
             if avx2() {
@@ -293,13 +416,6 @@ mod tests {
                 paths.push(("avx512", run(&|x, y, vx, vy| unsafe { loop4_avx512(x, y, vx, vy, kernel) })));
             }
         }
-        for (name, cols) in &paths {
-            for (ca, cb) in reference.iter().zip(cols) {
-                assert!(
-                    ca.iter().zip(cb).all(|(p, q)| p.to_bits() == q.to_bits()),
-                    "{name} differs from the baseline loop"
-                );
-            }
-        }
+        same_bits(&reference, &paths);
     }
 }

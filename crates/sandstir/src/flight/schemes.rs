@@ -4,7 +4,7 @@
 
 use super::Hook;
 use super::kernels::{Cols, Kernel2, Kernel4, each2, each4, k4};
-use crate::flow::Field;
+use crate::flow::{Field, LANES};
 use crate::particles::wrap;
 
 /// Step coefficients of the exponential schemes for z = h/tau (docs/model.md 1.1 and 1.2).
@@ -138,13 +138,39 @@ pub(super) fn tracer_euler<F: Field, H: Hook>(p: &mut Cols<'_>, f0: &F, h: f64, 
     each2(p, TracerEuler { f0, h, l, inv, _f: Default::default() }, hook);
 }
 
-kernel2!(TracerHeun<F> { f0: &'a F, f1: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
-    let h = k.h;
-    let u0 = k.f0.velocity(*x, *y);
-    let u1 = k.f1.velocity(*x + h * u0[0], *y + h * u0[1]);
-    *x = wrap(*x + 0.5 * h * (u0[0] + u1[0]), k.l, k.inv);
-    *y = wrap(*y + 0.5 * h * (u0[1] + u1[1]), k.l, k.inv);
-});
+pub(super) struct TracerHeun<'a, F> {
+    pub(super) f0: &'a F,
+    pub(super) f1: &'a F,
+    pub(super) h: f64,
+    pub(super) l: f64,
+    pub(super) inv: f64,
+}
+impl<F: Field> Kernel2 for TracerHeun<'_, F> {
+    #[inline(always)]
+    fn apply(&self, x: &mut f64, y: &mut f64) {
+        let h = self.h;
+        let u0 = self.f0.velocity(*x, *y);
+        let u1 = self.f1.velocity(*x + h * u0[0], *y + h * u0[1]);
+        *x = wrap(*x + 0.5 * h * (u0[0] + u1[0]), self.l, self.inv);
+        *y = wrap(*y + 0.5 * h * (u0[1] + u1[1]), self.l, self.inv);
+    }
+    const BATCH: bool = F::BATCHED;
+    /// `apply` staged over eight particles, the same operations lane by lane.
+    #[inline(always)]
+    fn apply8(&self, x: &mut [f64; LANES], y: &mut [f64; LANES]) {
+        let h = self.h;
+        let u0 = self.f0.velocity8(x, y);
+        let (mut px, mut py) = ([0.0; LANES], [0.0; LANES]);
+        for l in 0..LANES {
+            (px[l], py[l]) = (x[l] + h * u0[0][l], y[l] + h * u0[1][l]);
+        }
+        let u1 = self.f1.velocity8(&px, &py);
+        for l in 0..LANES {
+            x[l] = wrap(x[l] + 0.5 * h * (u0[0][l] + u1[0][l]), self.l, self.inv);
+            y[l] = wrap(y[l] + 0.5 * h * (u0[1][l] + u1[1][l]), self.l, self.inv);
+        }
+    }
+}
 
 /// Tracers, ETD2 limit (c_v = 1, c_x = h/2): Heun's method.
 pub(super) fn tracer_heun<F: Field, H: Hook>(
@@ -156,7 +182,7 @@ pub(super) fn tracer_heun<F: Field, H: Hook>(
     inv: f64,
     hook: &H,
 ) {
-    each2(p, TracerHeun { f0, f1, h, l, inv, _f: Default::default() }, hook);
+    each2(p, TracerHeun { f0, f1, h, l, inv }, hook);
 }
 
 kernel2!(TracerRk4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, l: f64, inv: f64 } |k, x, y| {
@@ -242,22 +268,67 @@ pub(super) fn exp1<F: Field, H: Hook>(
 #[inline(always)]
 pub fn etd2_one<F: Field>(f0: &F, f1: &F, c: &Coefficients, x: f64, y: f64, vx: f64, vy: f64) -> [f64; 4] {
     let u0 = f0.velocity(x, y);
-    let px = x + u0[0] * c.hmf + vx * c.f;
-    let py = y + u0[1] * c.hmf + vy * c.f;
-    let pvx = u0[0] + (vx - u0[0]) * c.e;
-    let pvy = u0[1] + (vy - u0[1]) * c.e;
-    let u1 = f1.velocity(px, py);
-    let (dx, dy) = (u1[0] - u0[0], u1[1] - u0[1]);
-    [px + dx * c.cx, py + dy * c.cx, pvx + dx * c.cv, pvy + dy * c.cv]
+    let p = etd2_predict(c, u0, [x, y, vx, vy]);
+    etd2_correct(c, u0, f1.velocity(p[0], p[1]), p)
 }
 
-kernel4!(Etd2<F> { f0: &'a F, f1: &'a F, c: Coefficients, l: f64, inv: f64 } |s, x, y, vx, vy| {
-    let [nx, ny, nvx, nvy] = etd2_one(s.f0, s.f1, &s.c, *x, *y, *vx, *vy);
-    *x = wrap(nx, s.l, s.inv);
-    *y = wrap(ny, s.l, s.inv);
-    *vx = nvx;
-    *vy = nvy;
-});
+/// ETD2's predictor (the EXP1 step) from the state s = (x, y, vx, vy) and u0 = u(x, t_n).
+#[inline(always)]
+fn etd2_predict(c: &Coefficients, u0: [f64; 2], s: [f64; 4]) -> [f64; 4] {
+    [
+        s[0] + u0[0] * c.hmf + s[2] * c.f,
+        s[1] + u0[1] * c.hmf + s[3] * c.f,
+        u0[0] + (s[2] - u0[0]) * c.e,
+        u0[1] + (s[3] - u0[1]) * c.e,
+    ]
+}
+
+/// ETD2's correction of the predicted state p with u1 = u(p, t_n + h).
+#[inline(always)]
+fn etd2_correct(c: &Coefficients, u0: [f64; 2], u1: [f64; 2], p: [f64; 4]) -> [f64; 4] {
+    let (dx, dy) = (u1[0] - u0[0], u1[1] - u0[1]);
+    [p[0] + dx * c.cx, p[1] + dy * c.cx, p[2] + dx * c.cv, p[3] + dy * c.cv]
+}
+
+pub(super) struct Etd2<'a, F> {
+    pub(super) f0: &'a F,
+    pub(super) f1: &'a F,
+    pub(super) c: Coefficients,
+    pub(super) l: f64,
+    pub(super) inv: f64,
+}
+impl<F: Field> Kernel4 for Etd2<'_, F> {
+    #[inline(always)]
+    fn apply(&self, x: &mut f64, y: &mut f64, vx: &mut f64, vy: &mut f64) {
+        let [nx, ny, nvx, nvy] = etd2_one(self.f0, self.f1, &self.c, *x, *y, *vx, *vy);
+        *x = wrap(nx, self.l, self.inv);
+        *y = wrap(ny, self.l, self.inv);
+        *vx = nvx;
+        *vy = nvy;
+    }
+    const BATCH: bool = F::BATCHED;
+    /// `apply` staged over eight particles: both evaluations of the field take eight points
+    /// at once, and every lane does `etd2_one`'s operations.
+    #[inline(always)]
+    fn apply8(&self, x: &mut [f64; LANES], y: &mut [f64; LANES], vx: &mut [f64; LANES], vy: &mut [f64; LANES]) {
+        let c = &self.c;
+        let u0 = self.f0.velocity8(x, y);
+        let mut p = [[0.0; 4]; LANES];
+        let (mut px, mut py) = ([0.0; LANES], [0.0; LANES]);
+        for l in 0..LANES {
+            p[l] = etd2_predict(c, [u0[0][l], u0[1][l]], [x[l], y[l], vx[l], vy[l]]);
+            (px[l], py[l]) = (p[l][0], p[l][1]);
+        }
+        let u1 = self.f1.velocity8(&px, &py);
+        for l in 0..LANES {
+            let [nx, ny, nvx, nvy] = etd2_correct(c, [u0[0][l], u0[1][l]], [u1[0][l], u1[1][l]], p[l]);
+            x[l] = wrap(nx, self.l, self.inv);
+            y[l] = wrap(ny, self.l, self.inv);
+            vx[l] = nvx;
+            vy[l] = nvy;
+        }
+    }
+}
 
 /// ETD2 over all particles.
 pub(super) fn etd2<F: Field, H: Hook>(
@@ -269,7 +340,7 @@ pub(super) fn etd2<F: Field, H: Hook>(
     inv: f64,
     hook: &H,
 ) {
-    each4(p, Etd2 { f0, f1, c: *c, l, inv, _f: Default::default() }, hook);
+    each4(p, Etd2 { f0, f1, c: *c, l, inv }, hook);
 }
 
 kernel4!(Rk4<F> { f0: &'a F, fm: &'a F, f1: &'a F, h: f64, it: f64, l: f64, inv: f64 } |s, x, y, vx, vy| {

@@ -56,7 +56,24 @@ pub trait Field: Clone + Send + Sync {
         let _ = later;
         false
     }
+    /// Whether [`Field::velocity8`] is faster than eight calls of [`Field::velocity`]: the
+    /// flight loops then stage their kernels over groups of eight particles. False for the
+    /// analytic flows, whose per-particle loops the compiler already vectorises.
+    const BATCHED: bool = false;
+    /// The velocities at eight points, `[u, v]` with one lane per point. Each lane is
+    /// [`Field::velocity`]'s result to the bit (the default makes the eight calls).
+    #[inline(always)]
+    fn velocity8(&self, x: &[f64; LANES], y: &[f64; LANES]) -> [[f64; LANES]; 2] {
+        let mut out = [[0.0; LANES]; 2];
+        for l in 0..LANES {
+            [out[0][l], out[1][l]] = self.velocity(x[l], y[l]);
+        }
+        out
+    }
 }
+
+/// Points per [`Field::velocity8`] call: one AVX-512 register of f64.
+pub const LANES: usize = 8;
 
 /// A time-dependent velocity field.
 pub trait Flow: Send + Sync {

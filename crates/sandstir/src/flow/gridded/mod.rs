@@ -17,6 +17,7 @@
 //! midpoint, like the sine flow's phase.
 
 mod data;
+mod lanes;
 mod source;
 mod spline;
 mod time;
@@ -25,7 +26,7 @@ pub use data::{Components, FieldData, UNIFORM_TOLERANCE, uniform_axis};
 pub use source::{FileReader, KEEP, Request, grid, register, set_file_reader};
 pub use time::TimeInterpolation;
 
-use super::{Field, Flow};
+use super::{Field, Flow, LANES};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -80,6 +81,9 @@ pub struct Grid {
     /// row-major like the nodes), so that a velocity-only evaluation reads one contiguous block
     /// and does a few Horner steps instead of the B-spline sums. Empty otherwise.
     cells: Vec<f64>,
+    /// Whether [`Field::velocity8`] gathers from `cells` with AVX-512 (there are cells and
+    /// the CPU has the instructions).
+    gather: bool,
     frames: Frames,
     /// Largest |u| and largest |d u_i/d x_j| over the nodes of every frame.
     max_speed: f64,
@@ -185,6 +189,7 @@ impl Grid {
             coef,
             components,
             cells: Vec::new(),
+            gather: false,
             frames: Frames { times, period, interpolation: time },
             max_speed: 0.0,
             max_gradient: 0.0,
@@ -196,6 +201,7 @@ impl Grid {
             && grid.frames.count() * per_frame * CELL_WIDTH * std::mem::size_of::<f64>() <= CELL_BUDGET
         {
             grid.cells = grid.cell_polynomials();
+            grid.gather = !grid.cells.is_empty() && Grid::gathers();
         }
         Ok(grid)
     }
@@ -645,6 +651,21 @@ impl<const K: usize> Field for GriddedField<K> {
             return self.grid.cell_velocity(&self.terms, x, y);
         }
         self.grid.local::<K, 0, false>(&self.terms, x, y).u
+    }
+    const BATCHED: bool = true;
+    #[inline(always)]
+    fn velocity8(&self, x: &[f64; LANES], y: &[f64; LANES]) -> [[f64; LANES]; 2] {
+        #[cfg(target_arch = "x86_64")]
+        if self.grid.gather {
+            // SAFETY: `gather` is set only when the grid has cell polynomials and the CPU
+            // has AVX-512 F and DQ (Grid::new).
+            return unsafe { self.grid.cell_velocity8(&self.terms, x, y) };
+        }
+        let mut out = [[0.0; LANES]; 2];
+        for l in 0..LANES {
+            [out[0][l], out[1][l]] = self.velocity(x[l], y[l]);
+        }
+        out
     }
     #[inline(always)]
     fn gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
