@@ -5,7 +5,7 @@
 //! depends on that particle alone), with an optional hook on each block.
 
 use super::Hook;
-use crate::flow::LANES;
+use crate::flow::GROUP;
 use crate::particles::Particles;
 use std::ops::Range;
 
@@ -50,14 +50,20 @@ const PAR_MIN: usize = 32 * 1024;
 pub(crate) trait Kernel4: Sync + Send {
     /// Updates one particle in place.
     fn apply(&self, x: &mut f64, y: &mut f64, vx: &mut f64, vy: &mut f64);
-    /// Whether the loops run [`Kernel4::apply8`] on groups of [`LANES`] particles (and
+    /// Whether the loops run [`Kernel4::apply_group`] on groups of [`GROUP`] particles (and
     /// `apply` on the rest): true for kernels over a field whose
-    /// [`crate::flow::Field::velocity8`] beats eight single evaluations.
+    /// [`crate::flow::Field::velocities`] beats single evaluations.
     const BATCH: bool = false;
-    /// Updates eight particles, each to `apply`'s bits (the default makes the eight calls).
+    /// Updates a group of particles, each to `apply`'s bits (the default calls `apply`).
     #[inline(always)]
-    fn apply8(&self, x: &mut [f64; LANES], y: &mut [f64; LANES], vx: &mut [f64; LANES], vy: &mut [f64; LANES]) {
-        for l in 0..LANES {
+    fn apply_group(
+        &self,
+        x: &mut [f64; GROUP],
+        y: &mut [f64; GROUP],
+        vx: &mut [f64; GROUP],
+        vy: &mut [f64; GROUP],
+    ) {
+        for l in 0..GROUP {
             self.apply(&mut x[l], &mut y[l], &mut vx[l], &mut vy[l]);
         }
     }
@@ -69,10 +75,10 @@ pub(crate) trait Kernel2: Sync + Send {
     fn apply(&self, x: &mut f64, y: &mut f64);
     /// As [`Kernel4::BATCH`].
     const BATCH: bool = false;
-    /// As [`Kernel4::apply8`].
+    /// As [`Kernel4::apply_group`].
     #[inline(always)]
-    fn apply8(&self, x: &mut [f64; LANES], y: &mut [f64; LANES]) {
-        for l in 0..LANES {
+    fn apply_group(&self, x: &mut [f64; GROUP], y: &mut [f64; GROUP]) {
+        for l in 0..GROUP {
             self.apply(&mut x[l], &mut y[l]);
         }
     }
@@ -92,17 +98,17 @@ pub(super) fn k4<C: Fn(&mut f64, &mut f64, &mut f64, &mut f64) + Sync + Send>(c:
 }
 
 /// The plain loop over four columns; a batched kernel ([`Kernel4::BATCH`]) runs on groups of
-/// eight particles first. Either way every particle gets `apply`'s bits.
+/// [`GROUP`] particles first. Either way every particle gets `apply`'s bits.
 #[inline(always)]
 fn loop4<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut [f64], f: &K) {
     let (mut x, mut y, mut vx, mut vy) = (x, y, vx, vy);
     if K::BATCH {
-        let (xs, xr) = x.as_chunks_mut::<LANES>();
-        let (ys, yr) = y.as_chunks_mut::<LANES>();
-        let (vxs, vxr) = vx.as_chunks_mut::<LANES>();
-        let (vys, vyr) = vy.as_chunks_mut::<LANES>();
+        let (xs, xr) = x.as_chunks_mut::<GROUP>();
+        let (ys, yr) = y.as_chunks_mut::<GROUP>();
+        let (vxs, vxr) = vx.as_chunks_mut::<GROUP>();
+        let (vys, vyr) = vy.as_chunks_mut::<GROUP>();
         for (((x, y), vx), vy) in xs.iter_mut().zip(ys.iter_mut()).zip(vxs.iter_mut()).zip(vys.iter_mut()) {
-            f.apply8(x, y, vx, vy);
+            f.apply_group(x, y, vx, vy);
         }
         (x, y, vx, vy) = (xr, yr, vxr, vyr);
     }
@@ -165,10 +171,10 @@ fn dispatch4<K: Kernel4>(x: &mut [f64], y: &mut [f64], vx: &mut [f64], vy: &mut 
 fn loop2<K: Kernel2>(x: &mut [f64], y: &mut [f64], f: &K) {
     let (mut x, mut y) = (x, y);
     if K::BATCH {
-        let (xs, xr) = x.as_chunks_mut::<LANES>();
-        let (ys, yr) = y.as_chunks_mut::<LANES>();
+        let (xs, xr) = x.as_chunks_mut::<GROUP>();
+        let (ys, yr) = y.as_chunks_mut::<GROUP>();
         for (x, y) in xs.iter_mut().zip(ys.iter_mut()) {
-            f.apply8(x, y);
+            f.apply_group(x, y);
         }
         (x, y) = (xr, yr);
     }
@@ -309,8 +315,9 @@ mod tests {
         bit_identical(&Etd4 { f0: &f0, fm: &fm, f1: &f1, c, l: 1.0, inv: 1.0, _f: Default::default() });
     }
 
-    /// The staged loops of a batched field (a gridded streamfunction, whose velocity8
-    /// gathers from the cell polynomials where the CPU can) against one particle at a time.
+    /// The staged loops of a batched field (a gridded streamfunction, whose velocities come
+    /// eight at a time from the cell polynomials where the CPU can) against one particle at
+    /// a time.
     #[test]
     fn batched_kernels_are_bit_identical() {
         use crate::flight::schemes::TracerHeun;
@@ -333,10 +340,14 @@ mod tests {
             Components::Psi(psi),
         )
         .unwrap();
-        let grid = Arc::new(Grid::new(&data, 1.0, Interpolation::Spline, TimeInterpolation::Linear, None).unwrap());
+        let grid =
+            Arc::new(Grid::new(&data, 1.0, Interpolation::Spline, TimeInterpolation::Linear, None).unwrap());
         let flow = GriddedK::<2>::new(grid);
         let (f0, f1) = (flow.field(0.3, 0.4), flow.field(0.5, 0.4));
-        assert!(<Etd2<'_, crate::flow::GriddedField<2>> as Kernel4>::BATCH, "the gridded ETD2 kernel is staged");
+        assert!(
+            <Etd2<'_, crate::flow::GriddedField<2>> as Kernel4>::BATCH,
+            "the gridded ETD2 kernel is staged"
+        );
         bit_identical(&Etd2 { f0: &f0, f1: &f1, c: Coefficients::new(0.2, 0.1), l: 1.0, inv: 1.0 });
         bit_identical2(&TracerHeun { f0: &f0, f1: &f1, h: 0.2, l: 1.0, inv: 1.0 });
     }
@@ -354,8 +365,10 @@ mod tests {
             a
         };
         let reference = run(&|x, y| x.iter_mut().zip(y.iter_mut()).for_each(|(x, y)| kernel.apply(x, y)));
-        let mut paths: Vec<(&str, Vec<Vec<f64>>)> =
-            vec![("loop", run(&|x, y| loop2(x, y, kernel))), ("dispatch", run(&|x, y| dispatch2(x, y, kernel)))];
+        let mut paths: Vec<(&str, Vec<Vec<f64>>)> = vec![
+            ("loop", run(&|x, y| loop2(x, y, kernel))),
+            ("dispatch", run(&|x, y| dispatch2(x, y, kernel))),
+        ];
         #[cfg(target_arch = "x86_64")]
         {
             if avx2() {

@@ -4,7 +4,7 @@
 
 use super::Hook;
 use super::kernels::{Cols, Kernel2, Kernel4, each2, each4, k4};
-use crate::flow::{Field, LANES};
+use crate::flow::{Field, GROUP};
 use crate::particles::wrap;
 
 /// Step coefficients of the exponential schemes for z = h/tau (docs/model.md 1.1 and 1.2).
@@ -155,19 +155,21 @@ impl<F: Field> Kernel2 for TracerHeun<'_, F> {
         *y = wrap(*y + 0.5 * h * (u0[1] + u1[1]), self.l, self.inv);
     }
     const BATCH: bool = F::BATCHED;
-    /// `apply` staged over eight particles, the same operations lane by lane.
+    /// `apply` staged over a group: both evaluations of the field take the whole group at
+    /// once, and each particle gets `apply`'s operations.
     #[inline(always)]
-    fn apply8(&self, x: &mut [f64; LANES], y: &mut [f64; LANES]) {
+    fn apply_group(&self, x: &mut [f64; GROUP], y: &mut [f64; GROUP]) {
         let h = self.h;
-        let u0 = self.f0.velocity8(x, y);
-        let (mut px, mut py) = ([0.0; LANES], [0.0; LANES]);
-        for l in 0..LANES {
-            (px[l], py[l]) = (x[l] + h * u0[0][l], y[l] + h * u0[1][l]);
+        let (mut u0, mut v0, mut u1, mut v1) = ([0.0; GROUP], [0.0; GROUP], [0.0; GROUP], [0.0; GROUP]);
+        self.f0.velocities(x, y, &mut u0, &mut v0);
+        let (mut px, mut py) = ([0.0; GROUP], [0.0; GROUP]);
+        for l in 0..GROUP {
+            (px[l], py[l]) = (x[l] + h * u0[l], y[l] + h * v0[l]);
         }
-        let u1 = self.f1.velocity8(&px, &py);
-        for l in 0..LANES {
-            x[l] = wrap(x[l] + 0.5 * h * (u0[0][l] + u1[0][l]), self.l, self.inv);
-            y[l] = wrap(y[l] + 0.5 * h * (u0[1][l] + u1[1][l]), self.l, self.inv);
+        self.f1.velocities(&px, &py, &mut u1, &mut v1);
+        for l in 0..GROUP {
+            x[l] = wrap(x[l] + 0.5 * h * (u0[l] + u1[l]), self.l, self.inv);
+            y[l] = wrap(y[l] + 0.5 * h * (v0[l] + v1[l]), self.l, self.inv);
         }
     }
 }
@@ -307,25 +309,32 @@ impl<F: Field> Kernel4 for Etd2<'_, F> {
         *vy = nvy;
     }
     const BATCH: bool = F::BATCHED;
-    /// `apply` staged over eight particles: both evaluations of the field take eight points
-    /// at once, and every lane does `etd2_one`'s operations.
+    /// `apply` staged over a group: both evaluations of the field take the whole group at
+    /// once, and each particle gets `etd2_one`'s operations (the predictor and correction
+    /// formulas are shared).
     #[inline(always)]
-    fn apply8(&self, x: &mut [f64; LANES], y: &mut [f64; LANES], vx: &mut [f64; LANES], vy: &mut [f64; LANES]) {
+    fn apply_group(
+        &self,
+        x: &mut [f64; GROUP],
+        y: &mut [f64; GROUP],
+        vx: &mut [f64; GROUP],
+        vy: &mut [f64; GROUP],
+    ) {
         let c = &self.c;
-        let u0 = self.f0.velocity8(x, y);
-        let mut p = [[0.0; 4]; LANES];
-        let (mut px, mut py) = ([0.0; LANES], [0.0; LANES]);
-        for l in 0..LANES {
-            p[l] = etd2_predict(c, [u0[0][l], u0[1][l]], [x[l], y[l], vx[l], vy[l]]);
-            (px[l], py[l]) = (p[l][0], p[l][1]);
+        let (mut u0, mut v0, mut u1, mut v1) = ([0.0; GROUP], [0.0; GROUP], [0.0; GROUP], [0.0; GROUP]);
+        self.f0.velocities(x, y, &mut u0, &mut v0);
+        let mut p = [[0.0; GROUP]; 4];
+        for l in 0..GROUP {
+            let q = etd2_predict(c, [u0[l], v0[l]], [x[l], y[l], vx[l], vy[l]]);
+            (p[0][l], p[1][l], p[2][l], p[3][l]) = (q[0], q[1], q[2], q[3]);
         }
-        let u1 = self.f1.velocity8(&px, &py);
-        for l in 0..LANES {
-            let [nx, ny, nvx, nvy] = etd2_correct(c, [u0[0][l], u0[1][l]], [u1[0][l], u1[1][l]], p[l]);
-            x[l] = wrap(nx, self.l, self.inv);
-            y[l] = wrap(ny, self.l, self.inv);
-            vx[l] = nvx;
-            vy[l] = nvy;
+        self.f1.velocities(&p[0], &p[1], &mut u1, &mut v1);
+        for l in 0..GROUP {
+            let q = etd2_correct(c, [u0[l], v0[l]], [u1[l], v1[l]], [p[0][l], p[1][l], p[2][l], p[3][l]]);
+            x[l] = wrap(q[0], self.l, self.inv);
+            y[l] = wrap(q[1], self.l, self.inv);
+            vx[l] = q[2];
+            vy[l] = q[3];
         }
     }
 }

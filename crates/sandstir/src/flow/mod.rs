@@ -56,24 +56,24 @@ pub trait Field: Clone + Send + Sync {
         let _ = later;
         false
     }
-    /// Whether [`Field::velocity8`] is faster than eight calls of [`Field::velocity`]: the
-    /// flight loops then stage their kernels over groups of eight particles. False for the
-    /// analytic flows, whose per-particle loops the compiler already vectorises.
+    /// Whether [`Field::velocities`] is faster than one [`Field::velocity`] call per point:
+    /// the flight loops then stage their kernels over groups of [`GROUP`] particles. False
+    /// for the analytic flows, whose per-particle loops the compiler already vectorises.
     const BATCHED: bool = false;
-    /// The velocities at eight points, `[u, v]` with one lane per point. Each lane is
-    /// [`Field::velocity`]'s result to the bit (the default makes the eight calls).
+    /// The velocities `(u[k], v[k])` at the points `(x[k], y[k])` (all four slices of one
+    /// length), each [`Field::velocity`]'s result to the bit (the default makes the calls).
     #[inline(always)]
-    fn velocity8(&self, x: &[f64; LANES], y: &[f64; LANES]) -> [[f64; LANES]; 2] {
-        let mut out = [[0.0; LANES]; 2];
-        for l in 0..LANES {
-            [out[0][l], out[1][l]] = self.velocity(x[l], y[l]);
+    fn velocities(&self, x: &[f64], y: &[f64], u: &mut [f64], v: &mut [f64]) {
+        for (((x, y), u), v) in x.iter().zip(y).zip(u.iter_mut()).zip(v.iter_mut()) {
+            [*u, *v] = self.velocity(*x, *y);
         }
-        out
     }
 }
 
-/// Points per [`Field::velocity8`] call: one AVX-512 register of f64.
-pub const LANES: usize = 8;
+/// Particles per stage of a batched flight kernel ([`Field::BATCHED`]): enough independent
+/// evaluations in one [`Field::velocities`] call to hide their latency, few enough that a
+/// stage's columns stay in the L1 cache (8 columns of 64 f64 are 4 KiB).
+pub const GROUP: usize = 64;
 
 /// A time-dependent velocity field.
 pub trait Flow: Send + Sync {

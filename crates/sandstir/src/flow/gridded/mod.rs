@@ -26,7 +26,7 @@ pub use data::{Components, FieldData, UNIFORM_TOLERANCE, uniform_axis};
 pub use source::{FileReader, KEEP, Request, grid, register, set_file_reader};
 pub use time::TimeInterpolation;
 
-use super::{Field, Flow, LANES};
+use super::{Field, Flow};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -81,8 +81,8 @@ pub struct Grid {
     /// row-major like the nodes), so that a velocity-only evaluation reads one contiguous block
     /// and does a few Horner steps instead of the B-spline sums. Empty otherwise.
     cells: Vec<f64>,
-    /// Whether [`Field::velocity8`] gathers from `cells` with AVX-512 (there are cells and
-    /// the CPU has the instructions).
+    /// Whether [`Field::velocities`] evaluates `cells` eight points at a time with AVX-512
+    /// (there are cells and the CPU has the instructions).
     gather: bool,
     frames: Frames,
     /// Largest |u| and largest |d u_i/d x_j| over the nodes of every frame.
@@ -654,18 +654,16 @@ impl<const K: usize> Field for GriddedField<K> {
     }
     const BATCHED: bool = true;
     #[inline(always)]
-    fn velocity8(&self, x: &[f64; LANES], y: &[f64; LANES]) -> [[f64; LANES]; 2] {
+    fn velocities(&self, x: &[f64], y: &[f64], u: &mut [f64], v: &mut [f64]) {
         #[cfg(target_arch = "x86_64")]
         if self.grid.gather {
             // SAFETY: `gather` is set only when the grid has cell polynomials and the CPU
             // has AVX-512 F and DQ (Grid::new).
-            return unsafe { self.grid.cell_velocity8(&self.terms, x, y) };
+            return unsafe { self.grid.cell_velocities(&self.terms, x, y, u, v) };
         }
-        let mut out = [[0.0; LANES]; 2];
-        for l in 0..LANES {
-            [out[0][l], out[1][l]] = self.velocity(x[l], y[l]);
+        for (((x, y), u), v) in x.iter().zip(y).zip(u.iter_mut()).zip(v.iter_mut()) {
+            [*u, *v] = self.velocity(*x, *y);
         }
-        out
     }
     #[inline(always)]
     fn gradient(&self, x: f64, y: f64) -> [[f64; 2]; 2] {

@@ -398,12 +398,14 @@ fn cell_polynomials_give_the_spline_velocity() {
     }
 }
 
-/// T1.8.9 (lanes): the eight-point velocity gives each lane `velocity`'s bits, for one, two and
-/// four blended frames, at points inside the box, on cell edges and outside it by up to half a
-/// box (the predictor of a step is not wrapped), where the cell index wraps. The CPU without
-/// AVX-512 runs the default eight calls, and the test still holds.
+/// T1.8.9 (lanes): the batched velocity (eight points per AVX-512 register where the CPU has
+/// it) gives each point `velocity`'s bits, for one, two and four blended frames, at points
+/// inside the box, on cell edges and outside it by up to half a box (the predictor of a step
+/// is not wrapped), where the cell index wraps, and at non-finite points. Batches start at
+/// every offset mod 8 and have lengths that leave a remainder. Without AVX-512 the default
+/// runs one call per point, and the test still holds.
 #[test]
-fn lanes_give_the_scalar_bits() {
+fn velocities_give_the_scalar_bits() {
     let (nx, ny) = (24usize, 16usize);
     let (hx, hy) = (1.0 / nx as f64, 1.0 / ny as f64);
     let origin = [0.3 * hx, -0.7 * hy];
@@ -415,41 +417,57 @@ fn lanes_give_the_scalar_bits() {
         })
         .collect();
     let mut r = stream(5, Purpose::Analysis, 0, 0);
-    let mut points: Vec<(f64, f64)> = (0..800).map(|_| (2.0 * r.uniform() - 0.5, 2.0 * r.uniform() - 0.5)).collect();
+    let mut points: Vec<(f64, f64)> =
+        (0..800).map(|_| (2.0 * r.uniform() - 0.5, 2.0 * r.uniform() - 0.5)).collect();
     points.extend((0..nx).map(|i| (origin[0] + i as f64 * hx, 0.5)));
     points.extend((0..ny).map(|j| (0.25, origin[1] + j as f64 * hy)));
-    points.extend([(0.0, 0.0), (-0.0, -0.0), (1.0 - f64::EPSILON / 2.0, 1.0 - f64::EPSILON / 2.0), (1.0, 1.0)]);
-    while points.len() % LANES != 0 {
-        points.push((0.5, 0.5));
-    }
-    fn check<const K: usize>(grid: &Arc<Grid>, points: &[(f64, f64)], label: &str) {
+    let ulp_below = 1.0 - f64::EPSILON / 2.0;
+    points.extend([
+        (0.0, 0.0),
+        (-0.0, -0.0),
+        (ulp_below, ulp_below),
+        (1.0, 1.0),
+        (-3.0, 7.5),
+        (1e300, -1e300),
+    ]);
+    let (nan, inf) = (f64::NAN, f64::INFINITY);
+    let odd = [(nan, 0.5), (0.5, nan), (inf, 0.5), (0.5, -inf)];
+    fn check<const K: usize>(grid: &Arc<Grid>, points: &[(f64, f64)], odd: &[(f64, f64)], label: &str) {
         let flow = GriddedK::<K>::new(grid.clone());
+        let (x, y): (Vec<f64>, Vec<f64>) = points.iter().chain(odd).copied().unzip();
+        let finite = points.len();
         for &t in &[0.0, 0.2, 0.45, 1.0, 1.5] {
             let field = flow.field(t, t);
-            for group in points.chunks(LANES) {
-                let x: [f64; LANES] = std::array::from_fn(|l| group[l].0);
-                let y: [f64; LANES] = std::array::from_fn(|l| group[l].1);
-                let lanes = field.velocity8(&x, &y);
-                for l in 0..LANES {
-                    let one = field.velocity(x[l], y[l]);
-                    for c in 0..2 {
-                        assert_eq!(
-                            lanes[c][l].to_bits(),
-                            one[c].to_bits(),
-                            "{label}, t = {t}, ({}, {}), component {c}: {} against {}",
-                            x[l],
-                            y[l],
-                            lanes[c][l],
-                            one[c]
-                        );
+            for start in 0..8 {
+                for end in [x.len(), x.len() - 3, start + 5] {
+                    let (mut u, mut v) = (vec![0.0; end - start], vec![0.0; end - start]);
+                    field.velocities(&x[start..end], &y[start..end], &mut u, &mut v);
+                    for k in start..end {
+                        let one = field.velocity(x[k], y[k]);
+                        let got = [u[k - start], v[k - start]];
+                        for c in 0..2 {
+                            // A non-finite point gives NaN either way (its payload may differ).
+                            let same = if k < finite {
+                                got[c].to_bits() == one[c].to_bits()
+                            } else {
+                                got[c].is_nan() && one[c].is_nan()
+                            };
+                            assert!(
+                                same,
+                                "{label}, t = {t}, ({}, {}), component {c}: {} against {}",
+                                x[k], y[k], got[c], one[c]
+                            );
+                        }
                     }
                 }
             }
         }
     }
-    for (frames, time, period) in
-        [(1, TimeInterpolation::Linear, None), (4, TimeInterpolation::Linear, None), (4, TimeInterpolation::Hermite, Some(1.7))]
-    {
+    for (frames, time, period) in [
+        (1, TimeInterpolation::Linear, None),
+        (4, TimeInterpolation::Linear, None),
+        (4, TimeInterpolation::Hermite, Some(1.7)),
+    ] {
         let data = FieldData::new(
             "test",
             (nx, ny),
@@ -461,16 +479,16 @@ fn lanes_give_the_scalar_bits() {
         .unwrap();
         let grid = Arc::new(Grid::new(&data, 1.0, Interpolation::Spline, time, period).unwrap());
         assert!(!grid.cells.is_empty(), "the polynomials are built");
-        assert_eq!(grid.gather, Grid::gathers(), "velocity8 gathers exactly where the CPU can");
+        assert_eq!(grid.gather, Grid::gathers(), "the lanes run exactly where the CPU can");
         let label = format!("{frames} frames, {time:?}");
         match grid.terms() {
-            1 => check::<1>(&grid, &points, &label),
-            2 => check::<2>(&grid, &points, &label),
-            _ => check::<4>(&grid, &points, &label),
+            1 => check::<1>(&grid, &points, &odd, &label),
+            2 => check::<2>(&grid, &points, &odd, &label),
+            _ => check::<4>(&grid, &points, &odd, &label),
         }
         if grid.terms() < 4 {
             // A flow of more terms than the grid needs pads its blend with zero weights.
-            check::<4>(&grid, &points, &label);
+            check::<4>(&grid, &points, &odd, &label);
         }
     }
 }
