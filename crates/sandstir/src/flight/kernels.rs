@@ -344,10 +344,12 @@ mod tests {
             Arc::new(Grid::new(&data, 1.0, Interpolation::Spline, TimeInterpolation::Linear, None).unwrap());
         let flow = GriddedK::<2>::new(grid);
         let (f0, f1) = (flow.field(0.3, 0.4), flow.field(0.5, 0.4));
-        assert!(
-            <Etd2<'_, crate::flow::GriddedField<2>> as Kernel4>::BATCH,
-            "the gridded ETD2 kernel is staged"
-        );
+        const {
+            assert!(
+                <Etd2<'_, crate::flow::GriddedField<2>> as Kernel4>::BATCH,
+                "the gridded ETD2 kernel is staged"
+            )
+        };
         bit_identical(&Etd2 { f0: &f0, f1: &f1, c: Coefficients::new(0.2, 0.1), l: 1.0, inv: 1.0 });
         bit_identical2(&TracerHeun { f0: &f0, f1: &f1, h: 0.2, l: 1.0, inv: 1.0 });
     }

@@ -409,7 +409,7 @@ fn velocities_give_the_scalar_bits() {
     let (nx, ny) = (24usize, 16usize);
     let (hx, hy) = (1.0 / nx as f64, 1.0 / ny as f64);
     let origin = [0.3 * hx, -0.7 * hy];
-    let times = vec![0.0, 0.4, 0.9, 1.3];
+    let times = [0.0, 0.4, 0.9, 1.3];
     let psi: Vec<f64> = (0..times.len() * nx * ny)
         .map(|k| {
             let (f, j, i) = ((k / (nx * ny)) as f64, ((k / nx) % ny) as f64, (k % nx) as f64);
