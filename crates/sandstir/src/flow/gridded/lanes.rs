@@ -110,13 +110,14 @@ impl Grid {
         for (l, row) in rows.iter_mut().enumerate() {
             for e in 0..K {
                 let start = (terms.frames[e] as usize * per + cell[l] as usize) * CELL_WIDTH;
-                debug_assert!(start + CELL_WIDTH <= self.cells.len());
+                debug_assert!(start + CELL_WIDTH <= 8 * self.cells.len());
                 let w = _mm512_set1_pd(terms.w[e]);
                 for (r, q) in row.iter_mut().enumerate() {
                     // SAFETY: frame < frames (Terms) and the cell is below nx * ny (j < ny and
                     // i < nx, clamped above), so the block start + 24 numbers lie in `cells`,
-                    // which holds frames * nx * ny blocks; this reads numbers 8 r .. 8 r + 8.
-                    let v = unsafe { _mm512_loadu_pd(self.cells.as_ptr().add(start + 8 * r)) };
+                    // which holds frames * nx * ny blocks; this reads numbers 8 r .. 8 r + 8,
+                    // one whole 64-byte line (blocks are 3 lines, the vector is 64-aligned).
+                    let v = unsafe { _mm512_load_pd(self.cell_numbers().add(start + 8 * r)) };
                     *q = if K == 1 { v } else { _mm512_add_pd(*q, _mm512_mul_pd(w, v)) };
                 }
             }

@@ -45,10 +45,17 @@ pub enum Interpolation {
 
 /// Numbers per cell per frame of [`Grid`]'s cell polynomials: u's 3 x 4 and v's 4 x 3.
 const CELL_WIDTH: usize = 24;
+const _: () = assert!(CELL_WIDTH % 8 == 0, "a cell block is whole cache lines");
 /// Largest size of the cell polynomials (192 bytes per cell per frame); a field that would
 /// need more, or whose polynomials cannot be allocated, evaluates its velocity from the spline
 /// coefficients alone (the same values to rounding, about 1.6 times slower).
 const CELL_BUDGET: usize = 1 << 28;
+
+/// One cache line of cell-polynomial numbers: a cell block is three of them, so that a
+/// block never straddles more lines than it fills (a plain `Vec<f64>` is only 16-byte aligned).
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Line([f64; 8]);
 
 /// How the nodal values become a field.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -78,9 +85,10 @@ pub struct Grid {
     components: usize,
     /// For a streamfunction, when they fit [`CELL_BUDGET`]: the velocity of every cell as two
     /// local polynomials ([`CELL_WIDTH`] numbers per cell per frame, frame-major, cells
-    /// row-major like the nodes), so that a velocity-only evaluation reads one contiguous block
+    /// row-major like the nodes; each block three aligned [`Line`]s), so that a velocity-only
+    /// evaluation reads one contiguous block
     /// and does a few Horner steps instead of the B-spline sums. Empty otherwise.
-    cells: Vec<f64>,
+    cells: Vec<Line>,
     /// Whether [`Field::velocities`] evaluates `cells` eight points at a time with AVX-512
     /// (there are cells and the CPU has the instructions).
     gather: bool,
@@ -213,14 +221,14 @@ impl Grid {
     /// ty^l tx^k with A[l][k] = sum_{b,a} M[b][l] M[a][k] c[b][a]. Then u = d psi/dy has
     /// U[l][k] = (l + 1) A[l + 1][k] / h_y (l < 3) and v = -d psi/dx has V[l][k] = -(k + 1)
     /// A[l][k + 1] / h_x (k < 3): the 12 + 12 numbers stored per cell, U first.
-    fn cell_polynomials(&self) -> Vec<f64> {
+    fn cell_polynomials(&self) -> Vec<Line> {
         // M[a][k]: the coefficient of t^k in w_a (spline::weights, times 6).
         const M: [[f64; 4]; 4] =
             [[1.0, -3.0, 3.0, -1.0], [4.0, 0.0, -6.0, 3.0], [1.0, 3.0, 3.0, -3.0], [0.0, 0.0, 0.0, 1.0]];
         let (nx, ny) = (self.nx, self.ny);
         let per = nx * ny;
         let mut out = Vec::new();
-        if out.try_reserve_exact(self.frames.count() * per * CELL_WIDTH).is_err() {
+        if out.try_reserve_exact(self.frames.count() * per * CELL_WIDTH / 8).is_err() {
             // No room: the velocity comes from the spline sums (the same values, slower).
             return out;
         }
@@ -242,15 +250,22 @@ impl Grid {
                             *alk = sum / 36.0;
                         }
                     }
+                    let mut block = [0.0; CELL_WIDTH];
+                    let mut m = 0;
                     for l in 0..3 {
                         for kk in 0..4 {
-                            out.push((l + 1) as f64 * a[l + 1][kk] * self.inv_h[1]);
+                            block[m] = (l + 1) as f64 * a[l + 1][kk] * self.inv_h[1];
+                            m += 1;
                         }
                     }
                     for al in &a {
                         for kk in 0..3 {
-                            out.push(-((kk + 1) as f64) * al[kk + 1] * self.inv_h[0]);
+                            block[m] = -((kk + 1) as f64) * al[kk + 1] * self.inv_h[0];
+                            m += 1;
                         }
+                    }
+                    for line in block.chunks_exact(8) {
+                        out.push(Line(line.try_into().expect("8 numbers")));
                     }
                 }
             }
@@ -272,7 +287,7 @@ impl Grid {
                 // SAFETY: frames[e] < frames, j < ny and i < nx (Terms, locate), so start + m
                 // lies in `cells` (frames * nx * ny blocks of CELL_WIDTH). Unchecked: a check
                 // would add a compare and branch to each of the 24 loads.
-                let v = unsafe { *self.cells.get_unchecked(start + m) };
+                let v = unsafe { *self.cell_numbers().add(start + m) };
                 *q = if K == 1 { v } else { *q + w * v };
             }
         }
@@ -351,7 +366,12 @@ impl Grid {
     }
     /// Bytes held: the spline coefficients and the cell polynomials.
     pub fn bytes(&self) -> usize {
-        (self.coef.len() + self.cells.len()) * 8
+        self.coef.len() * 8 + self.cells.len() * std::mem::size_of::<Line>()
+    }
+    /// The cell polynomials as one run of f64, block b at 24 b (64-byte aligned).
+    #[inline(always)]
+    fn cell_numbers(&self) -> *const f64 {
+        self.cells.as_ptr().cast()
     }
     /// The most frames one time's blend reads: 1 for a steady field, 2 for linear blending,
     /// 4 for Hermite (2 when there are only two frames and they do not repeat).

@@ -369,7 +369,7 @@ fn cell_polynomials_give_the_spline_velocity() {
         )
         .unwrap();
         let g = Grid::new(&data, 1.0, Interpolation::Spline, time, period).unwrap();
-        assert_eq!(g.cells.len(), frames * nx * ny * CELL_WIDTH, "the polynomials are built");
+        assert_eq!(8 * g.cells.len(), frames * nx * ny * CELL_WIDTH, "the polynomials are built");
         assert_eq!(g.bytes(), frames * nx * ny * (1 + CELL_WIDTH) * 8);
         let max_c = g.coef.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let tol = 1.1e4 * f64::EPSILON * max_c / hx.min(hy);
