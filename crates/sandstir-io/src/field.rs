@@ -13,7 +13,8 @@
 use crate::dims;
 use crate::{set_str, swap};
 use hdf5::{Dataset, File};
-use sandstir::flow::gridded::{Components, FieldData};
+use sandstir::flow::gridded::{Components, FieldData, field_bytes};
+use sandstir::sim::memory::available_memory;
 use std::path::Path;
 
 /// Makes the core read field files with [`read`] (idempotent).
@@ -108,7 +109,7 @@ pub fn read(path: &Path) -> sandstir::Result<FieldData> {
         ));
     };
     let mut shape: Option<Vec<usize>> = None;
-    let mut arrays = Vec::new();
+    let mut datasets = Vec::new();
     for name in &vars {
         let ds = file.dataset(name).map_err(|e| fail(path, format!("`{name}` is not a dataset: {e}")))?;
         let s = ds.shape();
@@ -127,11 +128,34 @@ pub fn read(path: &Path) -> sandstir::Result<FieldData> {
             ));
         }
         shape = Some(s);
-        arrays.push(values(path, &ds, name)?);
+        datasets.push(ds);
     }
     let shape = shape.unwrap_or_default();
     let (frames, ny, nx) =
         if shape.len() == 3 { (shape[0], shape[1], shape[2]) } else { (1, shape[0], shape[1]) };
+    // Refuse a field that cannot fit before reading any of it: an allocation beyond the
+    // machine's memory would end in the OOM killer or an abort, not in an error.
+    let need = field_bytes(nx, ny, frames, vars.len());
+    if let Some(avail) = available_memory()
+        && need > avail as u128
+    {
+        let gib = |b: u128| format!("{:.1} GiB", b as f64 / (1u64 << 30) as f64);
+        return Err(fail(
+            path,
+            format!(
+                "its field ({} on {nx} x {ny} nodes, {frames} frames) needs about {} once read \
+                 and prepared, but only {} of memory are available; cut the region, the \
+                 resolution or the frames",
+                vars.iter().map(|v| format!("`{v}`")).collect::<Vec<_>>().join(" and "),
+                gib(need),
+                gib(avail as u128)
+            ),
+        ));
+    }
+    let mut arrays = Vec::new();
+    for (ds, name) in datasets.iter().zip(&vars) {
+        arrays.push(values(path, ds, name)?);
+    }
     let coord = |name: &str, want: usize| -> sandstir::Result<Vec<f64>> {
         let ds = file.dataset(name).map_err(|_| {
             fail(
@@ -307,6 +331,30 @@ mod tests {
         }
         let m = err(&p);
         assert!(m.contains("psi[1, 2] equals its _FillValue"), "{m}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A field too big for the machine is refused before any of it is read. The file declares
+    /// 400 frames of 100000^2 nodes (32 TB of f64) in chunks it never writes, so it is small
+    /// on disk; without the check the reader would ask the allocator for 32 TB.
+    #[test]
+    fn a_field_beyond_memory_is_refused_before_reading() {
+        let need = field_bytes(100_000, 100_000, 400, 1);
+        match available_memory() {
+            None => return eprintln!("no /proc/meminfo here: the allocator refuses instead"),
+            Some(a) if a as u128 >= need => return eprintln!("this machine has {a} bytes free"),
+            Some(_) => {}
+        }
+        let dir = std::env::temp_dir().join(format!("sandstir-hugefield-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("huge.h5");
+        {
+            let f = File::create(&p).unwrap();
+            f.new_dataset::<f64>().chunk((1, 256, 256)).shape((400, 100_000, 100_000)).create("psi").unwrap();
+        }
+        assert!(std::fs::metadata(&p).unwrap().len() < 1 << 20, "the test file stays small");
+        let m = read(&p).unwrap_err().to_string();
+        assert!(m.contains("huge.h5") && m.contains("GiB") && m.contains("memory are available"), "{m}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

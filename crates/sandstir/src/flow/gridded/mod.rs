@@ -45,7 +45,7 @@ pub enum Interpolation {
 
 /// Numbers per cell per frame of [`Grid`]'s cell polynomials: u's 3 x 4 and v's 4 x 3.
 const CELL_WIDTH: usize = 24;
-const _: () = assert!(CELL_WIDTH % 8 == 0, "a cell block is whole cache lines");
+const _: () = assert!(CELL_WIDTH.is_multiple_of(8), "a cell block is whole cache lines");
 /// Largest size of the cell polynomials (192 bytes per cell per frame); a field that would
 /// need more, or whose polynomials cannot be allocated, evaluates its velocity from the spline
 /// coefficients alone (the same values to rounding, about 1.6 times slower).
@@ -121,6 +121,17 @@ fn fit_axis(source: &str, axis: &str, n: usize, spacing: f64, length: f64) -> Re
         "{source}: the grid does not fit the box: {n} nodes along {axis} at spacing {spacing} span \
          {span}, but box.length = {length}{hint}"
     )))
+}
+
+/// Bytes a field of `frames` frames of `components` arrays on `nx` x `ny` nodes takes once
+/// read and prepared: its values (as [`FieldData`]), the prepared coefficients ([`Grid`]) and,
+/// for a streamfunction (one component) within the budget, the cell polynomials. A reader can
+/// refuse a field that cannot fit before allocating any of it.
+pub fn field_bytes(nx: usize, ny: usize, frames: usize, components: usize) -> u128 {
+    let nodes = nx as u128 * ny as u128 * frames as u128;
+    let values = nodes * components as u128 * 8;
+    let cells = nodes * (CELL_WIDTH * 8) as u128;
+    values * 2 + if components == 1 && cells <= CELL_BUDGET as u128 { cells } else { 0 }
 }
 
 impl Grid {
