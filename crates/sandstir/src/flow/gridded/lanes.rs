@@ -1,5 +1,5 @@
 //! The velocity of a streamfunction field at eight points at once, from the cell polynomials
-//! ([`Grid::cell_velocity`]), with AVX-512 gathers.
+//! ([`Grid::cell_velocity`]), with AVX-512.
 //!
 //! The compiler does not vectorise the scalar evaluation: each point reads its own cell's
 //! block, a load whose address depends on the data, so the flight loop ran one particle at a
@@ -18,9 +18,9 @@ use super::{CELL_WIDTH, Grid, Terms};
 const LANES: usize = 8;
 
 impl Grid {
-    /// Whether this CPU runs [`Grid::cell_velocity8`] (AVX-512 F and DQ: 64-bit lane
-    /// conversions and multiplies).
-    pub(super) fn gathers() -> bool {
+    /// Whether this CPU runs [`Grid::cell_velocities`] (AVX-512 F and DQ: 64-bit lane
+    /// conversions).
+    pub(super) fn has_lanes() -> bool {
         #[cfg(target_arch = "x86_64")]
         {
             std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512dq")
@@ -35,7 +35,7 @@ impl Grid {
     /// points at a time, the rest one by one.
     ///
     /// # Safety
-    /// The CPU must support AVX-512 F and DQ ([`Grid::gathers`]), and the grid must have its
+    /// The CPU must support AVX-512 F and DQ ([`Grid::has_lanes`]), and the grid must have its
     /// cell polynomials.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq")]

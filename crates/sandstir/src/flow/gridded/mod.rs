@@ -91,7 +91,7 @@ pub struct Grid {
     cells: Vec<Line>,
     /// Whether [`Field::velocities`] evaluates `cells` eight points at a time with AVX-512
     /// (there are cells and the CPU has the instructions).
-    gather: bool,
+    lanes: bool,
     frames: Frames,
     /// Largest |u| and largest |d u_i/d x_j| over the nodes of every frame.
     max_speed: f64,
@@ -130,8 +130,14 @@ fn fit_axis(source: &str, axis: &str, n: usize, spacing: f64, length: f64) -> Re
 pub fn field_bytes(nx: usize, ny: usize, frames: usize, components: usize) -> u128 {
     let nodes = nx as u128 * ny as u128 * frames as u128;
     let values = nodes * components as u128 * 8;
-    let cells = nodes * (CELL_WIDTH * 8) as u128;
-    values * 2 + if components == 1 && cells <= CELL_BUDGET as u128 { cells } else { 0 }
+    values * 2 + if components == 1 { polynomial_bytes(nx, ny, frames).unwrap_or(0) } else { 0 }
+}
+
+/// Bytes of the cell polynomials of a streamfunction field, `None` when they would pass
+/// [`CELL_BUDGET`] (and the field goes without them).
+fn polynomial_bytes(nx: usize, ny: usize, frames: usize) -> Option<u128> {
+    let bytes = nx as u128 * ny as u128 * frames as u128 * (CELL_WIDTH * 8) as u128;
+    (bytes <= CELL_BUDGET as u128).then_some(bytes)
 }
 
 impl Grid {
@@ -208,7 +214,7 @@ impl Grid {
             coef,
             components,
             cells: Vec::new(),
-            gather: false,
+            lanes: false,
             frames: Frames { times, period, interpolation: time },
             max_speed: 0.0,
             max_gradient: 0.0,
@@ -216,11 +222,9 @@ impl Grid {
             source: data.source.clone(),
         };
         grid.scan();
-        if kind == Kind::PsiSpline
-            && grid.frames.count() * per_frame * CELL_WIDTH * std::mem::size_of::<f64>() <= CELL_BUDGET
-        {
+        if kind == Kind::PsiSpline && polynomial_bytes(nx, ny, grid.frames.count()).is_some() {
             grid.cells = grid.cell_polynomials();
-            grid.gather = !grid.cells.is_empty() && Grid::gathers();
+            grid.lanes = !grid.cells.is_empty() && Grid::has_lanes();
         }
         Ok(grid)
     }
@@ -687,8 +691,8 @@ impl<const K: usize> Field for GriddedField<K> {
     #[inline(always)]
     fn velocities(&self, x: &[f64], y: &[f64], u: &mut [f64], v: &mut [f64]) {
         #[cfg(target_arch = "x86_64")]
-        if self.grid.gather {
-            // SAFETY: `gather` is set only when the grid has cell polynomials and the CPU
+        if self.grid.lanes {
+            // SAFETY: `lanes` is set only when the grid has cell polynomials and the CPU
             // has AVX-512 F and DQ (Grid::new).
             return unsafe { self.grid.cell_velocities(&self.terms, x, y, u, v) };
         }

@@ -353,22 +353,8 @@ fn cell_polynomials_give_the_spline_velocity() {
             }
         }
     }
-    let cases: [(usize, TimeInterpolation, Option<f64>); 3] = [
-        (1, TimeInterpolation::Linear, None),
-        (4, TimeInterpolation::Linear, None),
-        (4, TimeInterpolation::Hermite, Some(1.7)),
-    ];
-    for (frames, time, period) in cases {
-        let data = FieldData::new(
-            "test",
-            (nx, ny),
-            origin,
-            [hx, hy],
-            times[..frames].to_vec(),
-            Components::Psi(psi[..frames * nx * ny].to_vec()),
-        )
-        .unwrap();
-        let g = Grid::new(&data, 1.0, Interpolation::Spline, time, period).unwrap();
+    for (frames, time, period) in FRAME_CASES {
+        let g = psi_grid((nx, ny), origin, &times[..frames], &psi, time, period);
         assert_eq!(8 * g.cells.len(), frames * nx * ny * CELL_WIDTH, "the polynomials are built");
         assert_eq!(g.bytes(), frames * nx * ny * (1 + CELL_WIDTH) * 8);
         let max_c = g.coef.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -396,6 +382,30 @@ fn cell_polynomials_give_the_spline_velocity() {
             }
         }
     }
+}
+
+/// The frame counts and time blends T1.8.9 and T1.8.10 run: steady, four frames linear, four
+/// periodic Hermite frames.
+const FRAME_CASES: [(usize, TimeInterpolation, Option<f64>); 3] = [
+    (1, TimeInterpolation::Linear, None),
+    (4, TimeInterpolation::Linear, None),
+    (4, TimeInterpolation::Hermite, Some(1.7)),
+];
+
+/// A streamfunction grid on the unit box from the first `times.len()` frames of `psi` (nodes
+/// row-major per frame, spacing 1/n, first node at `origin`).
+fn psi_grid(
+    (nx, ny): (usize, usize),
+    origin: [f64; 2],
+    times: &[f64],
+    psi: &[f64],
+    time: TimeInterpolation,
+    period: Option<f64>,
+) -> Grid {
+    let values = Components::Psi(psi[..times.len() * nx * ny].to_vec());
+    let spacing = [1.0 / nx as f64, 1.0 / ny as f64];
+    let data = FieldData::new("test", (nx, ny), origin, spacing, times.to_vec(), values).unwrap();
+    Grid::new(&data, 1.0, Interpolation::Spline, time, period).unwrap()
 }
 
 /// T1.8.9 (lanes): the batched velocity (eight points per AVX-512 register where the CPU has
@@ -463,23 +473,10 @@ fn velocities_give_the_scalar_bits() {
             }
         }
     }
-    for (frames, time, period) in [
-        (1, TimeInterpolation::Linear, None),
-        (4, TimeInterpolation::Linear, None),
-        (4, TimeInterpolation::Hermite, Some(1.7)),
-    ] {
-        let data = FieldData::new(
-            "test",
-            (nx, ny),
-            origin,
-            [hx, hy],
-            times[..frames].to_vec(),
-            Components::Psi(psi[..frames * nx * ny].to_vec()),
-        )
-        .unwrap();
-        let grid = Arc::new(Grid::new(&data, 1.0, Interpolation::Spline, time, period).unwrap());
+    for (frames, time, period) in FRAME_CASES {
+        let grid = Arc::new(psi_grid((nx, ny), origin, &times[..frames], &psi, time, period));
         assert!(!grid.cells.is_empty(), "the polynomials are built");
-        assert_eq!(grid.gather, Grid::gathers(), "the lanes run exactly where the CPU can");
+        assert_eq!(grid.lanes, Grid::has_lanes(), "the lanes run exactly where the CPU can");
         let label = format!("{frames} frames, {time:?}");
         match grid.terms() {
             1 => check::<1>(&grid, &points, &odd, &label),
